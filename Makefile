@@ -1,0 +1,72 @@
+# Street Asset Geotagger: set-up, tests, demo, plugin installation.
+# `make demo` and `make test` do their own set-up (apt packages and pinned pip packages)
+# when needed; a second run finds everything in place and goes straight to work.
+
+SHELL := /bin/bash
+PYTHON ?= /usr/bin/python3
+PLUGIN := street_asset_geotagger
+PYTAG := $(shell $(PYTHON) -c 'import sys; print("python%d.%d" % sys.version_info[:2])' 2>/dev/null || echo python3)
+DEPS_DIR := .deps/$(PYTAG)
+BUILD := .build
+# Debian 12's /usr/bin/qgis_process wrapper passes --noversioncheck, which 3.22 rejects: use the binary.
+QGIS_PROCESS ?= $(shell command -v qgis_process.bin 2>/dev/null || command -v qgis_process 2>/dev/null || echo qgis_process.bin)
+SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
+APT_PACKAGES := qgis python3-qgis qgis-providers python3-pip python3-numpy python3-scipy \
+	python3-pyproj python3-shapely python3-pytest python3-matplotlib xvfb
+QGIS_PROFILE_DIR ?= $(HOME)/.local/share/QGIS/QGIS3/profiles/default
+PYTEST_ARGS ?=
+
+export QT_QPA_PLATFORM ?= offscreen
+
+.PHONY: all system deps test demo bench install-plugin uninstall-plugin clean
+
+all: test
+
+# System packages: QGIS and the scientific Python it is built with (never pip's numpy).
+system: $(BUILD)/system.stamp
+$(BUILD)/system.stamp:
+	@mkdir -p $(BUILD)
+	@if $(PYTHON) -c 'import qgis.core, numpy, scipy, pyproj, shapely, pytest, pip' 2>/dev/null \
+	    && command -v $(QGIS_PROCESS) >/dev/null; then \
+	  echo "QGIS and its Python packages are installed."; \
+	else \
+	  echo "Installing QGIS and Python packages with apt-get…"; \
+	  $(SUDO) apt-get update -qq && \
+	  DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq --no-install-recommends $(APT_PACKAGES); \
+	fi
+	@touch $@
+
+# Pinned pip packages, without dependencies, into the plugin's own folder.
+deps: $(DEPS_DIR)/.installed
+$(DEPS_DIR)/.installed: requirements.txt $(BUILD)/system.stamp
+	$(PYTHON) -m pip install --quiet --disable-pip-version-check --no-deps --upgrade \
+	  --target $(DEPS_DIR) -r requirements.txt
+	@touch $@
+
+test: system deps
+	@$(PYTHON) -m pytest -q -p no:cacheprovider test $(PYTEST_ARGS); rc=$$?; \
+	if [ $$rc -eq 5 ]; then echo "pytest collected no tests"; exit 0; fi; exit $$rc
+
+demo: system deps
+	$(PYTHON) demo/run_demo.py --qgis-process "$(QGIS_PROCESS)"
+
+bench: system deps
+	$(PYTHON) bench/bench_triangulate.py
+
+# Link the plugin into the QGIS user profile and enable it for QGIS and qgis_process.
+install-plugin: system deps
+	@mkdir -p "$(QGIS_PROFILE_DIR)/python/plugins"
+	@ln -sfn "$(CURDIR)" "$(QGIS_PROFILE_DIR)/python/plugins/$(PLUGIN)"
+	@$(QGIS_PROCESS) plugins enable $(PLUGIN) >/dev/null 2>&1 || \
+	  { echo "qgis_process could not enable the plugin"; exit 1; }
+	@$(QGIS_PROCESS) list 2>/dev/null | grep -q "geotagger:triangulate" || \
+	  { echo "the geotagger provider did not load in qgis_process"; exit 1; }
+	@echo "Installed: $(QGIS_PROFILE_DIR)/python/plugins/$(PLUGIN) → $(CURDIR), enabled."
+
+uninstall-plugin:
+	-@$(QGIS_PROCESS) plugins disable $(PLUGIN) >/dev/null 2>&1
+	rm -f "$(QGIS_PROFILE_DIR)/python/plugins/$(PLUGIN)"
+
+clean:
+	rm -rf $(BUILD) demo/out .pytest_cache
+	find . -name __pycache__ -prune -exec rm -rf {} +

@@ -1,0 +1,1 @@
+"""Processing algorithms: one per module, thin wrappers over core/."""

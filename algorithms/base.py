@@ -1,0 +1,64 @@
+"""What every geotagger algorithm shares: naming, icon, help, and the bridge from core's
+progress callbacks to Processing feedback."""
+from qgis.core import QgsProcessingAlgorithm, QgsProcessingException
+from qgis.PyQt.QtCore import QCoreApplication
+from qgis.PyQt.QtGui import QIcon
+
+from ..core.mrf import Cancelled
+
+
+class GeotaggerAlgorithm(QgsProcessingAlgorithm):
+    """Subclasses set NAME, DISPLAY_NAME, GROUP and HELP (HTML-free text)."""
+
+    NAME = ""
+    DISPLAY_NAME = ""
+    GROUP = "Geotagging"
+    HELP = ""
+
+    def name(self):
+        return self.NAME
+
+    def displayName(self):  # noqa: N802
+        return self.tr(self.DISPLAY_NAME)
+
+    def group(self):
+        return self.tr(self.GROUP)
+
+    def groupId(self):  # noqa: N802
+        return self.GROUP.lower().replace(" ", "")
+
+    def shortHelpString(self):  # noqa: N802
+        return self.tr(self.HELP)
+
+    def icon(self):
+        from ..provider import ICON
+
+        return QIcon(ICON)
+
+    def createInstance(self):  # noqa: N802
+        return type(self)()
+
+    def tr(self, text):
+        return QCoreApplication.translate(type(self).__name__, text)
+
+
+def progress_bridge(feedback, lo=0.0, hi=100.0):
+    """A core progress callback (fraction → False to cancel) driving a Processing feedback."""
+    def report(fraction):
+        if feedback.isCanceled():
+            return False
+        feedback.setProgress(lo + (hi - lo) * min(max(fraction, 0.0), 1.0))
+        return True
+
+    return report
+
+
+def run_core(feedback, function, *args, **kwargs):
+    """Run a core function; a ValueError becomes a QgsProcessingException, cancel returns None."""
+    try:
+        return function(*args, **kwargs)
+    except Cancelled:
+        feedback.reportError("Cancelled: no output was written.", fatalError=False)
+        return None
+    except ValueError as exc:
+        raise QgsProcessingException(str(exc)) from exc

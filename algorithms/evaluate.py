@@ -1,0 +1,116 @@
+"""geotagger:evaluate: precision, recall, F-measure and errors against ground truth."""
+from qgis.core import (
+    QgsFeature,
+    QgsFeatureSink,
+    QgsField,
+    QgsFields,
+    QgsGeometry,
+    QgsPointXY,
+    QgsProcessing,
+    QgsProcessingException,
+    QgsProcessingOutputNumber,
+    QgsProcessingParameterFeatureSink,
+    QgsProcessingParameterFeatureSource,
+    QgsProcessingParameterNumber,
+    QgsWkbTypes,
+)
+from qgis.PyQt.QtCore import QVariant
+
+from ..core.metrics import evaluate
+from .base import GeotaggerAlgorithm, run_core
+from .layers import PointTable, from_wgs84, null_if_nan, transform_arrays
+
+HELP = """Compares geotagged objects with ground truth, as in the paper's Table 1.
+
+Predictions and ground truth are point layers in any CRS (each may differ). A prediction counts as a true positive when it is matched to a reference object within the threshold (6 m by default). Matching is one-to-one and maximises the number of matches (an exact assignment, then the smallest summed distance), not a greedy nearest-first order.
+
+Outputs
+- Metrics: a table (no geometry) with one row: n_actual, n_detected, tp, precision, recall, f_measure, mean_error_m and median_error_m (ellipsoidal WGS84 distance of the matched pairs; NULL when nothing is matched). The same values are in the results (shown by qgis_process --json).
+- Matches: a line from each matched prediction to its reference (pred_fid, truth_fid, error_m), in the predictions' CRS.
+"""
+
+METRIC_FIELDS = (
+    ("n_actual", QVariant.Int), ("n_detected", QVariant.Int), ("tp", QVariant.Int),
+    ("precision", QVariant.Double), ("recall", QVariant.Double), ("f_measure", QVariant.Double),
+    ("mean_error_m", QVariant.Double), ("median_error_m", QVariant.Double),
+)
+
+
+class EvaluateAlgorithm(GeotaggerAlgorithm):
+    NAME = "evaluate"
+    DISPLAY_NAME = "Compare geotagged objects with ground truth"
+    GROUP = "Evaluation"
+    HELP = HELP
+
+    PREDICTED = "PREDICTED"
+    GROUND_TRUTH = "GROUND_TRUTH"
+    THRESHOLD = "THRESHOLD"
+    METRICS = "METRICS"
+    MATCHES = "MATCHES"
+
+    def initAlgorithm(self, config=None):  # noqa: N802
+        self.addParameter(QgsProcessingParameterFeatureSource(
+            self.PREDICTED, self.tr("Predicted objects"), [QgsProcessing.TypeVectorPoint]))
+        self.addParameter(QgsProcessingParameterFeatureSource(
+            self.GROUND_TRUTH, self.tr("Ground truth objects"), [QgsProcessing.TypeVectorPoint]))
+        self.addParameter(QgsProcessingParameterNumber(
+            self.THRESHOLD, self.tr("Match threshold (m)"), QgsProcessingParameterNumber.Double,
+            6.0, minValue=0.001))
+        self.addParameter(QgsProcessingParameterFeatureSink(
+            self.METRICS, self.tr("Metrics"), QgsProcessing.TypeVector))
+        self.addParameter(QgsProcessingParameterFeatureSink(
+            self.MATCHES, self.tr("Matches"), QgsProcessing.TypeVectorLine, optional=True))
+        for name, _ in METRIC_FIELDS:
+            self.addOutput(QgsProcessingOutputNumber(name.upper(), name))
+
+    def processAlgorithm(self, parameters, context, feedback):  # noqa: N802
+        tables = []
+        for name in (self.PREDICTED, self.GROUND_TRUTH):
+            source = self.parameterAsSource(parameters, name, context)
+            if source is None:
+                raise QgsProcessingException(self.invalidSourceError(parameters, name))
+            table = PointTable(source, context, feedback)
+            if table.cancelled:
+                return {}
+            if table.skipped_geometry:
+                feedback.reportError(f"{name}: skipped {table.skipped_geometry} feature(s) without a point.")
+            tables.append(table)
+        pred, truth = tables
+        threshold = self.parameterAsDouble(parameters, self.THRESHOLD, context)
+        result = run_core(feedback, evaluate, pred.lon, pred.lat, truth.lon, truth.lat, threshold)
+        metrics = {k: null_if_nan(v) for k, v in result.metrics().items()}
+
+        fields = QgsFields()
+        for name, kind in METRIC_FIELDS:
+            fields.append(QgsField(name, kind))
+        sink, metrics_id = self.parameterAsSink(
+            parameters, self.METRICS, context, fields, QgsWkbTypes.NoGeometry)
+        if sink is None:
+            raise QgsProcessingException(self.invalidSinkError(parameters, self.METRICS))
+        row = QgsFeature(fields)
+        row.setAttributes([metrics[name] for name, _ in METRIC_FIELDS])
+        sink.addFeature(row, QgsFeatureSink.FastInsert)
+
+        outputs = {self.METRICS: metrics_id}
+        match_fields = QgsFields()
+        for name, kind in (("pred_fid", QVariant.LongLong), ("truth_fid", QVariant.LongLong),
+                           ("error_m", QVariant.Double)):
+            match_fields.append(QgsField(name, kind))
+        matches, matches_id = self.parameterAsSink(
+            parameters, self.MATCHES, context, match_fields, QgsWkbTypes.LineString, pred.crs)
+        if matches is not None:
+            back = from_wgs84(pred.crs, context)
+            tx, ty = transform_arrays(back, truth.lon[result.truth_index], truth.lat[result.truth_index])
+            for k, (p, t) in enumerate(zip(result.pred_index.tolist(), result.truth_index.tolist())):
+                f = QgsFeature(match_fields)
+                f.setGeometry(QgsGeometry.fromPolylineXY(
+                    [QgsPointXY(pred.x[p], pred.y[p]), QgsPointXY(tx[k], ty[k])]))
+                f.setAttributes([int(pred.fid[p]), int(truth.fid[t]), float(result.error_m[k])])
+                matches.addFeature(f, QgsFeatureSink.FastInsert)
+            outputs[self.MATCHES] = matches_id
+        feedback.pushInfo(
+            "Detected {n_detected}, actual {n_actual}, TP {tp}; precision {precision}, recall {recall}, "
+            "F {f_measure}; mean error {mean_error_m} m.".format(**{
+                k: (f"{v:.3f}" if isinstance(v, float) else v) for k, v in metrics.items()}))
+        outputs.update({name.upper(): metrics[name] for name, _ in METRIC_FIELDS})
+        return outputs

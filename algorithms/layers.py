@@ -1,0 +1,154 @@
+"""Layers ↔ numpy arrays. Geometry goes to WGS84 longitude/latitude for core/ (which builds
+its own metric frame) and comes back into the layer's CRS."""
+import math
+
+import numpy as np
+from qgis.core import (
+    QgsCoordinateReferenceSystem,
+    QgsCoordinateTransform,
+    QgsFeature,
+    QgsFeatureRequest,
+    QgsFeatureSink,
+    QgsGeometry,
+    QgsPointXY,
+    QgsProcessingException,
+    QgsWkbTypes,
+)
+
+WGS84 = QgsCoordinateReferenceSystem("EPSG:4326")
+#: Features handled between two cancel checks.
+CHECK_EVERY = 1000
+
+
+def to_float(value):
+    """A field value as float; NULL, empty and non-numeric values → NaN."""
+    if value is None:
+        return math.nan
+    try:
+        if hasattr(value, "isNull") and value.isNull():
+            return math.nan
+        return float(value)
+    except (TypeError, ValueError):
+        return math.nan
+
+
+def resolve_field(source, name, label, required, default_name):
+    """The index of a field in source, or -1 when an optional field is not there.
+
+    Field parameters are declared optional so that a missing value means the default name
+    (Processing does not fill in a field parameter's default by itself). A field named
+    explicitly must exist; an optional one left at its default name may be absent.
+    """
+    name = name or default_name
+    index = source.fields().lookupField(name)
+    if index < 0 and (required or name != default_name):
+        available = ", ".join(source.fields().names()) or "none"
+        raise QgsProcessingException(
+            f"The input layer has no {label} field '{name}' (its fields: {available})."
+        )
+    return index
+
+
+class PointTable:
+    """Point features of a source as arrays: fid, lon, lat (WGS84), x, y (source CRS), and
+    the requested attributes. Features without a usable point are counted, not kept."""
+
+    def __init__(self, source, context, feedback, field_indices=(), progress_span=(0.0, 100.0)):
+        crs = source.sourceCrs()
+        if not crs.isValid():
+            raise QgsProcessingException("The input layer has no valid CRS: set one first.")
+        self.crs = crs
+        transform = QgsCoordinateTransform(crs, WGS84, context.transformContext())
+        indices = [i for i in field_indices if i >= 0]
+        request = QgsFeatureRequest().setSubsetOfAttributes(indices)
+        total = max(source.featureCount(), 1)
+        lo, hi = progress_span
+        fid, xs, ys, attrs = [], [], [], {i: [] for i in indices}
+        self.skipped_geometry = 0
+        for n, feature in enumerate(source.getFeatures(request)):
+            if n % CHECK_EVERY == 0:
+                if feedback.isCanceled():
+                    self.cancelled = True
+                    return
+                feedback.setProgress(lo + (hi - lo) * n / total)
+            point = single_point(feature.geometry())
+            if point is None:
+                self.skipped_geometry += 1
+                continue
+            fid.append(feature.id())
+            xs.append(point.x())
+            ys.append(point.y())
+            for i in indices:
+                attrs[i].append(feature.attribute(i))
+        self.cancelled = False
+        self.fid = np.asarray(fid, np.int64)
+        self.x = np.asarray(xs, float)
+        self.y = np.asarray(ys, float)
+        self.attributes = attrs
+        if len(xs):
+            self.lon, self.lat = transform_arrays(transform, self.x, self.y)
+        else:
+            self.lon = self.lat = np.empty(0)
+
+    def __len__(self):
+        return len(self.fid)
+
+    def numbers(self, index):
+        """A field as float array (NaN for NULL); all NaN when the field is not used."""
+        if index < 0:
+            return np.full(len(self), np.nan)
+        return np.fromiter((to_float(v) for v in self.attributes[index]), float, count=len(self))
+
+    def values(self, index):
+        return self.attributes[index]
+
+
+def single_point(geometry):
+    """The point of a point or single-part multipoint geometry, else None."""
+    if geometry is None or geometry.isNull() or geometry.isEmpty():
+        return None
+    if QgsWkbTypes.geometryType(geometry.wkbType()) != QgsWkbTypes.PointGeometry:
+        return None
+    if geometry.isMultipart():
+        parts = geometry.asMultiPoint()
+        return parts[0] if len(parts) == 1 else None
+    return geometry.asPoint()
+
+
+def transform_arrays(transform, x, y):
+    """Transform coordinate arrays with a QgsCoordinateTransform (PROJ, QGIS's datum choices)."""
+    out_x = np.empty(len(x))
+    out_y = np.empty(len(y))
+    for i, (a, b) in enumerate(zip(x.tolist(), y.tolist())):
+        p = transform.transform(QgsPointXY(a, b))
+        out_x[i] = p.x()
+        out_y[i] = p.y()
+    return out_x, out_y
+
+
+def from_wgs84(crs, context):
+    return QgsCoordinateTransform(WGS84, crs, context.transformContext())
+
+
+def write_points(sink, fields, x, y, rows, feedback, progress_span=(0.0, 100.0)):
+    """Write point features (coordinates already in the sink's CRS). False if cancelled."""
+    total = max(len(x), 1)
+    lo, hi = progress_span
+    batch = []
+    for i, (px, py, row) in enumerate(zip(x.tolist(), y.tolist(), rows)):
+        f = QgsFeature(fields)
+        f.setGeometry(QgsGeometry.fromPointXY(QgsPointXY(px, py)))
+        f.setAttributes(list(row))
+        batch.append(f)
+        if len(batch) == CHECK_EVERY:
+            if feedback.isCanceled():
+                return False
+            sink.addFeatures(batch, QgsFeatureSink.FastInsert)
+            batch = []
+            feedback.setProgress(lo + (hi - lo) * i / total)
+    sink.addFeatures(batch, QgsFeatureSink.FastInsert)
+    return True
+
+
+def null_if_nan(value):
+    return None if value is None or (isinstance(value, float) and math.isnan(value)) else value

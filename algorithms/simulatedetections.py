@@ -1,0 +1,100 @@
+"""geotagger:simulatedetections: a detector's output simulated from known objects and
+cameras, to plan surveys and to test the method on real geometry."""
+import numpy as np
+from qgis.core import (
+    QgsField,
+    QgsFields,
+    QgsProcessing,
+    QgsProcessingException,
+    QgsProcessingOutputNumber,
+    QgsProcessingParameterFeatureSink,
+    QgsProcessingParameterFeatureSource,
+    QgsProcessingParameterNumber,
+    QgsWkbTypes,
+)
+from qgis.PyQt.QtCore import QVariant
+
+from ..core.synthetic import SimulationOptions, simulate_detections
+from .base import GeotaggerAlgorithm, run_core
+from .layers import PointTable, from_wgs84, transform_arrays, write_points
+
+HELP = """Simulates what a detector and a depth network would report for known objects seen from known cameras, with a seed.
+
+Each camera sees every object between the minimum and maximum range (no occlusion), misses a share of them, and reports a few false detections. The bearing gets Normal noise (degrees), the depth a relative log-normal noise and an overall scale (like a depth network's own units), and each camera's reported position a GPS error (Normal, per axis, metres) shared by all its detections.
+
+Output: points at the reported camera positions, in the cameras' CRS, ready for "Geotag objects from detections": camera_id (feature id of the camera), bearing (degrees clockwise from north), depth, object_id (feature id of the true object; NULL for a false detection), true_distance_m.
+"""
+
+
+class SimulateDetectionsAlgorithm(GeotaggerAlgorithm):
+    NAME = "simulatedetections"
+    DISPLAY_NAME = "Simulate detections from known objects"
+    GROUP = "Evaluation"
+    HELP = HELP
+
+    OBJECTS = "OBJECTS"
+    CAMERAS = "CAMERAS"
+    OUTPUT = "OUTPUT"
+    NUMBERS = (
+        ("MAX_RANGE", "max_range_m", "Maximum range (m)", 25.0),
+        ("MIN_RANGE", "min_range_m", "Minimum range (m)", 2.0),
+        ("BEARING_SD", "bearing_sd_deg", "Bearing noise, standard deviation (degrees)", 1.0),
+        ("DEPTH_SD", "depth_sd_fraction", "Depth noise, relative standard deviation", 0.15),
+        ("DEPTH_SCALE", "depth_scale", "Depth scale (reported depth = scale × metres)", 1.0),
+        ("GPS_SD", "gps_sd_m", "Camera GPS noise, standard deviation per axis (m)", 0.0),
+        ("MISS_RATE", "miss_rate", "Share of visible objects missed", 0.1),
+        ("FALSE_PER_CAMERA", "false_per_camera", "False detections per camera (mean)", 0.05),
+    )
+
+    def initAlgorithm(self, config=None):  # noqa: N802
+        self.addParameter(QgsProcessingParameterFeatureSource(
+            self.OBJECTS, self.tr("True objects"), [QgsProcessing.TypeVectorPoint]))
+        self.addParameter(QgsProcessingParameterFeatureSource(
+            self.CAMERAS, self.tr("Camera positions"), [QgsProcessing.TypeVectorPoint]))
+        for name, _, text, default in self.NUMBERS:
+            self.addParameter(QgsProcessingParameterNumber(
+                name, self.tr(text), QgsProcessingParameterNumber.Double, default, minValue=0.0))
+        self.addParameter(QgsProcessingParameterNumber(
+            "SEED", self.tr("Random seed"), QgsProcessingParameterNumber.Integer, 0, minValue=0))
+        self.addParameter(QgsProcessingParameterFeatureSink(
+            self.OUTPUT, self.tr("Simulated detections"), QgsProcessing.TypeVectorPoint))
+        self.addOutput(QgsProcessingOutputNumber("DETECTIONS", self.tr("Detections")))
+
+    def processAlgorithm(self, parameters, context, feedback):  # noqa: N802
+        tables = []
+        for name in (self.OBJECTS, self.CAMERAS):
+            source = self.parameterAsSource(parameters, name, context)
+            if source is None:
+                raise QgsProcessingException(self.invalidSourceError(parameters, name))
+            table = PointTable(source, context, feedback)
+            if table.cancelled:
+                return {}
+            tables.append(table)
+        objects, cameras = tables
+        if len(cameras) == 0:
+            raise QgsProcessingException("The camera layer has no point features.")
+        options = SimulationOptions(
+            seed=self.parameterAsInt(parameters, "SEED", context),
+            **{attr: self.parameterAsDouble(parameters, name, context)
+               for name, attr, _, _ in self.NUMBERS})
+        det = run_core(feedback, simulate_detections, cameras.lon, cameras.lat,
+                       objects.lon, objects.lat, options)
+
+        fields = QgsFields()
+        for name, kind in (("camera_id", QVariant.LongLong), ("bearing", QVariant.Double),
+                           ("depth", QVariant.Double), ("object_id", QVariant.LongLong),
+                           ("true_distance_m", QVariant.Double)):
+            fields.append(QgsField(name, kind))
+        sink, dest = self.parameterAsSink(
+            parameters, self.OUTPUT, context, fields, QgsWkbTypes.Point, cameras.crs)
+        if sink is None:
+            raise QgsProcessingException(self.invalidSinkError(parameters, self.OUTPUT))
+        x, y = transform_arrays(from_wgs84(cameras.crs, context), det.lon, det.lat)
+        object_fid = np.where(det.object >= 0, objects.fid[np.maximum(det.object, 0)] if len(objects) else -1, -1)
+        rows = zip(cameras.fid[det.camera].tolist(), det.bearing.tolist(), det.depth.tolist(),
+                   [None if o < 0 else o for o in object_fid.tolist()], det.true_distance_m.tolist())
+        if not write_points(sink, fields, x, y, rows, feedback, (50.0, 100.0)):
+            return {}
+        feedback.pushInfo(f"{len(det)} detection(s) from {len(cameras)} camera(s), "
+                          f"{int((det.object < 0).sum())} of them false.")
+        return {self.OUTPUT: dest, "DETECTIONS": len(det)}

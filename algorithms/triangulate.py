@@ -1,0 +1,227 @@
+"""geotagger:triangulate: detections (camera position + bearing + depth) → MRF nodes and
+assets."""
+import numpy as np
+from qgis.core import (
+    QgsFeatureSink,
+    QgsField,
+    QgsFields,
+    QgsProcessing,
+    QgsProcessingException,
+    QgsProcessingOutputNumber,
+    QgsProcessingParameterFeatureSink,
+    QgsProcessingParameterFeatureSource,
+    QgsProcessingParameterField,
+    QgsProcessingParameterNumber,
+    QgsWkbTypes,
+)
+from qgis.PyQt.QtCore import QVariant
+
+from ..core.mrf import MRFOptions
+from ..core.triangulation import triangulate
+from .base import GeotaggerAlgorithm, progress_bridge, run_core
+from .layers import PointTable, from_wgs84, resolve_field, transform_arrays, write_points
+
+HELP = """Finds where objects stand from detections seen by several cameras.
+
+Input: a point layer of detections in any CRS; each point is the position of the camera that saw the object.
+- Bearing field: compass bearing of the detection, degrees clockwise from true north (values outside [0, 360) are taken modulo 360; NULL or NaN bearings are skipped and counted in a warning).
+- Depth field (optional): estimated camera-to-object distance, multiplied by the depth scale to give metres; NULL or ≤ 0 means unknown, and the ray then has no depth term.
+- Camera id field (optional): detections with the same id come from the same camera. Without it, detections at the same position come from the same camera. Rays of one camera never intersect each other.
+
+Method (Krylov et al. 2018): every pair of rays from two cameras between the minimum and maximum camera separation that cross in front of both cameras within the maximum distance gives an MRF node. Iterated conditional modes labels the nodes (1 = object) by minimising, over rays, α·Σ|distance − depth| + β·(spread of a ray's active distances), or 1 − α − β for a ray left unexplained. Each ray with active nodes gives a site (their mean); sites closer than the cluster distance are merged by single linkage, and clusters seen from at least the minimum number of cameras become assets.
+
+All geometry is computed in a local metric frame (azimuthal equidistant, centred on the data); outputs are in the input CRS. The same input and seed give the same output.
+
+Outputs
+- Nodes: every admissible intersection: node_id, ray_a and ray_b (feature ids of the two detections), dist_a and dist_b (metres along each ray), label (0/1), cluster_id (the asset_id it belongs to; NULL when the label is 0 or its cluster was not kept).
+- Assets: one point per kept cluster: asset_id, n_views (distinct cameras), n_sites (rays), spread_m (RMS distance of its sites from the asset).
+"""
+
+
+class TriangulateAlgorithm(GeotaggerAlgorithm):
+    NAME = "triangulate"
+    DISPLAY_NAME = "Geotag objects from detections (MRF)"
+    HELP = HELP
+
+    INPUT = "INPUT"
+    BEARING_FIELD = "BEARING_FIELD"
+    DEPTH_FIELD = "DEPTH_FIELD"
+    CAMERA_FIELD = "CAMERA_FIELD"
+    MAX_DISTANCE = "MAX_DISTANCE"
+    MIN_CAMERA_SEPARATION = "MIN_CAMERA_SEPARATION"
+    MAX_CAMERA_SEPARATION = "MAX_CAMERA_SEPARATION"
+    DEPTH_SCALE = "DEPTH_SCALE"
+    DEPTH_WEIGHT = "DEPTH_WEIGHT"
+    MULTIVIEW_WEIGHT = "MULTIVIEW_WEIGHT"
+    ICM_ITERATIONS = "ICM_ITERATIONS"
+    SEED = "SEED"
+    CLUSTER_DISTANCE = "CLUSTER_DISTANCE"
+    MIN_VIEWS = "MIN_VIEWS"
+    NODES = "NODES"
+    ASSETS = "ASSETS"
+
+    DEFAULT_FIELDS = {BEARING_FIELD: "bearing", DEPTH_FIELD: "depth", CAMERA_FIELD: "camera_id"}
+
+    def initAlgorithm(self, config=None):  # noqa: N802
+        self.addParameter(QgsProcessingParameterFeatureSource(
+            self.INPUT, self.tr("Detections (points at the camera positions)"),
+            [QgsProcessing.TypeVectorPoint]))
+        self.addParameter(QgsProcessingParameterField(
+            self.BEARING_FIELD, self.tr("Bearing field (degrees clockwise from north) [empty: bearing]"),
+            "bearing", self.INPUT, QgsProcessingParameterField.Numeric, optional=True))
+        self.addParameter(QgsProcessingParameterField(
+            self.DEPTH_FIELD, self.tr("Depth field (estimated distance to the object)"),
+            "depth", self.INPUT, QgsProcessingParameterField.Numeric, optional=True))
+        self.addParameter(QgsProcessingParameterField(
+            self.CAMERA_FIELD, self.tr("Camera id field"), "camera_id", self.INPUT,
+            QgsProcessingParameterField.Any, optional=True))
+        double = QgsProcessingParameterNumber.Double
+        integer = QgsProcessingParameterNumber.Integer
+        self.addParameter(QgsProcessingParameterNumber(
+            self.MAX_DISTANCE, self.tr("Maximum distance from a camera to an object (m)"),
+            double, 25.0, minValue=0.01))
+        self.addParameter(QgsProcessingParameterNumber(
+            self.MIN_CAMERA_SEPARATION, self.tr("Minimum separation of two cameras (m)"),
+            double, 0.5, minValue=0.0))
+        self.addParameter(QgsProcessingParameterNumber(
+            self.MAX_CAMERA_SEPARATION,
+            self.tr("Maximum separation of two cameras (m) [empty: 1.5 × maximum distance]"),
+            double, None, optional=True, minValue=0.0))
+        self.addParameter(QgsProcessingParameterNumber(
+            self.DEPTH_SCALE, self.tr("Depth scale (depth values × scale = metres)"),
+            double, 1.0, minValue=0.0))
+        self.addParameter(QgsProcessingParameterNumber(
+            self.DEPTH_WEIGHT, self.tr("Depth weight α"), double, 0.2, minValue=0.0, maxValue=1.0))
+        self.addParameter(QgsProcessingParameterNumber(
+            self.MULTIVIEW_WEIGHT, self.tr("Multi-view weight β"), double, 0.2, minValue=0.0, maxValue=1.0))
+        self.addParameter(QgsProcessingParameterNumber(
+            self.ICM_ITERATIONS, self.tr("ICM sweeps"), integer, 15, minValue=0))
+        self.addParameter(QgsProcessingParameterNumber(
+            self.SEED, self.tr("Random seed"), integer, 0, minValue=0))
+        self.addParameter(QgsProcessingParameterNumber(
+            self.CLUSTER_DISTANCE, self.tr("Cluster distance (m)"), double, 1.0, minValue=0.001))
+        self.addParameter(QgsProcessingParameterNumber(
+            self.MIN_VIEWS, self.tr("Minimum number of cameras per asset"), integer, 2, minValue=1))
+        self.addParameter(QgsProcessingParameterFeatureSink(
+            self.NODES, self.tr("MRF nodes"), QgsProcessing.TypeVectorPoint))
+        self.addParameter(QgsProcessingParameterFeatureSink(
+            self.ASSETS, self.tr("Assets"), QgsProcessing.TypeVectorPoint))
+        for name, text in (("DETECTIONS", "Detections used"), ("SKIPPED", "Detections skipped"),
+                           ("NODE_COUNT", "Admissible nodes"), ("POSITIVE_NODES", "Positive nodes"),
+                           ("ASSET_COUNT", "Assets")):
+            self.addOutput(QgsProcessingOutputNumber(name, self.tr(text)))
+
+    def _field(self, parameters, context, source, name, label, required):
+        value = self.parameterAsString(parameters, name, context)
+        return resolve_field(source, value, label, required, self.DEFAULT_FIELDS[name])
+
+    def processAlgorithm(self, parameters, context, feedback):  # noqa: N802
+        source = self.parameterAsSource(parameters, self.INPUT, context)
+        if source is None:
+            raise QgsProcessingException(self.invalidSourceError(parameters, self.INPUT))
+        i_bearing = self._field(parameters, context, source, self.BEARING_FIELD, "bearing", True)
+        i_depth = self._field(parameters, context, source, self.DEPTH_FIELD, "depth", False)
+        i_camera = self._field(parameters, context, source, self.CAMERA_FIELD, "camera id", False)
+        max_sep = parameters.get(self.MAX_CAMERA_SEPARATION)
+        options = MRFOptions(
+            max_distance=self.parameterAsDouble(parameters, self.MAX_DISTANCE, context),
+            min_camera_separation=self.parameterAsDouble(parameters, self.MIN_CAMERA_SEPARATION, context),
+            max_camera_separation=None if max_sep in (None, "") else
+            self.parameterAsDouble(parameters, self.MAX_CAMERA_SEPARATION, context),
+            depth_weight=self.parameterAsDouble(parameters, self.DEPTH_WEIGHT, context),
+            multiview_weight=self.parameterAsDouble(parameters, self.MULTIVIEW_WEIGHT, context),
+            icm_iterations=self.parameterAsInt(parameters, self.ICM_ITERATIONS, context),
+            seed=self.parameterAsInt(parameters, self.SEED, context),
+        )
+        depth_scale = self.parameterAsDouble(parameters, self.DEPTH_SCALE, context)
+        cluster_distance = self.parameterAsDouble(parameters, self.CLUSTER_DISTANCE, context)
+        min_views = self.parameterAsInt(parameters, self.MIN_VIEWS, context)
+        try:
+            options.validate()
+        except ValueError as exc:
+            raise QgsProcessingException(str(exc)) from exc
+
+        feedback.pushInfo("Reading detections…")
+        table = PointTable(source, context, feedback, (i_bearing, i_depth, i_camera), (0.0, 10.0))
+        if table.cancelled:
+            return {}
+        bearing = table.numbers(i_bearing)
+        depth = table.numbers(i_depth) * depth_scale
+        usable = np.isfinite(bearing)
+        skipped_bearing = int((~usable).sum())
+        if skipped_bearing:
+            feedback.reportError(
+                f"Skipped {skipped_bearing} detection(s) whose bearing is NULL or not a number.")
+        if table.skipped_geometry:
+            feedback.reportError(
+                f"Skipped {table.skipped_geometry} detection(s) without a single point geometry.")
+        if i_camera >= 0:
+            values = table.values(i_camera)
+            missing = np.array([v is None or (hasattr(v, "isNull") and v.isNull()) for v in values], bool)
+            if missing.any():
+                feedback.reportError(
+                    f"Skipped {int(missing.sum())} detection(s) whose camera id is NULL.")
+                usable &= ~missing
+            keys = np.array([str(v) for v in values], dtype=object)
+        else:
+            keys = np.column_stack([table.x, table.y])
+        sel = np.flatnonzero(usable)
+        fid = table.fid[sel]
+        n_used = len(sel)
+        skipped = table.skipped_geometry + len(table) - n_used
+
+        result = None
+        if n_used:
+            result = run_core(
+                feedback, triangulate, table.lon[sel], table.lat[sel], bearing[sel], depth[sel],
+                keys[sel], options, cluster_distance, min_views, progress_bridge(feedback, 10.0, 80.0))
+            if result is None:
+                return {}
+            feedback.pushInfo(f"{n_used} detection(s) from {result.rays.n_cameras} camera(s).")
+        else:
+            feedback.reportError("There are no usable detections: the outputs are empty.")
+
+        node_fields = QgsFields()
+        for name, kind in (("node_id", QVariant.LongLong), ("ray_a", QVariant.LongLong),
+                           ("ray_b", QVariant.LongLong), ("dist_a", QVariant.Double),
+                           ("dist_b", QVariant.Double), ("label", QVariant.Int),
+                           ("cluster_id", QVariant.LongLong)):
+            node_fields.append(QgsField(name, kind))
+        asset_fields = QgsFields()
+        for name, kind in (("asset_id", QVariant.LongLong), ("n_views", QVariant.Int),
+                           ("n_sites", QVariant.Int), ("spread_m", QVariant.Double)):
+            asset_fields.append(QgsField(name, kind))
+        crs = source.sourceCrs()
+        nodes_sink, nodes_id = self.parameterAsSink(
+            parameters, self.NODES, context, node_fields, QgsWkbTypes.Point, crs)
+        if nodes_sink is None:
+            raise QgsProcessingException(self.invalidSinkError(parameters, self.NODES))
+        assets_sink, assets_id = self.parameterAsSink(
+            parameters, self.ASSETS, context, asset_fields, QgsWkbTypes.Point, crs)
+        if assets_sink is None:
+            raise QgsProcessingException(self.invalidSinkError(parameters, self.ASSETS))
+
+        counts = {"DETECTIONS": n_used, "SKIPPED": skipped, "NODE_COUNT": 0,
+                  "POSITIVE_NODES": 0, "ASSET_COUNT": 0}
+        if result is not None:
+            back = from_wgs84(crs, context)
+            nodes = result.nodes
+            feedback.pushInfo(f"{len(nodes)} admissible node(s), {int(result.labels.sum())} positive, "
+                              f"{len(result.objects)} asset(s); energy {result.energy_history[0]:.2f} → "
+                              f"{result.energy_history[-1]:.2f}.")
+            nx, ny = transform_arrays(back, *result.nodes_lonlat())
+            cluster = [None if c < 0 else c + 1 for c in result.node_object.tolist()]
+            rows = zip(range(1, len(nodes) + 1), fid[nodes.ray_a].tolist(), fid[nodes.ray_b].tolist(),
+                       nodes.dist_a.tolist(), nodes.dist_b.tolist(), result.labels.tolist(), cluster)
+            if not write_points(nodes_sink, node_fields, nx, ny, rows, feedback, (80.0, 98.0)):
+                return {}
+            objects = result.objects
+            ax, ay = transform_arrays(back, *result.objects_lonlat())
+            rows = zip(range(1, len(objects) + 1), objects.n_views.tolist(),
+                       objects.n_sites.tolist(), objects.spread_m.tolist())
+            if not write_points(assets_sink, asset_fields, ax, ay, rows, feedback, (98.0, 100.0)):
+                return {}
+            counts.update(NODE_COUNT=len(nodes), POSITIVE_NODES=int(result.labels.sum()),
+                          ASSET_COUNT=len(objects))
+        feedback.setProgress(100)
+        return {self.NODES: nodes_id, self.ASSETS: assets_id, **counts}

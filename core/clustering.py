@@ -1,0 +1,99 @@
+"""Positive MRF nodes → sites → objects (method step 4, last part).
+
+Each ray with active intersections yields one site, the mean of those intersections. Sites
+are merged by single-linkage clustering cut at a distance, which is exactly the connected
+components of the graph "closer than the cut": a k-d tree finds those edges without the
+n × n distance matrix of a dendrogram.
+"""
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
+
+from .mrf import Nodes
+
+
+@dataclass
+class Sites:
+    ray: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    camera: np.ndarray
+
+    def __len__(self):
+        return len(self.ray)
+
+
+@dataclass
+class Objects:
+    """Clusters kept as objects, and for each site the object it belongs to (−1: none)."""
+
+    x: np.ndarray
+    y: np.ndarray
+    n_views: np.ndarray
+    n_sites: np.ndarray
+    spread_m: np.ndarray
+    site_object: np.ndarray
+
+    def __len__(self):
+        return len(self.x)
+
+
+def ray_sites(nodes: Nodes, labels, camera):
+    """One site per ray with active nodes: the mean of its active intersections."""
+    on = np.asarray(labels, bool)
+    ray = np.concatenate([nodes.ray_a[on], nodes.ray_b[on]])
+    x = np.concatenate([nodes.x[on], nodes.x[on]])
+    y = np.concatenate([nodes.y[on], nodes.y[on]])
+    rays, inverse, counts = np.unique(ray, return_inverse=True, return_counts=True)
+    sx = np.bincount(inverse, weights=x, minlength=len(rays)) / np.maximum(counts, 1)
+    sy = np.bincount(inverse, weights=y, minlength=len(rays)) / np.maximum(counts, 1)
+    return Sites(ray=rays.astype(np.int64), x=sx, y=sy, camera=np.asarray(camera)[rays])
+
+
+def single_linkage(x, y, cut):
+    """Cluster label per point: single linkage cut at `cut` metres."""
+    n = len(x)
+    if n == 0:
+        return np.empty(0, np.int64)
+    pairs = cKDTree(np.column_stack([x, y])).query_pairs(cut, output_type="ndarray")
+    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
+    _, label = connected_components(graph, directed=False)
+    return label.astype(np.int64)
+
+
+def cluster_sites(sites: Sites, cut=1.0, min_views=2) -> Objects:
+    """Objects at the mean of their clustered sites, kept when seen from ≥ min_views cameras.
+
+    spread_m is the RMS distance of a cluster's sites from its centre.
+    """
+    label = single_linkage(sites.x, sites.y, cut)
+    n = int(label.max()) + 1 if len(label) else 0
+    n_sites = np.bincount(label, minlength=n)
+    cx = np.bincount(label, weights=sites.x, minlength=n) / np.maximum(n_sites, 1)
+    cy = np.bincount(label, weights=sites.y, minlength=n) / np.maximum(n_sites, 1)
+    sq = (sites.x - cx[label]) ** 2 + (sites.y - cy[label]) ** 2
+    spread = np.sqrt(np.bincount(label, weights=sq, minlength=n) / np.maximum(n_sites, 1))
+    views = np.unique(np.column_stack([label, sites.camera]), axis=0) if len(label) else np.empty((0, 2), int)
+    n_views = np.bincount(views[:, 0], minlength=n) if len(views) else np.zeros(n, np.int64)
+    keep = n_views >= min_views
+    new_id = np.full(n, -1, np.int64)
+    new_id[keep] = np.arange(int(keep.sum()))
+    return Objects(
+        x=cx[keep], y=cy[keep], n_views=n_views[keep], n_sites=n_sites[keep],
+        spread_m=spread[keep], site_object=new_id[label] if len(label) else label,
+    )
+
+
+def node_objects(nodes: Nodes, labels, sites: Sites, objects: Objects, n_rays):
+    """Object index of each positive node (−1 for negative nodes or dropped clusters).
+
+    A node lies in the sites of both its rays; it takes ray a's object, or ray b's when ray
+    a's cluster was dropped.
+    """
+    ray_object = np.full(n_rays, -1, np.int64)
+    ray_object[sites.ray] = objects.site_object
+    obj = np.where(ray_object[nodes.ray_a] >= 0, ray_object[nodes.ray_a], ray_object[nodes.ray_b])
+    return np.where(np.asarray(labels, bool), obj, -1)

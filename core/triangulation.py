@@ -1,0 +1,69 @@
+"""Detections → objects: rays, MRF nodes, ICM, sites and clusters in one call.
+
+The Processing algorithm and the benchmark both run this, so what is measured is what
+users run.
+"""
+from dataclasses import dataclass, field
+from typing import Callable, List
+
+import numpy as np
+
+from .clustering import Objects, Sites, cluster_sites, node_objects, ray_sites
+from .geodesy import LocalFrame
+from .mrf import MRFOptions, Nodes, admissible_intersections, icm
+from .rays import Rays, camera_index, rays_from_detections
+
+#: Share of the progress bar for each stage (intersections, ICM, clustering).
+_STAGES = (0.3, 0.65, 0.05)
+
+
+@dataclass
+class TriangulationResult:
+    frame: LocalFrame
+    rays: Rays
+    nodes: Nodes
+    labels: np.ndarray
+    sites: Sites
+    objects: Objects
+    node_object: np.ndarray
+    energy_history: List[float] = field(default_factory=list)
+
+    def objects_lonlat(self):
+        return self.frame.to_lonlat(self.objects.x, self.objects.y)
+
+    def nodes_lonlat(self):
+        return self.frame.to_lonlat(self.nodes.x, self.nodes.y)
+
+
+def _stage(progress, lo, span):
+    if progress is None:
+        return None
+    return lambda f: progress(lo + span * f)
+
+
+def triangulate(lon, lat, bearing_deg, depth_m, camera_key, options: MRFOptions = None,
+                cluster_distance=1.0, min_views=2, progress: Callable = None) -> TriangulationResult:
+    """Geotag objects from detections given as camera lon/lat, bearing and depth in metres.
+
+    `camera_key` identifies the camera of each detection (ids, or an (n, 2) array of
+    coordinates). `progress(fraction)` may return False to cancel (raises mrf.Cancelled).
+    """
+    options = options or MRFOptions()
+    options.validate()
+    if cluster_distance <= 0:
+        raise ValueError("the cluster distance must be positive")
+    lon = np.asarray(lon, float)
+    lat = np.asarray(lat, float)
+    if lon.size == 0:
+        raise ValueError("there are no detections")
+    frame = LocalFrame.around(lon, lat)
+    camera = camera_index(camera_key)
+    rays = rays_from_detections(frame, lon, lat, bearing_deg, depth_m, camera)
+    nodes = admissible_intersections(rays, options, _stage(progress, 0.0, _STAGES[0]))
+    labels, history = icm(rays, nodes, options, progress=_stage(progress, _STAGES[0], _STAGES[1]))
+    sites = ray_sites(nodes, labels, rays.camera)
+    objects = cluster_sites(sites, cluster_distance, min_views)
+    node_object = node_objects(nodes, labels, sites, objects, len(rays))
+    if progress is not None:
+        progress(1.0)
+    return TriangulationResult(frame, rays, nodes, labels, sites, objects, node_object, history)

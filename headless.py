@@ -1,0 +1,72 @@
+"""Running the plugin's algorithms through the real `qgis_process`, with a private QGIS
+profile so that nothing is changed in the user's own: used by the demo and the tests.
+
+No qgis import: this drives the qgis_process binary as a user would.
+"""
+import json
+import os
+import shutil
+import subprocess
+from pathlib import Path
+
+PLUGIN = "street_asset_geotagger"
+REPO = Path(__file__).resolve().parent
+
+
+def find_qgis_process():
+    """qgis_process.bin first: Debian 12's qgis_process wrapper passes --noversioncheck,
+    which QGIS 3.22's qgis_process rejects."""
+    for name in ("qgis_process.bin", "qgis_process"):
+        path = shutil.which(name)
+        if path:
+            return path
+    raise FileNotFoundError("qgis_process was not found: install QGIS (apt-get install qgis)")
+
+
+class QgisProcess:
+    """qgis_process with a private profile in `workdir`, the plugin on QGIS_PLUGINPATH and
+    enabled."""
+
+    def __init__(self, workdir, executable=None):
+        self.executable = executable or find_qgis_process()
+        self.workdir = Path(workdir)
+        plugins = self.workdir / "plugins"
+        plugins.mkdir(parents=True, exist_ok=True)
+        link = plugins / PLUGIN
+        if not link.exists():
+            link.symlink_to(REPO, target_is_directory=True)
+        self.env = dict(os.environ)
+        self.env.update(
+            QT_QPA_PLATFORM="offscreen",
+            QGIS_CUSTOM_CONFIG_PATH=str(self.workdir / "config"),
+            QGIS_PLUGINPATH=str(plugins),
+            XDG_RUNTIME_DIR=str(self.workdir / "runtime"),
+        )
+        (self.workdir / "runtime").mkdir(mode=0o700, exist_ok=True)
+        self._call(["plugins", "enable", PLUGIN])
+
+    def _call(self, args, check=True):
+        proc = subprocess.run([self.executable, *args], env=self.env, capture_output=True,
+                              text=True, stdin=subprocess.DEVNULL)
+        if check and proc.returncode != 0:
+            raise RuntimeError(
+                f"qgis_process {' '.join(args)} failed ({proc.returncode}):\n{proc.stdout}\n{proc.stderr}")
+        return proc
+
+    def run(self, algorithm, check=True, **parameters):
+        """Run an algorithm with --json; returns the parsed JSON (results, log, inputs)."""
+        args = ["--json", "run", algorithm, "--"]
+        args += [f"{key}={value}" for key, value in parameters.items()]
+        proc = self._call(args, check=check)
+        if proc.returncode != 0:
+            return {"returncode": proc.returncode, "stdout": proc.stdout, "stderr": proc.stderr}
+        out = proc.stdout
+        return json.loads(out[out.index("{"):])
+
+    def list_algorithms(self):
+        return self._call(["list"]).stdout
+
+
+def gpkg_layer(path, table):
+    """A Processing destination that writes `table` into the GeoPackage at `path`."""
+    return f"ogr:dbname='{path}' table=\"{table}\" (geom)"

@@ -1,0 +1,35 @@
+"""The Processing provider `geotagger`: algorithm ids `geotagger:<name>` are a public
+interface and stay stable."""
+import os
+
+from qgis.core import QgsProcessingProvider
+from qgis.PyQt.QtGui import QIcon
+
+from .algorithms.evaluate import EvaluateAlgorithm
+from .algorithms.simulatedetections import SimulateDetectionsAlgorithm
+from .algorithms.triangulate import TriangulateAlgorithm
+
+ICON = os.path.join(os.path.dirname(__file__), "resources", "icons", "geotagger.svg")
+
+
+class GeotaggerProvider(QgsProcessingProvider):
+    ALGORITHMS = (TriangulateAlgorithm, EvaluateAlgorithm, SimulateDetectionsAlgorithm)
+
+    def id(self):
+        return "geotagger"
+
+    def name(self):
+        return "Street Asset Geotagger"
+
+    def longName(self):  # noqa: N802
+        return "Street Asset Geotagger: objects from street-view detections"
+
+    def icon(self):
+        return QIcon(ICON)
+
+    def svgIconPath(self):  # noqa: N802
+        return ICON
+
+    def loadAlgorithms(self):  # noqa: N802
+        for cls in self.ALGORITHMS:
+            self.addAlgorithm(cls())

@@ -1,0 +1,49 @@
+"""Test set-up: the plugin importable as `street_asset_geotagger`, and one real QGIS
+application (offscreen) for the whole session with the provider registered."""
+import os
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+PACKAGE = "street_asset_geotagger"
+#: A folder holding a link named like the plugin package, pointing at the repository.
+PLUGIN_PATH = REPO / ".build" / "plugins"
+TEST_DATA = REPO / "test" / "data"
+SAMPLE = REPO / "resources" / "sample"
+
+os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
+PLUGIN_PATH.mkdir(parents=True, exist_ok=True)
+_link = PLUGIN_PATH / PACKAGE
+if not _link.exists():
+    _link.symlink_to(REPO, target_is_directory=True)
+sys.path.insert(0, str(PLUGIN_PATH))
+sys.path.append("/usr/share/qgis/python/plugins")
+
+
+@pytest.fixture(scope="session")
+def qgis_app():
+    """A real QgsApplication with Processing and the geotagger provider."""
+    from qgis.core import QgsApplication
+
+    app = QgsApplication([], False)
+    app.initQgis()
+    from processing.core.Processing import Processing
+
+    Processing.initialize()
+    import street_asset_geotagger
+
+    plugin = street_asset_geotagger.classFactory(None)
+    plugin.initProcessing()
+    yield app
+    plugin.unload()
+
+
+@pytest.fixture
+def context(qgis_app):
+    from qgis.core import QgsProcessingContext, QgsProject
+
+    ctx = QgsProcessingContext()
+    ctx.setProject(QgsProject.instance())
+    return ctx
