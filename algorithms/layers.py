@@ -54,6 +54,10 @@ class PointTable:
     the requested attributes. Features without a usable point are counted, not kept."""
 
     def __init__(self, source, context, feedback, field_indices=(), progress_span=(0.0, 100.0)):
+        if QgsWkbTypes.geometryType(source.wkbType()) != QgsWkbTypes.PointGeometry:
+            raise QgsProcessingException(
+                f"'{source.sourceName()}' is not a point layer "
+                f"({QgsWkbTypes.displayString(source.wkbType())}).")
         crs = source.sourceCrs()
         if not crs.isValid():
             raise QgsProcessingException("The input layer has no valid CRS: set one first.")

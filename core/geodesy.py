@@ -87,12 +87,14 @@ class LocalFrame:
 
 
 def ellipsoidal_distance(lon1, lat1, lon2, lat2):
-    """Geodesic distance on WGS84 in metres (the exact form of the paper's Haversine error)."""
-    _, _, dist = WGS84_GEOD.inv(
-        np.asarray(lon1, float), np.asarray(lat1, float),
-        np.asarray(lon2, float), np.asarray(lat2, float),
-    )
-    return np.asarray(dist, float)
+    """Geodesic distance on WGS84 in metres (the exact form of the paper's Haversine error).
+
+    Arguments broadcast against each other like numpy arrays.
+    """
+    args = np.broadcast_arrays(*(np.asarray(v, float) for v in (lon1, lat1, lon2, lat2)))
+    shape = args[0].shape
+    _, _, dist = WGS84_GEOD.inv(*(np.ascontiguousarray(a).ravel() for a in args))
+    return np.asarray(dist, float).reshape(shape)
 
 
 def haversine_distance(lon1, lat1, lon2, lat2, radius=6371008.8):

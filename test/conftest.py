@@ -23,8 +23,9 @@ sys.path.append("/usr/share/qgis/python/plugins")
 
 
 @pytest.fixture(scope="session")
-def qgis_app():
-    """A real QgsApplication with Processing and the geotagger provider."""
+def qgis_plugin():
+    """A real QgsApplication with Processing, and the plugin loaded as qgis_process loads it
+    (iface None); yields the plugin object."""
     from qgis.core import QgsApplication
 
     app = QgsApplication([], False)
@@ -36,8 +37,16 @@ def qgis_app():
 
     plugin = street_asset_geotagger.classFactory(None)
     plugin.initProcessing()
-    yield app
+    yield plugin
     plugin.unload()
+    del app
+
+
+@pytest.fixture
+def qgis_app(qgis_plugin):
+    from qgis.core import QgsApplication
+
+    return QgsApplication.instance()
 
 
 @pytest.fixture

@@ -1,0 +1,99 @@
+"""The plugin as QGIS sees it: metadata, provider, algorithms, optional dependencies."""
+import configparser
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from conftest import PLUGIN_PATH, REPO
+
+ALGORITHMS = {"geotagger:triangulate", "geotagger:evaluate", "geotagger:simulatedetections"}
+
+
+def test_metadata_is_complete():
+    meta = configparser.ConfigParser()
+    meta.read(REPO / "metadata.txt")
+    general = meta["general"]
+    assert general["name"] == "Street Asset Geotagger"
+    assert general["qgisMinimumVersion"] == "3.22"
+    assert general["hasProcessingProvider"] == "yes"
+    for key in ("description", "about", "version", "author", "email", "repository"):
+        assert general[key].strip()
+    icon = REPO / general["icon"]
+    assert icon.suffix == ".svg" and "<svg" in icon.read_text()
+
+
+def test_provider_and_algorithms_are_registered(qgis_app):
+    from qgis.core import QgsApplication
+
+    registry = QgsApplication.processingRegistry()
+    provider = registry.providerById("geotagger")
+    assert provider is not None and provider.name() == "Street Asset Geotagger"
+    ids = {alg.id() for alg in provider.algorithms()}
+    assert ALGORITHMS <= ids
+    for alg_id in ids:
+        alg = registry.algorithmById(alg_id)
+        assert len(alg.shortHelpString()) > 200, alg_id
+        assert alg.displayName() and alg.group()
+        assert not alg.icon().isNull()
+
+
+def test_unload_removes_the_provider_and_init_restores_it(qgis_plugin):
+    from qgis.core import QgsApplication
+
+    registry = QgsApplication.processingRegistry()
+    assert registry.providerById("geotagger") is not None
+    qgis_plugin.unload()
+    assert registry.providerById("geotagger") is None
+    assert registry.algorithmById("geotagger:triangulate") is None
+    qgis_plugin.initGui()  # desktop path: initGui registers the provider too
+    assert registry.algorithmById("geotagger:triangulate") is not None
+
+
+def _python(code):
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          env={"PYTHONPATH": str(PLUGIN_PATH), "QT_QPA_PLATFORM": "offscreen",
+                               "PATH": "/usr/bin:/bin"})
+
+
+def test_core_imports_without_qgis():
+    proc = _python(
+        "import sys, street_asset_geotagger.core.triangulation, street_asset_geotagger.core.metrics,"
+        " street_asset_geotagger.core.synthetic\n"
+        "bad = [m for m in sys.modules if m.split('.')[0] in ('qgis', 'PyQt5')]\n"
+        "assert not bad, bad\nprint('ok')")
+    assert proc.returncode == 0 and "ok" in proc.stdout, proc.stderr
+
+
+def test_plugin_loads_without_optional_dependencies_and_says_how_to_install():
+    proc = _python(
+        "import sys\n"
+        "sys.modules['pycolmap'] = None; sys.modules['cv2'] = None  # make both unimportable\n"
+        "sys.path.append('/usr/share/qgis/python/plugins')\n"
+        "from qgis.core import QgsApplication\n"
+        "app = QgsApplication([], False); app.initQgis()\n"
+        "import street_asset_geotagger as sag\n"
+        "p = sag.classFactory(None); p.initProcessing()\n"
+        "assert QgsApplication.processingRegistry().providerById('geotagger')\n"
+        "from street_asset_geotagger.dependencies import require, MissingDependency\n"
+        "try:\n    require('pycolmap')\nexcept MissingDependency as e:\n    print('MSG', e)\n")
+    assert proc.returncode == 0, proc.stderr
+    assert "MSG The Python package 'pycolmap' is needed" in proc.stdout
+    assert "pip install --no-deps" in proc.stdout and "pycolmap==4.2.1" in proc.stdout
+
+
+def test_pinned_requirements_are_importable_beside_debian_numpy(qgis_app):
+    """`make deps` put pycolmap and cv2 in the plugin's folder; numpy stays Debian's."""
+    import numpy
+
+    from street_asset_geotagger.dependencies import require
+
+    pycolmap = require("pycolmap")
+    cv2 = require("cv2")
+    pinned = dict(line.split("==") for line in (REPO / "requirements.txt").read_text().split()
+                  if "==" in line)
+    assert pycolmap.__version__ == pinned["pycolmap"]
+    assert cv2.__version__ == pinned["opencv-python-headless"].rsplit(".", 1)[0]
+    assert numpy.__version__.startswith("1.")
+    assert Path(numpy.__file__).is_relative_to("/usr/lib/python3")

@@ -1,0 +1,45 @@
+"""The real qgis_process binary, as batch users run it."""
+import pytest
+
+from street_asset_geotagger.headless import QgisProcess, gpkg_layer
+
+from conftest import SAMPLE
+
+
+@pytest.fixture(scope="module")
+def qgis_process(tmp_path_factory):
+    return QgisProcess(tmp_path_factory.mktemp("qgis_process"))
+
+
+def test_algorithms_listed_with_help(qgis_process):
+    listing = qgis_process.list_algorithms()
+    for alg in ("geotagger:triangulate", "geotagger:evaluate", "geotagger:simulatedetections"):
+        assert alg in listing
+    helptext = qgis_process._call(["help", "geotagger:triangulate"]).stdout
+    assert "MAX_DISTANCE" in helptext and "degrees clockwise from true north" in helptext
+
+
+def test_chain_with_json_results(qgis_process, tmp_path):
+    gpkg = tmp_path / "run.gpkg"
+    lights = SAMPLE / "dublin_tl" / "traffic_lights_2015.geojson"
+    cameras = SAMPLE / "dublin_tl" / "panoramas_2015.geojson"
+    sim = qgis_process.run("geotagger:simulatedetections", OBJECTS=lights, CAMERAS=cameras,
+                           SEED=2, OUTPUT=gpkg_layer(gpkg, "detections"))
+    assert sim["results"]["DETECTIONS"] > 1500
+    tri = qgis_process.run("geotagger:triangulate", INPUT=f"{gpkg}|layername=detections",
+                           NODES=gpkg_layer(gpkg, "nodes"), ASSETS=gpkg_layer(gpkg, "assets"))
+    res = tri["results"]
+    assert res["DETECTIONS"] == sim["results"]["DETECTIONS"] and res["SKIPPED"] == 0
+    assert res["ASSET_COUNT"] > 150 and res["POSITIVE_NODES"] > 0
+    assert res["ASSETS"].endswith("layername=assets")
+    ev = qgis_process.run("geotagger:evaluate", PREDICTED=res["ASSETS"], GROUND_TRUTH=lights,
+                          METRICS=gpkg_layer(gpkg, "metrics"))["results"]
+    assert ev["N_ACTUAL"] == 192 and ev["RECALL"] > 0.95 and ev["MEAN_ERROR_M"] < 1.0
+
+
+def test_bad_input_fails_with_a_message(qgis_process, tmp_path):
+    lights = SAMPLE / "dublin_tl" / "traffic_lights_2015.geojson"
+    out = qgis_process.run("geotagger:triangulate", check=False, INPUT=lights,
+                           NODES=tmp_path / "n.gpkg", ASSETS=tmp_path / "a.gpkg")
+    assert out["returncode"] != 0
+    assert "no bearing field 'bearing'" in out["stdout"] + out["stderr"]
