@@ -196,26 +196,33 @@ def icm(rays: Rays, nodes: Nodes, options: MRFOptions, labels=None, progress: Ca
     degree = np.diff(ptr)
     rays_with_nodes = np.flatnonzero(degree)
     alpha, beta, unexplained = options.depth_weight, options.multiview_weight, options.unexplained_cost
-    depth = [None if d != d else d for d in rays.depth.tolist()]
 
-    def cost(dists, dep):
-        if not dists:
-            return unexplained
-        spread = beta * (max(dists) - min(dists)) if len(dists) > 1 else 0.0
-        if dep is None:
-            return spread
-        return spread + alpha * sum(abs(t - dep) for t in dists)
-
-    # per-ray active distances and cost, kept in plain Python lists for the hot loop
-    active = [[] for _ in range(n_rays)]
+    # Per-ray state in plain Python lists for the hot loop: the active distances, the sum of
+    # their depth deviations (0 for a ray without depth) and the ray's cost.
     ra_l, rb_l = nodes.ray_a.tolist(), nodes.ray_b.tolist()
     da_l, db_l = nodes.dist_a.tolist(), nodes.dist_b.tolist()
+    dev_a = np.abs(nodes.dist_a - rays.depth[nodes.ray_a])
+    dev_b = np.abs(nodes.dist_b - rays.depth[nodes.ray_b])
+    va_l = np.where(np.isnan(dev_a), 0.0, dev_a).tolist()
+    vb_l = np.where(np.isnan(dev_b), 0.0, dev_b).tolist()
     lab = labels.tolist()
+    active = [[] for _ in range(n_rays)]
+    dev = [0.0] * n_rays
     for k in np.flatnonzero(labels).tolist():
         active[ra_l[k]].append(da_l[k])
         active[rb_l[k]].append(db_l[k])
-    ray_cost = [cost(active[r], depth[r]) for r in range(n_rays)]
+        dev[ra_l[k]] += va_l[k]
+        dev[rb_l[k]] += vb_l[k]
+    ray_cost = ray_costs(rays, nodes, labels, options).tolist()
     ptr_l, inc_l, deg_l = ptr.tolist(), incident.tolist(), degree.tolist()
+
+    def cost(dists, deviation):
+        n = len(dists)
+        if n == 0:
+            return unexplained
+        if n == 1:
+            return alpha * deviation
+        return alpha * deviation + beta * (max(dists) - min(dists))
 
     rng = np.random.default_rng(options.seed)
     steps_total = options.icm_iterations * len(rays_with_nodes)
@@ -230,13 +237,18 @@ def icm(rays: Rays, nodes: Nodes, options: MRFOptions, labels=None, progress: Ca
             if lab[k]:
                 act_a.remove(da_l[k])
                 act_b.remove(db_l[k])
+                dev_new_a = dev[a] - va_l[k] if act_a else 0.0
+                dev_new_b = dev[b] - vb_l[k] if act_b else 0.0
             else:
                 act_a.append(da_l[k])
                 act_b.append(db_l[k])
-            new_a, new_b = cost(act_a, depth[a]), cost(act_b, depth[b])
+                dev_new_a = dev[a] + va_l[k]
+                dev_new_b = dev[b] + vb_l[k]
+            new_a, new_b = cost(act_a, dev_new_a), cost(act_b, dev_new_b)
             if new_a + new_b <= ray_cost[a] + ray_cost[b]:
                 lab[k] ^= 1
                 ray_cost[a], ray_cost[b] = new_a, new_b
+                dev[a], dev[b] = dev_new_a, dev_new_b
             elif lab[k]:  # undo the tentative removal
                 act_a.append(da_l[k])
                 act_b.append(db_l[k])

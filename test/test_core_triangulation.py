@@ -1,0 +1,114 @@
+"""triangulate() end to end on simulated detections along a straight street."""
+import numpy as np
+import pytest
+
+from street_asset_geotagger.core import mrf, synthetic, triangulation
+from street_asset_geotagger.core.geodesy import LocalFrame
+from street_asset_geotagger.core.mrf import MRFOptions
+
+#: Objects beside a 100 m street along x (local metres), cameras every 5 m on its axis.
+OBJECTS = np.array([(10.0, 6.0), (35.0, -5.0), (60.0, 7.0), (85.0, -6.0)]) - (50.0, 0.0)
+CAMERAS = np.column_stack([np.arange(0.0, 101.0, 5.0) - 50.0, np.zeros(21)])
+
+SIM = dict(bearing_sd_deg=0.3, depth_sd_fraction=0.05, miss_rate=0.0, false_per_camera=0.0)
+
+
+def _scene(lon0, lat0, seed=1, **sim):
+    """Detections of the street built in the local frame centred on (lon0, lat0)."""
+    frame = LocalFrame(lon0, lat0)
+    clon, clat = frame.to_lonlat(CAMERAS[:, 0], CAMERAS[:, 1])
+    olon, olat = frame.to_lonlat(OBJECTS[:, 0], OBJECTS[:, 1])
+    options = synthetic.SimulationOptions(seed=seed, **{**SIM, **sim})
+    return frame, synthetic.simulate_detections(clon, clat, olon, olat, options)
+
+
+def _objects_in(frame, result):
+    """Found objects in the scene's own frame, sorted along the street."""
+    lon, lat = result.objects_lonlat()
+    x, y = frame.to_local(lon, lat)
+    xy = np.column_stack([x, y])
+    return xy[np.argsort(xy[:, 0])]
+
+
+def _run(det, **kwargs):
+    return triangulation.triangulate(det.lon, det.lat, det.bearing, det.depth, det.camera, **kwargs)
+
+
+def test_all_objects_found_within_a_metre():
+    frame, det = _scene(-6.26, 53.35)
+    assert len(det) > 20 and np.all(det.object >= 0)
+    result = _run(det)
+    found = _objects_in(frame, result)
+    assert len(found) == len(OBJECTS)
+    err = np.hypot(*(found - OBJECTS).T)
+    assert err.max() < 1.0
+    assert np.all(result.objects.n_views >= 2)
+    # the result holds together: one label per node, energy never rising, nodes positive
+    # only where they belong to an object or a dropped cluster
+    assert len(result.labels) == len(result.nodes) == len(result.node_object)
+    assert all(b <= a + 1e-9 for a, b in zip(result.energy_history, result.energy_history[1:]))
+    assert np.all(result.node_object[result.labels == 0] == -1)
+    assert set(result.node_object.tolist()) <= set(range(len(found))) | {-1}
+
+
+def test_all_objects_found_with_noisier_detections():
+    frame, det = _scene(13.4, 52.5, seed=4, bearing_sd_deg=0.5, depth_sd_fraction=0.1,
+                        miss_rate=0.1, false_per_camera=0.05)
+    found = _objects_in(frame, _run(det))
+    for ox, oy in OBJECTS:
+        assert np.min(np.hypot(found[:, 0] - ox, found[:, 1] - oy)) < 1.0
+
+
+def test_deterministic_for_a_seed():
+    _, det = _scene(13.4, 52.5, seed=2)
+    a = _run(det, options=MRFOptions(seed=3))
+    b = _run(det, options=MRFOptions(seed=3))
+    np.testing.assert_array_equal(a.labels, b.labels)
+    np.testing.assert_array_equal(a.objects.x, b.objects.x)
+    np.testing.assert_array_equal(a.objects.y, b.objects.y)
+    assert a.energy_history == b.energy_history
+
+
+def test_camera_key_as_coordinates():
+    _, det = _scene(13.4, 52.5)
+    by_id = _run(det)
+    by_xy = triangulation.triangulate(det.lon, det.lat, det.bearing, det.depth,
+                                      np.column_stack([det.lon, det.lat]))
+    np.testing.assert_array_equal(by_id.rays.camera, by_xy.rays.camera)
+    np.testing.assert_allclose(np.sort(by_xy.objects.x), np.sort(by_id.objects.x))
+
+
+@pytest.mark.parametrize("lon0, lat0", [(179.9995, 10.0), (179.99995, 10.0), (-179.9998, -30.0), (20.0, 70.0)])
+def test_invariant_under_moving_the_scene(lon0, lat0):
+    """The same local scene near the antimeridian (crossing it) or at lat 70 gives the
+    same objects, to the centimetre, in the scene's own frame."""
+    ref_frame, ref_det = _scene(-6.26, 53.35)
+    ref = _objects_in(ref_frame, _run(ref_det))
+    frame, det = _scene(lon0, lat0)
+    assert len(det) == len(ref_det)
+    np.testing.assert_array_equal(det.object, ref_det.object)
+    if abs(lon0) > 179.9997:
+        assert det.lon.min() < 0 < det.lon.max()  # the street does cross the antimeridian
+    found = _objects_in(frame, _run(det))
+    assert found.shape == ref.shape
+    assert np.max(np.hypot(*(found - ref).T)) < 0.01
+
+
+def test_errors():
+    with pytest.raises(ValueError):
+        triangulation.triangulate([], [], [], [], [])
+    _, det = _scene(13.4, 52.5)
+    with pytest.raises(ValueError):
+        _run(det, cluster_distance=0.0)
+    with pytest.raises(ValueError):
+        _run(det, options=MRFOptions(depth_weight=0.7, multiview_weight=0.7))
+
+
+def test_progress_and_cancel():
+    _, det = _scene(13.4, 52.5)
+    seen = []
+    _run(det, progress=lambda f: seen.append(f))
+    assert seen and seen == sorted(seen) and seen[-1] == pytest.approx(1.0)
+    assert all(0.0 <= f <= 1.0 for f in seen)
+    with pytest.raises(mrf.Cancelled):
+        _run(det, progress=lambda f: False)
