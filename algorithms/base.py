@@ -5,6 +5,7 @@ from qgis.PyQt.QtCore import QCoreApplication
 from qgis.PyQt.QtGui import QIcon
 
 from ..core.mrf import Cancelled
+from .layers import PointTable
 
 
 class GeotaggerAlgorithm(QgsProcessingAlgorithm):
@@ -40,6 +41,25 @@ class GeotaggerAlgorithm(QgsProcessingAlgorithm):
 
     def tr(self, text):
         return QCoreApplication.translate(type(self).__name__, text)
+
+    def source_or_raise(self, parameters, name, context):
+        source = self.parameterAsSource(parameters, name, context)
+        if source is None:
+            raise QgsProcessingException(self.invalidSourceError(parameters, name))
+        return source
+
+    def read_points(self, parameters, names, context, feedback):
+        """PointTables of the point-layer parameters `names`, or None when cancelled."""
+        tables = []
+        for name in names:
+            table = PointTable(self.source_or_raise(parameters, name, context), context, feedback)
+            if table.cancelled:
+                return None
+            if table.skipped_geometry:
+                feedback.reportError(
+                    f"{name}: skipped {table.skipped_geometry} feature(s) without a single point.")
+            tables.append(table)
+        return tables
 
 
 def progress_bridge(feedback, lo=0.0, hi=100.0):

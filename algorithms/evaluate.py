@@ -2,8 +2,6 @@
 from qgis.core import (
     QgsFeature,
     QgsFeatureSink,
-    QgsField,
-    QgsFields,
     QgsGeometry,
     QgsPointXY,
     QgsProcessing,
@@ -18,7 +16,7 @@ from qgis.PyQt.QtCore import QVariant
 
 from ..core.metrics import evaluate
 from .base import GeotaggerAlgorithm, run_core
-from .layers import PointTable, from_wgs84, null_if_nan, transform_arrays
+from .layers import from_wgs84, make_fields, null_if_nan, transform_arrays
 
 HELP = """Compares geotagged objects with ground truth, as in the paper's Table 1.
 
@@ -64,25 +62,15 @@ class EvaluateAlgorithm(GeotaggerAlgorithm):
             self.addOutput(QgsProcessingOutputNumber(name.upper(), name))
 
     def processAlgorithm(self, parameters, context, feedback):  # noqa: N802
-        tables = []
-        for name in (self.PREDICTED, self.GROUND_TRUTH):
-            source = self.parameterAsSource(parameters, name, context)
-            if source is None:
-                raise QgsProcessingException(self.invalidSourceError(parameters, name))
-            table = PointTable(source, context, feedback)
-            if table.cancelled:
-                return {}
-            if table.skipped_geometry:
-                feedback.reportError(f"{name}: skipped {table.skipped_geometry} feature(s) without a point.")
-            tables.append(table)
+        tables = self.read_points(parameters, (self.PREDICTED, self.GROUND_TRUTH), context, feedback)
+        if tables is None:
+            return {}
         pred, truth = tables
         threshold = self.parameterAsDouble(parameters, self.THRESHOLD, context)
         result = run_core(feedback, evaluate, pred.lon, pred.lat, truth.lon, truth.lat, threshold)
         metrics = {k: null_if_nan(v) for k, v in result.metrics().items()}
 
-        fields = QgsFields()
-        for name, kind in METRIC_FIELDS:
-            fields.append(QgsField(name, kind))
+        fields = make_fields(METRIC_FIELDS)
         sink, metrics_id = self.parameterAsSink(
             parameters, self.METRICS, context, fields, QgsWkbTypes.NoGeometry)
         if sink is None:
@@ -92,10 +80,8 @@ class EvaluateAlgorithm(GeotaggerAlgorithm):
         sink.addFeature(row, QgsFeatureSink.FastInsert)
 
         outputs = {self.METRICS: metrics_id}
-        match_fields = QgsFields()
-        for name, kind in (("pred_fid", QVariant.LongLong), ("truth_fid", QVariant.LongLong),
-                           ("error_m", QVariant.Double)):
-            match_fields.append(QgsField(name, kind))
+        match_fields = make_fields((("pred_fid", QVariant.LongLong), ("truth_fid", QVariant.LongLong),
+                                    ("error_m", QVariant.Double)))
         matches, matches_id = self.parameterAsSink(
             parameters, self.MATCHES, context, match_fields, QgsWkbTypes.LineString, pred.crs)
         if matches is not None:

@@ -9,6 +9,8 @@ from qgis.core import (
     QgsFeature,
     QgsFeatureRequest,
     QgsFeatureSink,
+    QgsField,
+    QgsFields,
     QgsGeometry,
     QgsPointXY,
     QgsProcessingException,
@@ -18,6 +20,14 @@ from qgis.core import (
 WGS84 = QgsCoordinateReferenceSystem("EPSG:4326")
 #: Features handled between two cancel checks.
 CHECK_EVERY = 1000
+
+
+def make_fields(spec):
+    """QgsFields from (name, QVariant type) pairs: the schema of an output, in one place."""
+    fields = QgsFields()
+    for name, kind in spec:
+        fields.append(QgsField(name, kind))
+    return fields
 
 
 def to_float(value):

@@ -2,8 +2,6 @@
 cameras, to plan surveys and to test the method on real geometry."""
 import numpy as np
 from qgis.core import (
-    QgsField,
-    QgsFields,
     QgsProcessing,
     QgsProcessingException,
     QgsProcessingOutputNumber,
@@ -16,7 +14,7 @@ from qgis.PyQt.QtCore import QVariant
 
 from ..core.synthetic import SimulationOptions, simulate_detections
 from .base import GeotaggerAlgorithm, run_core
-from .layers import PointTable, from_wgs84, transform_arrays, write_points
+from .layers import from_wgs84, make_fields, transform_arrays, write_points
 
 HELP = """Simulates what a detector and a depth network would report for known objects seen from known cameras, with a seed.
 
@@ -61,15 +59,9 @@ class SimulateDetectionsAlgorithm(GeotaggerAlgorithm):
         self.addOutput(QgsProcessingOutputNumber("DETECTIONS", self.tr("Detections")))
 
     def processAlgorithm(self, parameters, context, feedback):  # noqa: N802
-        tables = []
-        for name in (self.OBJECTS, self.CAMERAS):
-            source = self.parameterAsSource(parameters, name, context)
-            if source is None:
-                raise QgsProcessingException(self.invalidSourceError(parameters, name))
-            table = PointTable(source, context, feedback)
-            if table.cancelled:
-                return {}
-            tables.append(table)
+        tables = self.read_points(parameters, (self.OBJECTS, self.CAMERAS), context, feedback)
+        if tables is None:
+            return {}
         objects, cameras = tables
         if len(cameras) == 0:
             raise QgsProcessingException("The camera layer has no point features.")
@@ -80,11 +72,9 @@ class SimulateDetectionsAlgorithm(GeotaggerAlgorithm):
         det = run_core(feedback, simulate_detections, cameras.lon, cameras.lat,
                        objects.lon, objects.lat, options)
 
-        fields = QgsFields()
-        for name, kind in (("camera_id", QVariant.LongLong), ("bearing", QVariant.Double),
-                           ("depth", QVariant.Double), ("object_id", QVariant.LongLong),
-                           ("true_distance_m", QVariant.Double)):
-            fields.append(QgsField(name, kind))
+        fields = make_fields((("camera_id", QVariant.LongLong), ("bearing", QVariant.Double),
+                              ("depth", QVariant.Double), ("object_id", QVariant.LongLong),
+                              ("true_distance_m", QVariant.Double)))
         sink, dest = self.parameterAsSink(
             parameters, self.OUTPUT, context, fields, QgsWkbTypes.Point, cameras.crs)
         if sink is None:

@@ -2,9 +2,6 @@
 assets."""
 import numpy as np
 from qgis.core import (
-    QgsFeatureSink,
-    QgsField,
-    QgsFields,
     QgsProcessing,
     QgsProcessingException,
     QgsProcessingOutputNumber,
@@ -19,7 +16,14 @@ from qgis.PyQt.QtCore import QVariant
 from ..core.mrf import MRFOptions
 from ..core.triangulation import triangulate
 from .base import GeotaggerAlgorithm, progress_bridge, run_core
-from .layers import PointTable, from_wgs84, resolve_field, transform_arrays, write_points
+from .layers import PointTable, from_wgs84, make_fields, resolve_field, transform_arrays, write_points
+
+NODE_FIELDS = (("node_id", QVariant.LongLong), ("ray_a", QVariant.LongLong),
+               ("ray_b", QVariant.LongLong), ("dist_a", QVariant.Double),
+               ("dist_b", QVariant.Double), ("label", QVariant.Int),
+               ("cluster_id", QVariant.LongLong))
+ASSET_FIELDS = (("asset_id", QVariant.LongLong), ("n_views", QVariant.Int),
+                ("n_sites", QVariant.Int), ("spread_m", QVariant.Double))
 
 HELP = """Finds where objects stand from detections seen by several cameras.
 
@@ -116,9 +120,7 @@ class TriangulateAlgorithm(GeotaggerAlgorithm):
         return resolve_field(source, value, label, required, self.DEFAULT_FIELDS[name])
 
     def processAlgorithm(self, parameters, context, feedback):  # noqa: N802
-        source = self.parameterAsSource(parameters, self.INPUT, context)
-        if source is None:
-            raise QgsProcessingException(self.invalidSourceError(parameters, self.INPUT))
+        source = self.source_or_raise(parameters, self.INPUT, context)
         i_bearing = self._field(parameters, context, source, self.BEARING_FIELD, "bearing", True)
         i_depth = self._field(parameters, context, source, self.DEPTH_FIELD, "depth", False)
         i_camera = self._field(parameters, context, source, self.CAMERA_FIELD, "camera id", False)
@@ -181,16 +183,8 @@ class TriangulateAlgorithm(GeotaggerAlgorithm):
         else:
             feedback.reportError("There are no usable detections: the outputs are empty.")
 
-        node_fields = QgsFields()
-        for name, kind in (("node_id", QVariant.LongLong), ("ray_a", QVariant.LongLong),
-                           ("ray_b", QVariant.LongLong), ("dist_a", QVariant.Double),
-                           ("dist_b", QVariant.Double), ("label", QVariant.Int),
-                           ("cluster_id", QVariant.LongLong)):
-            node_fields.append(QgsField(name, kind))
-        asset_fields = QgsFields()
-        for name, kind in (("asset_id", QVariant.LongLong), ("n_views", QVariant.Int),
-                           ("n_sites", QVariant.Int), ("spread_m", QVariant.Double)):
-            asset_fields.append(QgsField(name, kind))
+        node_fields = make_fields(NODE_FIELDS)
+        asset_fields = make_fields(ASSET_FIELDS)
         crs = source.sourceCrs()
         nodes_sink, nodes_id = self.parameterAsSink(
             parameters, self.NODES, context, node_fields, QgsWkbTypes.Point, crs)
