@@ -144,14 +144,15 @@ def from_wgs84(crs, context):
     return QgsCoordinateTransform(WGS84, crs, context.transformContext())
 
 
-def write_points(sink, fields, x, y, rows, feedback, progress_span=(0.0, 100.0)):
-    """Write point features (coordinates already in the sink's CRS). False if cancelled."""
-    total = max(len(x), 1)
+def write_points(sink, fields, lon, lat, rows, transform, feedback, progress_span=(0.0, 100.0)):
+    """Write point features given in WGS84, transformed into the sink's CRS as they are
+    written (so cancel is checked throughout). Returns False if cancelled."""
+    total = max(len(lon), 1)
     lo, hi = progress_span
     batch = []
-    for i, (px, py, row) in enumerate(zip(x.tolist(), y.tolist(), rows)):
+    for i, (px, py, row) in enumerate(zip(lon.tolist(), lat.tolist(), rows)):
         f = QgsFeature(fields)
-        f.setGeometry(QgsGeometry.fromPointXY(QgsPointXY(px, py)))
+        f.setGeometry(QgsGeometry.fromPointXY(transform.transform(QgsPointXY(px, py))))
         f.setAttributes(list(row))
         batch.append(f)
         if len(batch) == CHECK_EVERY:

@@ -14,7 +14,7 @@ from qgis.PyQt.QtCore import QVariant
 
 from ..core.synthetic import SimulationOptions, simulate_detections
 from .base import GeotaggerAlgorithm, run_core
-from .layers import from_wgs84, make_fields, transform_arrays, write_points
+from .layers import from_wgs84, make_fields, write_points
 
 HELP = """Simulates what a detector and a depth network would report for known objects seen from known cameras, with a seed.
 
@@ -79,11 +79,11 @@ class SimulateDetectionsAlgorithm(GeotaggerAlgorithm):
             parameters, self.OUTPUT, context, fields, QgsWkbTypes.Point, cameras.crs)
         if sink is None:
             raise QgsProcessingException(self.invalidSinkError(parameters, self.OUTPUT))
-        x, y = transform_arrays(from_wgs84(cameras.crs, context), det.lon, det.lat)
         object_fid = np.where(det.object >= 0, objects.fid[np.maximum(det.object, 0)] if len(objects) else -1, -1)
         rows = zip(cameras.fid[det.camera].tolist(), det.bearing.tolist(), det.depth.tolist(),
                    [None if o < 0 else o for o in object_fid.tolist()], det.true_distance_m.tolist())
-        if not write_points(sink, fields, x, y, rows, feedback, (50.0, 100.0)):
+        if not write_points(sink, fields, det.lon, det.lat, rows, from_wgs84(cameras.crs, context),
+                            feedback, (50.0, 100.0)):
             return {}
         feedback.pushInfo(f"{len(det)} detection(s) from {len(cameras)} camera(s), "
                           f"{int((det.object < 0).sum())} of them false.")

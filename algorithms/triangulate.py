@@ -16,7 +16,7 @@ from qgis.PyQt.QtCore import QVariant
 from ..core.mrf import MRFOptions
 from ..core.triangulation import triangulate
 from .base import GeotaggerAlgorithm, progress_bridge, run_core
-from .layers import PointTable, from_wgs84, make_fields, resolve_field, transform_arrays, write_points
+from .layers import PointTable, from_wgs84, make_fields, resolve_field, write_points
 
 NODE_FIELDS = (("node_id", QVariant.LongLong), ("ray_a", QVariant.LongLong),
                ("ray_b", QVariant.LongLong), ("dist_a", QVariant.Double),
@@ -203,17 +203,17 @@ class TriangulateAlgorithm(GeotaggerAlgorithm):
             feedback.pushInfo(f"{len(nodes)} admissible node(s), {int(result.labels.sum())} positive, "
                               f"{len(result.objects)} asset(s); energy {result.energy_history[0]:.2f} → "
                               f"{result.energy_history[-1]:.2f}.")
-            nx, ny = transform_arrays(back, *result.nodes_lonlat())
             cluster = [None if c < 0 else c + 1 for c in result.node_object.tolist()]
             rows = zip(range(1, len(nodes) + 1), fid[nodes.ray_a].tolist(), fid[nodes.ray_b].tolist(),
                        nodes.dist_a.tolist(), nodes.dist_b.tolist(), result.labels.tolist(), cluster)
-            if not write_points(nodes_sink, node_fields, nx, ny, rows, feedback, (80.0, 98.0)):
+            if not write_points(nodes_sink, node_fields, *result.nodes_lonlat(), rows, back, feedback,
+                                (80.0, 98.0)):
                 return {}
             objects = result.objects
-            ax, ay = transform_arrays(back, *result.objects_lonlat())
             rows = zip(range(1, len(objects) + 1), objects.n_views.tolist(),
                        objects.n_sites.tolist(), objects.spread_m.tolist())
-            if not write_points(assets_sink, asset_fields, ax, ay, rows, feedback, (98.0, 100.0)):
+            if not write_points(assets_sink, asset_fields, *result.objects_lonlat(), rows, back, feedback,
+                                (98.0, 100.0)):
                 return {}
             counts.update(NODE_COUNT=len(nodes), POSITIVE_NODES=int(result.labels.sum()),
                           ASSET_COUNT=len(objects))
