@@ -10,6 +10,7 @@ from typing import Callable, Optional
 import numpy as np
 from scipy.spatial import cKDTree
 
+from .progress import report
 from .rays import Rays
 
 #: Ray pairs tested per vectorised chunk: bounds peak memory on city-scale inputs.
@@ -18,10 +19,6 @@ _PAIR_CHUNK = 1 << 20
 _ICM_REPORT_EVERY = 1 << 13
 #: Rays closer to parallel than this (|sin| of the angle between them) do not intersect.
 _MIN_SIN_ANGLE = 1e-9
-
-
-class Cancelled(Exception):
-    """Raised when a progress callback asks to stop."""
 
 
 @dataclass
@@ -72,11 +69,6 @@ class Nodes:
 
     def __len__(self):
         return len(self.ray_a)
-
-
-def _report(progress, fraction):
-    if progress is not None and progress(fraction) is False:
-        raise Cancelled()
 
 
 def candidate_camera_pairs(rays: Rays, options: MRFOptions):
@@ -138,7 +130,7 @@ def admissible_intersections(rays: Rays, options: MRFOptions, progress: Callable
         t_a, t_b = np.where(swap, t_b, t_a), np.where(swap, t_a, t_b)
         parts.append((ra, rb, t_a, t_b))
         done_pairs = stop
-        _report(progress, float(cum[stop - 1]) / total)
+        report(progress, float(cum[stop - 1]) / total)
     if parts:
         ra, rb, t_a, t_b = (np.concatenate(p) for p in zip(*parts))
     else:
@@ -257,7 +249,7 @@ def icm(rays: Rays, nodes: Nodes, options: MRFOptions, labels=None, progress: Ca
                 act_b.pop()
             step += 1
             if step % _ICM_REPORT_EVERY == 0:
-                _report(progress, step / steps_total)
+                report(progress, step / steps_total)
         history.append(float(sum(ray_cost)))
-    _report(progress, 1.0)
+    report(progress, 1.0)
     return np.asarray(lab, np.uint8), history

@@ -46,7 +46,7 @@ def triangulate(lon, lat, bearing_deg, depth_m, camera_key, options: MRFOptions 
     """Geotag objects from detections given as camera lon/lat, bearing and depth in metres.
 
     `camera_key` identifies the camera of each detection (ids, or an (n, 2) array of
-    coordinates). `progress(fraction)` may return False to cancel (raises mrf.Cancelled).
+    coordinates). `progress(fraction)` may return False to cancel (raises progress.Cancelled).
     """
     options = options or MRFOptions()
     options.validate()

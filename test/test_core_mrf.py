@@ -8,6 +8,7 @@ import pytest
 from street_asset_geotagger.core import mrf
 from street_asset_geotagger.core.mrf import MRFOptions, Nodes
 from street_asset_geotagger.core.rays import Rays
+from street_asset_geotagger.core.progress import Cancelled
 
 S2 = math.sqrt(2.0)
 
@@ -459,7 +460,7 @@ def test_admissible_intersections_in_small_chunks_match_brute_force(monkeypatch)
 
 def test_progress_false_cancels_intersections():
     rays = _camera_scene(0)
-    with pytest.raises(mrf.Cancelled):
+    with pytest.raises(Cancelled):
         mrf.admissible_intersections(rays, MRFOptions(), progress=lambda f: False)
     # None (or anything but False) goes on
     nodes = mrf.admissible_intersections(rays, MRFOptions(), progress=lambda f: None)
@@ -470,7 +471,7 @@ def test_progress_false_cancels_icm():
     rays, _ = _random_scene(3)
     opts = MRFOptions()
     nodes = mrf.admissible_intersections(rays, opts)
-    with pytest.raises(mrf.Cancelled):
+    with pytest.raises(Cancelled):
         mrf.icm(rays, nodes, opts, progress=lambda f: False)
     seen = []
     mrf.icm(rays, nodes, opts, progress=lambda f: seen.append(f) or True)

@@ -2,9 +2,10 @@
 import numpy as np
 import pytest
 
-from street_asset_geotagger.core import mrf, synthetic, triangulation
+from street_asset_geotagger.core import synthetic, triangulation
 from street_asset_geotagger.core.geodesy import LocalFrame
 from street_asset_geotagger.core.mrf import MRFOptions
+from street_asset_geotagger.core.progress import Cancelled
 
 #: Objects beside a 100 m street along x (local metres), cameras every 5 m on its axis.
 OBJECTS = np.array([(10.0, 6.0), (35.0, -5.0), (60.0, 7.0), (85.0, -6.0)]) - (50.0, 0.0)
@@ -110,5 +111,5 @@ def test_progress_and_cancel():
     _run(det, progress=lambda f: seen.append(f))
     assert seen and seen == sorted(seen) and seen[-1] == pytest.approx(1.0)
     assert all(0.0 <= f <= 1.0 for f in seen)
-    with pytest.raises(mrf.Cancelled):
+    with pytest.raises(Cancelled):
         _run(det, progress=lambda f: False)
