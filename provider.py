@@ -6,6 +6,8 @@ from qgis.core import QgsProcessingProvider
 from qgis.PyQt.QtGui import QIcon
 
 from .algorithms.evaluate import EvaluateAlgorithm
+from .algorithms.mapprior import MapPriorAlgorithm
+from .algorithms.refineassets import RefineAssetsAlgorithm
 from .algorithms.simulatedetections import SimulateDetectionsAlgorithm
 from .algorithms.triangulate import TriangulateAlgorithm
 
@@ -13,7 +15,8 @@ ICON = os.path.join(os.path.dirname(__file__), "resources", "icons", "geotagger.
 
 
 class GeotaggerProvider(QgsProcessingProvider):
-    ALGORITHMS = (TriangulateAlgorithm, EvaluateAlgorithm, SimulateDetectionsAlgorithm)
+    ALGORITHMS = (TriangulateAlgorithm, MapPriorAlgorithm, RefineAssetsAlgorithm, EvaluateAlgorithm,
+                  SimulateDetectionsAlgorithm)
 
     def id(self):
         return "geotagger"

@@ -75,7 +75,7 @@ class PointTable:
         transform = QgsCoordinateTransform(crs, WGS84, context.transformContext())
         indices = [i for i in field_indices if i >= 0]
         request = QgsFeatureRequest().setSubsetOfAttributes(indices)
-        total = max(source.featureCount(), 1)
+        total = source.featureCount()  # -1 when unknown (e.g. OSM files)
         lo, hi = progress_span
         fid, xs, ys, attrs = [], [], [], {i: [] for i in indices}
         self.skipped_geometry = 0
@@ -84,7 +84,8 @@ class PointTable:
                 if feedback.isCanceled():
                     self.cancelled = True
                     return
-                feedback.setProgress(lo + (hi - lo) * n / total)
+                if total > 0:
+                    feedback.setProgress(lo + (hi - lo) * n / total)
             point = single_point(feature.geometry())
             if point is None:
                 self.skipped_geometry += 1
@@ -115,6 +116,25 @@ class PointTable:
 
     def values(self, index):
         return self.attributes[index]
+
+
+def read_prior(source, context, feedback):
+    """(lon, lat, sigma_m) of the nodes of a map-prior layer (from geotagger:mapprior), or None
+    when cancelled."""
+    index = source.fields().lookupField("sigma_m")
+    if index < 0:
+        raise QgsProcessingException(
+            "The prior layer has no sigma_m field: make it with 'Build a map prior' (geotagger:mapprior).")
+    table = PointTable(source, context, feedback, (index,))
+    if table.cancelled:
+        return None
+    sigma = table.numbers(index)
+    ok = np.isfinite(sigma) & (sigma > 0)
+    if not ok.any():
+        raise QgsProcessingException("The prior layer has no node with a positive sigma_m.")
+    if not ok.all():
+        feedback.reportError(f"Skipped {int((~ok).sum())} prior node(s) without a positive sigma_m.")
+    return table.lon[ok], table.lat[ok], sigma[ok]
 
 
 def single_point(geometry):

@@ -11,19 +11,13 @@ from qgis.core import (
     QgsProcessingParameterNumber,
     QgsWkbTypes,
 )
-from qgis.PyQt.QtCore import QVariant
 
 from ..core.mrf import MRFOptions
+from ..core.map_prior import DEFAULT_CUTOFF
 from ..core.triangulation import triangulate
 from .base import GeotaggerAlgorithm, progress_bridge, run_core
-from .layers import PointTable, from_wgs84, make_fields, resolve_field, write_points
-
-NODE_FIELDS = (("node_id", QVariant.LongLong), ("ray_a", QVariant.LongLong),
-               ("ray_b", QVariant.LongLong), ("dist_a", QVariant.Double),
-               ("dist_b", QVariant.Double), ("label", QVariant.Int),
-               ("cluster_id", QVariant.LongLong))
-ASSET_FIELDS = (("asset_id", QVariant.LongLong), ("n_views", QVariant.Int),
-                ("n_sites", QVariant.Int), ("spread_m", QVariant.Double))
+from .layers import PointTable, from_wgs84, make_fields, read_prior, resolve_field, write_points
+from .schemas import ASSET_FIELDS, ASSETS_HELP, NODE_FIELDS, SITE_FIELDS, asset_rows
 
 HELP = """Finds where objects stand from detections seen by several cameras.
 
@@ -38,7 +32,10 @@ All geometry is computed in a local metric frame (azimuthal equidistant, centred
 
 Outputs
 - Nodes: every admissible intersection: node_id, ray_a and ray_b (feature ids of the two detections), dist_a and dist_b (metres along each ray), label (0/1), cluster_id (the asset_id it belongs to; NULL when the label is 0 or its cluster was not kept).
-- Assets: one point per kept cluster: asset_id, n_views (distinct cameras), n_sites (rays), spread_m (RMS distance of its sites from the asset).
+- Sites (optional): one point per ray with active nodes (the mean of them): site_id, ray (the detection's feature id), camera, n_nodes, cluster_id (NULL when its cluster was not kept), weight (W of the map prior, NULL without one). Refine assets (geotagger:refineassets) takes this layer.
+- Assets: """ + ASSETS_HELP + """.
+
+Map prior (optional): with a PRIOR layer from "Build a map prior" (geotagger:mapprior), each asset is placed at the W-weighted mean of its sites, W(x) = 1 − min(1, Σ exp(−|x − μ|²/2σ²)) over the prior nodes μ within the kernel cut-off (4 σ): in one step what refineassets does on its own.
 """
 
 
@@ -61,7 +58,10 @@ class TriangulateAlgorithm(GeotaggerAlgorithm):
     SEED = "SEED"
     CLUSTER_DISTANCE = "CLUSTER_DISTANCE"
     MIN_VIEWS = "MIN_VIEWS"
+    PRIOR = "PRIOR"
+    KERNEL_CUTOFF = "KERNEL_CUTOFF"
     NODES = "NODES"
+    SITES = "SITES"
     ASSETS = "ASSETS"
 
     DEFAULT_FIELDS = {BEARING_FIELD: "bearing", DEPTH_FIELD: "depth", CAMERA_FIELD: "camera_id"}
@@ -106,8 +106,17 @@ class TriangulateAlgorithm(GeotaggerAlgorithm):
             self.CLUSTER_DISTANCE, self.tr("Cluster distance (m)"), double, 1.0, minValue=0.001))
         self.addParameter(QgsProcessingParameterNumber(
             self.MIN_VIEWS, self.tr("Minimum number of cameras per asset"), integer, 2, minValue=1))
+        self.addParameter(QgsProcessingParameterFeatureSource(
+            self.PRIOR, self.tr("Map prior (from Build a map prior)"), [QgsProcessing.TypeVectorPoint],
+            optional=True))
+        self.addParameter(QgsProcessingParameterNumber(
+            self.KERNEL_CUTOFF, self.tr("Map-prior kernel cut-off (σ)"), double, DEFAULT_CUTOFF,
+            minValue=0.5))
         self.addParameter(QgsProcessingParameterFeatureSink(
             self.NODES, self.tr("MRF nodes"), QgsProcessing.TypeVectorPoint))
+        self.addParameter(QgsProcessingParameterFeatureSink(
+            self.SITES, self.tr("Sites"), QgsProcessing.TypeVectorPoint, optional=True,
+            createByDefault=False))
         self.addParameter(QgsProcessingParameterFeatureSink(
             self.ASSETS, self.tr("Assets"), QgsProcessing.TypeVectorPoint))
         for name, text in (("DETECTIONS", "Detections used"), ("SKIPPED", "Detections skipped"),
@@ -143,6 +152,14 @@ class TriangulateAlgorithm(GeotaggerAlgorithm):
         except ValueError as exc:
             raise QgsProcessingException(str(exc)) from exc
 
+        prior = None
+        prior_source = self.parameterAsSource(parameters, self.PRIOR, context)
+        if prior_source is not None:
+            prior = read_prior(prior_source, context, feedback)
+            if prior is None:
+                return {}
+        cutoff = self.parameterAsDouble(parameters, self.KERNEL_CUTOFF, context)
+
         feedback.pushInfo("Reading detections…")
         table = PointTable(source, context, feedback, (i_bearing, i_depth, i_camera), (0.0, 10.0))
         if table.cancelled:
@@ -176,46 +193,63 @@ class TriangulateAlgorithm(GeotaggerAlgorithm):
         if n_used:
             result = run_core(
                 feedback, triangulate, table.lon[sel], table.lat[sel], bearing[sel], depth[sel],
-                keys[sel], options, cluster_distance, min_views, progress_bridge(feedback, 10.0, 80.0))
+                keys[sel], options, cluster_distance, min_views, progress_bridge(feedback, 10.0, 80.0),
+                prior, cutoff)
             if result is None:
                 return {}
             feedback.pushInfo(f"{n_used} detection(s) from {result.rays.n_cameras} camera(s).")
         else:
             feedback.reportError("There are no usable detections: the outputs are empty.")
 
-        node_fields = make_fields(NODE_FIELDS)
-        asset_fields = make_fields(ASSET_FIELDS)
         crs = source.sourceCrs()
-        nodes_sink, nodes_id = self.parameterAsSink(
-            parameters, self.NODES, context, node_fields, QgsWkbTypes.Point, crs)
-        if nodes_sink is None:
-            raise QgsProcessingException(self.invalidSinkError(parameters, self.NODES))
-        assets_sink, assets_id = self.parameterAsSink(
-            parameters, self.ASSETS, context, asset_fields, QgsWkbTypes.Point, crs)
-        if assets_sink is None:
-            raise QgsProcessingException(self.invalidSinkError(parameters, self.ASSETS))
+        sinks = {}
+        for name, schema, optional in ((self.NODES, NODE_FIELDS, False), (self.SITES, SITE_FIELDS, True),
+                                       (self.ASSETS, ASSET_FIELDS, False)):
+            fields = make_fields(schema)
+            sink, dest = self.parameterAsSink(parameters, name, context, fields, QgsWkbTypes.Point, crs)
+            if sink is None and not (optional and not parameters.get(name)):
+                raise QgsProcessingException(self.invalidSinkError(parameters, name))
+            if sink is not None:
+                sinks[name] = (sink, dest, fields)
 
         counts = {"DETECTIONS": n_used, "SKIPPED": skipped, "NODE_COUNT": 0,
                   "POSITIVE_NODES": 0, "ASSET_COUNT": 0}
         if result is not None:
-            back = from_wgs84(crs, context)
-            nodes = result.nodes
-            feedback.pushInfo(f"{len(nodes)} admissible node(s), {int(result.labels.sum())} positive, "
-                              f"{len(result.objects)} asset(s); energy {result.energy_history[0]:.2f} → "
-                              f"{result.energy_history[-1]:.2f}.")
-            cluster = [None if c < 0 else c + 1 for c in result.node_object.tolist()]
-            rows = zip(range(1, len(nodes) + 1), fid[nodes.ray_a].tolist(), fid[nodes.ray_b].tolist(),
-                       nodes.dist_a.tolist(), nodes.dist_b.tolist(), result.labels.tolist(), cluster)
-            if not write_points(nodes_sink, node_fields, *result.nodes_lonlat(), rows, back, feedback,
-                                (80.0, 98.0)):
+            if not self._write(result, fid, keys[sel] if i_camera >= 0 else None, sinks,
+                               from_wgs84(crs, context), feedback):
                 return {}
-            objects = result.objects
-            rows = zip(range(1, len(objects) + 1), objects.n_views.tolist(),
-                       objects.n_sites.tolist(), objects.spread_m.tolist())
-            if not write_points(assets_sink, asset_fields, *result.objects_lonlat(), rows, back, feedback,
-                                (98.0, 100.0)):
-                return {}
-            counts.update(NODE_COUNT=len(nodes), POSITIVE_NODES=int(result.labels.sum()),
-                          ASSET_COUNT=len(objects))
+            counts.update(NODE_COUNT=len(result.nodes), POSITIVE_NODES=int(result.labels.sum()),
+                          ASSET_COUNT=len(result.objects))
         feedback.setProgress(100)
-        return {self.NODES: nodes_id, self.ASSETS: assets_id, **counts}
+        return {**{name: dest for name, (_, dest, _) in sinks.items()}, **counts}
+
+    @staticmethod
+    def _write(result, fid, camera_ids, sinks, transform, feedback):
+        """Write nodes, sites and assets; False when cancelled."""
+        nodes, sites, objects, refinement = result.nodes, result.sites, result.objects, result.refinement
+        feedback.pushInfo(f"{len(nodes)} admissible node(s), {int(result.labels.sum())} positive, "
+                          f"{len(objects)} asset(s); energy {result.energy_history[0]:.2f} → "
+                          f"{result.energy_history[-1]:.2f}.")
+        if refinement is not None and len(objects):
+            feedback.pushInfo(f"Map prior: mean shift {refinement.shift_m.mean():.2f} m, "
+                              f"{int(refinement.zero_weight.sum())} asset(s) with all site weights 0.")
+        asset_id = lambda k: None if k < 0 else k + 1  # noqa: E731
+        sink, _, fields = sinks[TriangulateAlgorithm.NODES]
+        rows = zip(range(1, len(nodes) + 1), fid[nodes.ray_a].tolist(), fid[nodes.ray_b].tolist(),
+                   nodes.dist_a.tolist(), nodes.dist_b.tolist(), result.labels.tolist(),
+                   [asset_id(c) for c in result.node_object.tolist()])
+        if not write_points(sink, fields, *result.nodes_lonlat(), rows, transform, feedback, (80.0, 97.0)):
+            return False
+        if TriangulateAlgorithm.SITES in sinks:
+            sink, _, fields = sinks[TriangulateAlgorithm.SITES]
+            cameras = (camera_ids[sites.ray] if camera_ids is not None else sites.camera).tolist()
+            weights = [None] * len(sites) if refinement is None else \
+                [None if w != w else w for w in refinement.site_weight.tolist()]
+            rows = zip(range(1, len(sites) + 1), fid[sites.ray].tolist(), [str(c) for c in cameras],
+                       sites.n_nodes.tolist(), [asset_id(c) for c in objects.site_object.tolist()], weights)
+            if not write_points(sink, fields, *result.sites_lonlat(), rows, transform, feedback, (97.0, 99.0)):
+                return False
+        sink, _, fields = sinks[TriangulateAlgorithm.ASSETS]
+        rows = asset_rows(np.arange(1, len(objects) + 1), objects.n_views, objects.n_sites,
+                          objects.spread_m, refinement)
+        return write_points(sink, fields, *result.objects_lonlat(), rows, transform, feedback, (99.0, 100.0))

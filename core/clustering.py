@@ -6,6 +6,7 @@ components of the graph "closer than the cut": a k-d tree finds those edges with
 n × n distance matrix of a dendrogram.
 """
 from dataclasses import dataclass
+from typing import Optional
 
 import numpy as np
 from scipy.sparse import coo_matrix
@@ -21,6 +22,7 @@ class Sites:
     x: np.ndarray
     y: np.ndarray
     camera: np.ndarray
+    n_nodes: Optional[np.ndarray] = None  # active intersections averaged into the site
 
     def __len__(self):
         return len(self.ray)
@@ -50,7 +52,8 @@ def ray_sites(nodes: Nodes, labels, camera):
     rays, inverse, counts = np.unique(ray, return_inverse=True, return_counts=True)
     sx = np.bincount(inverse, weights=x, minlength=len(rays)) / np.maximum(counts, 1)
     sy = np.bincount(inverse, weights=y, minlength=len(rays)) / np.maximum(counts, 1)
-    return Sites(ray=rays.astype(np.int64), x=sx, y=sy, camera=np.asarray(camera)[rays])
+    return Sites(ray=rays.astype(np.int64), x=sx, y=sy, camera=np.asarray(camera)[rays],
+                 n_nodes=counts.astype(np.int64))
 
 
 def single_linkage(x, y, cut):
@@ -64,22 +67,29 @@ def single_linkage(x, y, cut):
     return label.astype(np.int64)
 
 
-def cluster_sites(sites: Sites, cut=1.0, min_views=2) -> Objects:
-    """Objects at the mean of their clustered sites, kept when seen from ≥ min_views cameras.
-
-    spread_m is the RMS distance of a cluster's sites from its centre.
-    """
-    label = single_linkage(sites.x, sites.y, cut)
-    n = int(label.max()) + 1 if len(label) else 0
+def cluster_summary(x, y, label, camera, n=None):
+    """Per cluster label: centre (mean), n_sites, n_views (distinct cameras) and spread_m
+    (RMS distance of the sites from the centre)."""
+    label = np.asarray(label, np.int64)
+    n = (int(label.max()) + 1 if len(label) else 0) if n is None else n
     n_sites = np.bincount(label, minlength=n)
-    cx = np.bincount(label, weights=sites.x, minlength=n) / np.maximum(n_sites, 1)
-    cy = np.bincount(label, weights=sites.y, minlength=n) / np.maximum(n_sites, 1)
-    sq = (sites.x - cx[label]) ** 2 + (sites.y - cy[label]) ** 2
-    spread = np.sqrt(np.bincount(label, weights=sq, minlength=n) / np.maximum(n_sites, 1))
-    views = np.unique(np.column_stack([label, sites.camera]), axis=0) if len(label) else np.empty((0, 2), int)
-    n_views = np.bincount(views[:, 0], minlength=n) if len(views) else np.zeros(n, np.int64)
+    safe = np.maximum(n_sites, 1)
+    cx = np.bincount(label, weights=x, minlength=n) / safe
+    cy = np.bincount(label, weights=y, minlength=n) / safe
+    sq = (x - cx[label]) ** 2 + (y - cy[label]) ** 2
+    spread = np.sqrt(np.bincount(label, weights=sq, minlength=n) / safe)
+    _, cam = np.unique(np.asarray(camera), return_inverse=True)
+    views = np.unique(np.column_stack([label, cam]), axis=0) if len(label) else np.empty((0, 2), np.int64)
+    n_views = np.bincount(views[:, 0], minlength=n)
+    return cx, cy, n_sites, n_views, spread
+
+
+def cluster_sites(sites: Sites, cut=1.0, min_views=2) -> Objects:
+    """Objects at the mean of their clustered sites, kept when seen from ≥ min_views cameras."""
+    label = single_linkage(sites.x, sites.y, cut)
+    cx, cy, n_sites, n_views, spread = cluster_summary(sites.x, sites.y, label, sites.camera)
     keep = n_views >= min_views
-    new_id = np.full(n, -1, np.int64)
+    new_id = np.full(len(keep), -1, np.int64)
     new_id[keep] = np.arange(int(keep.sum()))
     return Objects(
         x=cx[keep], y=cy[keep], n_views=n_views[keep], n_sites=n_sites[keep],

@@ -40,12 +40,14 @@ class LocalFrame:
     def around(cls, lon, lat):
         return cls(*spherical_centre(lon, lat))
 
+    @property
+    def proj_string(self):
+        return (f"+proj=aeqd +lat_0={self.lat0:.10f} +lon_0={self.lon0:.10f} "
+                "+x_0=0 +y_0=0 +ellps=WGS84 +units=m +no_defs")
+
     @cached_property
     def crs(self):
-        return CRS.from_proj4(
-            f"+proj=aeqd +lat_0={self.lat0:.10f} +lon_0={self.lon0:.10f} "
-            "+x_0=0 +y_0=0 +ellps=WGS84 +units=m +no_defs"
-        )
+        return CRS.from_proj4(self.proj_string)
 
     @cached_property
     def _forward(self):

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
+from .clustering import single_linkage
 from .progress import report
 
 #: Default kernel cut-off, in σ.
@@ -96,6 +97,8 @@ def refine_objects(prior: MapPrior, site_x, site_y, site_object, n_objects, cuto
     site_x = np.asarray(site_x, float)
     site_y = np.asarray(site_y, float)
     site_object = np.asarray(site_object, np.int64)
+    if np.any(site_object >= n_objects):
+        raise ValueError("a site names an object beyond n_objects")
     keep = site_object >= 0
     obj = site_object[keep]
     sx, sy = site_x[keep], site_y[keep]
@@ -179,8 +182,9 @@ def heat_grid(prior: MapPrior, grid: Grid, cutoff=DEFAULT_CUTOFF, progress=None)
 
 
 def dedupe_nodes(x, y, tolerance=0.01):
-    """Indices of the nodes left when coincident ones (within `tolerance` m, e.g. a polygon's
-    closing vertex or two ways meeting at a junction) are kept once."""
-    key = np.column_stack([np.round(np.asarray(x) / tolerance), np.round(np.asarray(y) / tolerance)])
-    _, first = np.unique(key, axis=0, return_index=True)
+    """Indices (ascending) of the nodes left when nodes within `tolerance` m of each other
+    (a polygon's closing vertex, two ways meeting at a junction) are kept once: the first of
+    each group linked by such distances."""
+    group = single_linkage(np.asarray(x, float), np.asarray(y, float), tolerance)
+    _, first = np.unique(group, return_index=True)
     return np.sort(first)

@@ -4,12 +4,13 @@ The Processing algorithm and the benchmark both run this, so what is measured is
 users run.
 """
 from dataclasses import dataclass, field
-from typing import Callable, List
+from typing import Callable, List, Optional
 
 import numpy as np
 
 from .clustering import Objects, Sites, cluster_sites, node_objects, ray_sites
 from .geodesy import LocalFrame
+from .map_prior import DEFAULT_CUTOFF, MapPrior, Refinement, refine_objects
 from .mrf import MRFOptions, Nodes, admissible_intersections, icm
 from .rays import Rays, camera_index, rays_from_detections
 
@@ -27,9 +28,16 @@ class TriangulationResult:
     objects: Objects
     node_object: np.ndarray
     energy_history: List[float] = field(default_factory=list)
+    refinement: Optional[Refinement] = None
 
     def objects_lonlat(self):
+        """The objects' positions: refined by the map prior when one was given."""
+        if self.refinement is not None:
+            return self.frame.to_lonlat(self.refinement.x, self.refinement.y)
         return self.frame.to_lonlat(self.objects.x, self.objects.y)
+
+    def sites_lonlat(self):
+        return self.frame.to_lonlat(self.sites.x, self.sites.y)
 
     def nodes_lonlat(self):
         return self.frame.to_lonlat(self.nodes.x, self.nodes.y)
@@ -42,11 +50,14 @@ def _stage(progress, lo, span):
 
 
 def triangulate(lon, lat, bearing_deg, depth_m, camera_key, options: MRFOptions = None,
-                cluster_distance=1.0, min_views=2, progress: Callable = None) -> TriangulationResult:
+                cluster_distance=1.0, min_views=2, progress: Callable = None,
+                prior=None, kernel_cutoff=DEFAULT_CUTOFF) -> TriangulationResult:
     """Geotag objects from detections given as camera lon/lat, bearing and depth in metres.
 
     `camera_key` identifies the camera of each detection (ids, or an (n, 2) array of
-    coordinates). `progress(fraction)` may return False to cancel (raises progress.Cancelled).
+    coordinates). `prior`, optional, is (lon, lat, sigma_m) of map-prior nodes: objects are
+    then placed at the W-weighted mean of their sites. `progress(fraction)` may return False
+    to cancel (raises progress.Cancelled).
     """
     options = options or MRFOptions()
     options.validate()
@@ -64,6 +75,13 @@ def triangulate(lon, lat, bearing_deg, depth_m, camera_key, options: MRFOptions 
     sites = ray_sites(nodes, labels, rays.camera)
     objects = cluster_sites(sites, cluster_distance, min_views)
     node_object = node_objects(nodes, labels, sites, objects, len(rays))
+    refinement = None
+    if prior is not None:
+        prior_lon, prior_lat, prior_sigma = prior
+        map_prior = MapPrior(*frame.to_local(prior_lon, prior_lat), prior_sigma)
+        refinement = refine_objects(map_prior, sites.x, sites.y, objects.site_object,
+                                    len(objects), kernel_cutoff)
     if progress is not None:
         progress(1.0)
-    return TriangulationResult(frame, rays, nodes, labels, sites, objects, node_object, history)
+    return TriangulationResult(frame, rays, nodes, labels, sites, objects, node_object, history,
+                               refinement)

@@ -1,0 +1,333 @@
+"""geotagger:mapprior: OpenStreetMap roads and buildings → map-prior nodes (and a heat map)."""
+import os
+import shutil
+
+import numpy as np
+import processing
+from qgis.core import (
+    QgsCoordinateReferenceSystem,
+    QgsCoordinateTransform,
+    QgsProcessing,
+    QgsProcessingException,
+    QgsProcessingMultiStepFeedback,
+    QgsProcessingOutputNumber,
+    QgsProcessingParameterCrs,
+    QgsProcessingParameterExpression,
+    QgsProcessingParameterExtent,
+    QgsProcessingParameterFeatureSink,
+    QgsProcessingParameterFeatureSource,
+    QgsProcessingParameterNumber,
+    QgsProcessingParameterRasterDestination,
+    QgsProcessingUtils,
+    QgsRectangle,
+    QgsUnitTypes,
+    QgsVectorLayer,
+    QgsWkbTypes,
+)
+
+from ..core.geodesy import LocalFrame
+from ..core.map_prior import DEFAULT_CUTOFF, Grid, MapPrior, dedupe_nodes, heat_grid
+from .base import GeotaggerAlgorithm, progress_bridge, run_core
+from .schemas import PRIOR_FIELDS
+from .layers import WGS84, from_wgs84, make_fields, transform_arrays, write_points
+
+STYLES = os.path.join(os.path.dirname(os.path.dirname(__file__)), "resources", "styles")
+
+#: OSM highway values of carriageways that vehicles use (and their _link forms).
+ROAD_HIGHWAYS = ("motorway", "trunk", "primary", "secondary", "tertiary", "unclassified",
+                 "residential", "service", "living_street", "motorway_link", "trunk_link",
+                 "primary_link", "secondary_link", "tertiary_link")
+#: The largest heat map written, in cells (a float32 GeoTIFF of 800 MB).
+MAX_HEATMAP_CELLS = 200_000_000
+
+HELP = """Builds the map prior of the paper's context-aware refinement: traffic lights, poles and signs stand beside the carriageway, not on its centre line nor on a building's wall.
+
+Inputs (at least one): ROADS, a line layer, and BUILDINGS, a polygon layer, in any CRS: an OSM file opened directly (dublin.osm.pbf|layername=lines, …|layername=multipolygons), a QuickOSM result, a GeoPackage. Filters are expressions; left empty they are the OSM defaults:
+- roads: highway is one of """ + ", ".join(ROAD_HIGHWAYS) + """ (so not footway, path, steps, cycleway, pedestrian, …);
+- buildings: building is set (and not 'no').
+A tag missing as a column is read from the OSM driver's other_tags (hstore) field.
+
+The features are clipped to EXTENT when one is given, reprojected to a local metric frame (azimuthal equidistant, centred on the data: the spacing is in true metres, never in degrees), densified with native:densifygeometriesgivenaninterval to a node every NODE_SPACING metres (5 m) and turned into nodes with native:extractvertices. Coincident nodes (a polygon's closing vertex, ways meeting at a junction) are kept once.
+
+Outputs
+- PRIOR: the nodes as points (kind = road or building, sigma_m = ROAD_SIGMA 2 m or BUILDING_SIGMA 1 m) in TARGET_CRS (empty: the CRS of the first input).
+- HEATMAP (optional): a GeoTIFF of the weight W(x) = 1 − min(1, Σ exp(−|x − μ|²/2σ²)) over the nodes μ within KERNEL_CUTOFF σ, in [0, 1]: 0 on a road centre line or a wall, 1 away from them. CELL_SIZE metres (0.25 m), over EXTENT or the nodes' extent widened by the kernels' reach, in TARGET_CRS when it is projected in metres, else in the UTM zone of the data; a .qml style beside it colours it from dark blue (0) to yellow (1).
+"""
+
+
+def osm_tag(fields, tag):
+    """An expression for an OSM tag: its own column, else a key of other_tags (hstore)."""
+    names = fields.names()
+    if tag in names:
+        return f'"{tag}"'
+    if "other_tags" in names:
+        return f"map_get(hstore_to_map(\"other_tags\"), '{tag}')"
+    return None
+
+
+def default_filter(kind, fields):
+    if kind == "road":
+        tag = osm_tag(fields, "highway")
+        return None if tag is None else f"{tag} IN ({', '.join(repr(v) for v in ROAD_HIGHWAYS)})"
+    tag = osm_tag(fields, "building")
+    return None if tag is None else f"{tag} IS NOT NULL AND {tag} <> 'no'"
+
+
+def utm_crs(lon, lat):
+    zone = int(np.floor((lon + 180.0) / 6.0)) % 60 + 1
+    return QgsCoordinateReferenceSystem(f"EPSG:{32600 + zone if lat >= 0 else 32700 + zone}")
+
+
+class ChildRunner:
+    """Runs child algorithms one step of a multi-step feedback each; None when cancelled."""
+
+    def __init__(self, context, feedback):
+        self.context = context
+        self.feedback = feedback
+        self.step = 0
+
+    def run(self, algorithm, **params):
+        self.feedback.setCurrentStep(self.step)
+        self.step += 1
+        if self.feedback.isCanceled():
+            return None
+        params["OUTPUT"] = QgsProcessing.TEMPORARY_OUTPUT
+        return processing.run(algorithm, params, context=self.context, feedback=self.feedback,
+                              is_child_algorithm=True)["OUTPUT"]
+
+
+def vertices_xy(layer):
+    xs, ys = [], []
+    for f in layer.getFeatures():
+        p = f.geometry().constGet()
+        xs.append(p.x())
+        ys.append(p.y())
+    return np.asarray(xs, float), np.asarray(ys, float)
+
+
+def local_crs(frame):
+    return QgsCoordinateReferenceSystem.fromProj(frame.proj_string)
+
+
+class MapPriorAlgorithm(GeotaggerAlgorithm):
+    NAME = "mapprior"
+    DISPLAY_NAME = "Build a map prior from roads and buildings"
+    GROUP = "Map prior"
+    HELP = HELP
+
+    ROADS = "ROADS"
+    ROAD_FILTER = "ROAD_FILTER"
+    BUILDINGS = "BUILDINGS"
+    BUILDING_FILTER = "BUILDING_FILTER"
+    EXTENT = "EXTENT"
+    NODE_SPACING = "NODE_SPACING"
+    ROAD_SIGMA = "ROAD_SIGMA"
+    BUILDING_SIGMA = "BUILDING_SIGMA"
+    KERNEL_CUTOFF = "KERNEL_CUTOFF"
+    TARGET_CRS = "TARGET_CRS"
+    CELL_SIZE = "CELL_SIZE"
+    PRIOR = "PRIOR"
+    HEATMAP = "HEATMAP"
+
+    def initAlgorithm(self, config=None):  # noqa: N802
+        self.addParameter(QgsProcessingParameterFeatureSource(
+            self.ROADS, self.tr("Roads (lines)"), [QgsProcessing.TypeVectorLine], optional=True))
+        self.addParameter(QgsProcessingParameterExpression(
+            self.ROAD_FILTER, self.tr("Road filter [empty: OSM carriageways]"), None, self.ROADS,
+            optional=True))
+        self.addParameter(QgsProcessingParameterFeatureSource(
+            self.BUILDINGS, self.tr("Buildings (polygons)"), [QgsProcessing.TypeVectorPolygon],
+            optional=True))
+        self.addParameter(QgsProcessingParameterExpression(
+            self.BUILDING_FILTER, self.tr("Building filter [empty: OSM building is set]"), None,
+            self.BUILDINGS, optional=True))
+        self.addParameter(QgsProcessingParameterExtent(
+            self.EXTENT, self.tr("Clip to extent"), optional=True))
+        double = QgsProcessingParameterNumber.Double
+        self.addParameter(QgsProcessingParameterNumber(
+            self.NODE_SPACING, self.tr("Node spacing (m)"), double, 5.0, minValue=0.01))
+        self.addParameter(QgsProcessingParameterNumber(
+            self.ROAD_SIGMA, self.tr("Road kernel σ (m)"), double, 2.0, minValue=0.001))
+        self.addParameter(QgsProcessingParameterNumber(
+            self.BUILDING_SIGMA, self.tr("Building kernel σ (m)"), double, 1.0, minValue=0.001))
+        self.addParameter(QgsProcessingParameterNumber(
+            self.KERNEL_CUTOFF, self.tr("Kernel cut-off (σ)"), double, DEFAULT_CUTOFF, minValue=0.5))
+        self.addParameter(QgsProcessingParameterCrs(
+            self.TARGET_CRS, self.tr("Output CRS [empty: the first input's]"), optional=True))
+        self.addParameter(QgsProcessingParameterNumber(
+            self.CELL_SIZE, self.tr("Heat-map cell size (m)"), double, 0.25, minValue=0.01))
+        self.addParameter(QgsProcessingParameterFeatureSink(
+            self.PRIOR, self.tr("Map prior nodes"), QgsProcessing.TypeVectorPoint))
+        self.addParameter(QgsProcessingParameterRasterDestination(
+            self.HEATMAP, self.tr("Prior heat map W(x)"), optional=True, createByDefault=False))
+        for name, text in (("ROAD_NODES", "Road nodes"), ("BUILDING_NODES", "Building nodes")):
+            self.addOutput(QgsProcessingOutputNumber(name, self.tr(text)))
+
+    def processAlgorithm(self, parameters, context, feedback):  # noqa: N802
+        inputs = []
+        for kind, name, filt, geometry in (
+                ("road", self.ROADS, self.ROAD_FILTER, QgsWkbTypes.LineGeometry),
+                ("building", self.BUILDINGS, self.BUILDING_FILTER, QgsWkbTypes.PolygonGeometry)):
+            source = self.parameterAsSource(parameters, name, context)
+            if source is None:
+                continue
+            if QgsWkbTypes.geometryType(source.wkbType()) != geometry:
+                raise QgsProcessingException(
+                    f"{name} must be a {'line' if kind == 'road' else 'polygon'} layer; "
+                    f"'{source.sourceName()}' has {QgsWkbTypes.displayString(source.wkbType())} geometries.")
+            expression = self.parameterAsExpression(parameters, filt, context) or \
+                default_filter(kind, source.fields())
+            if expression is None:
+                feedback.reportError(
+                    f"{name}: no '{'highway' if kind == 'road' else 'building'}' tag (column or "
+                    "other_tags): every feature is used.")
+            inputs.append((kind, name, source, expression))
+        if not inputs:
+            raise QgsProcessingException("Give ROADS, BUILDINGS or both: there is nothing to build a prior from.")
+
+        spacing = self.parameterAsDouble(parameters, self.NODE_SPACING, context)
+        sigma = {"road": self.parameterAsDouble(parameters, self.ROAD_SIGMA, context),
+                 "building": self.parameterAsDouble(parameters, self.BUILDING_SIGMA, context)}
+        cutoff = self.parameterAsDouble(parameters, self.KERNEL_CUTOFF, context)
+        target = self.parameterAsCrs(parameters, self.TARGET_CRS, context)
+        if not target.isValid():
+            target = inputs[0][2].sourceCrs()
+        extent = None
+        if parameters.get(self.EXTENT):
+            extent = self.parameterAsExtent(parameters, self.EXTENT, context, WGS84)
+            if extent.isEmpty():
+                raise QgsProcessingException("The extent is empty.")
+        heat_dest = self.parameterAsOutputLayer(parameters, self.HEATMAP, context) \
+            if parameters.get(self.HEATMAP) else None
+
+        # child algorithms: per input filter (+ clip), then reproject, densify, extract vertices
+        clip = extent is not None
+        multi = QgsProcessingMultiStepFeedback((4 + clip) * len(inputs) + 2, feedback)
+        runner = ChildRunner(context, multi)
+        selected = []
+        for kind, name, _, expression in inputs:
+            layer = parameters[name]
+            if expression:
+                layer = runner.run("native:extractbyexpression", INPUT=layer, EXPRESSION=expression)
+            if layer is not None and clip:
+                layer = runner.run("native:extractbyextent", INPUT=layer,
+                                   EXTENT=parameters[self.EXTENT], CLIP=True)
+            if layer is None:
+                return {}
+            if expression or clip:  # a child algorithm's output: a layer held by the context
+                layer = QgsProcessingUtils.mapLayerFromString(layer, context)
+            selected.append((kind, name, layer))
+        frame = self._frame([(s, layer) for (_, _, s, _), (_, _, layer) in zip(inputs, selected)],
+                            extent, context)
+        xs, ys, kinds = [], [], []
+        counts = {"road": 0, "building": 0}
+        for kind, name, layer in selected:
+            layer = runner.run("native:reprojectlayer", INPUT=layer, TARGET_CRS=local_crs(frame))
+            if layer is not None:
+                layer = runner.run("native:densifygeometriesgivenaninterval", INPUT=layer, INTERVAL=spacing)
+            if layer is not None:
+                layer = runner.run("native:extractvertices", INPUT=layer)
+            if layer is None:
+                return {}
+            x, y = vertices_xy(QgsProcessingUtils.mapLayerFromString(layer, context))
+            keep = dedupe_nodes(x, y)
+            if len(keep) == 0:
+                feedback.reportError(f"{name}: the filter (and extent) left no features: no {kind} nodes.")
+            xs.append(x[keep])
+            ys.append(y[keep])
+            kinds.append(np.full(len(keep), kind, dtype=object))
+            counts[kind] = len(keep)
+        step = runner.step
+        x, y, kind = np.concatenate(xs), np.concatenate(ys), np.concatenate(kinds)
+        if len(x) == 0:
+            raise QgsProcessingException(
+                "The map prior is empty: the filters (and extent) matched no road or building.")
+        node_sigma = np.where(kind == "road", sigma["road"], sigma["building"])
+
+        multi.setCurrentStep(step)
+        fields = make_fields(PRIOR_FIELDS)
+        sink, prior_id = self.parameterAsSink(parameters, self.PRIOR, context, fields,
+                                              QgsWkbTypes.Point, target)
+        if sink is None:
+            raise QgsProcessingException(self.invalidSinkError(parameters, self.PRIOR))
+        lon, lat = frame.to_lonlat(x, y)
+        if not write_points(sink, fields, lon, lat, zip(kind.tolist(), node_sigma.tolist()),
+                            from_wgs84(target, context), multi):
+            return {}
+        outputs = {self.PRIOR: prior_id, "ROAD_NODES": counts["road"], "BUILDING_NODES": counts["building"]}
+        feedback.pushInfo(f"{counts['road']} road node(s), {counts['building']} building node(s).")
+
+        if heat_dest:
+            multi.setCurrentStep(step + 1)
+            cell = self.parameterAsDouble(parameters, self.CELL_SIZE, context)
+            if not self._heatmap(heat_dest, lon, lat, node_sigma, cutoff, cell, target, extent,
+                                 frame, context, multi):
+                return {}
+            outputs[self.HEATMAP] = heat_dest
+        return outputs
+
+    def _frame(self, pairs, extent, context):
+        """The local metric frame: centred on the extent, else on the selected features.
+
+        The extent of the filtered layer is used when there is one: an OSM file does not
+        know its own extent before it has been read.
+        """
+        if extent is None:
+            extent = QgsRectangle()
+            for source, layer in pairs:
+                if isinstance(layer, QgsVectorLayer):
+                    crs, box = layer.crs(), layer.extent()
+                else:
+                    crs, box = source.sourceCrs(), source.sourceExtent()
+                if box.isNull() or not np.isfinite(box.xMinimum()):
+                    continue
+                transform = QgsCoordinateTransform(crs, WGS84, context.transformContext())
+                extent.combineExtentWith(transform.transformBoundingBox(box))
+        if extent.isNull():
+            raise QgsProcessingException(
+                "The map prior is empty: the filters (and extent) matched no road or building.")
+        c = extent.center()
+        return LocalFrame(lon0=c.x(), lat0=c.y())
+
+    def _heatmap(self, path, lon, lat, node_sigma, cutoff, cell, target, extent, frame, context, feedback):
+        from osgeo import gdal, osr
+
+        if target.isGeographic() or target.mapUnits() != QgsUnitTypes.DistanceMeters:
+            crs = utm_crs(frame.lon0, frame.lat0)
+            feedback.pushInfo(f"The heat map is in {crs.authid()} (a metric CRS for {cell} m cells).")
+        else:
+            crs = target
+        x, y = transform_arrays(from_wgs84(crs, context), lon, lat)
+        if extent is not None:
+            box = QgsCoordinateTransform(WGS84, crs, context.transformContext()).transformBoundingBox(extent)
+            bounds = (box.xMinimum(), box.yMinimum(), box.xMaximum(), box.yMaximum())
+        else:  # the nodes' extent and the reach of their kernels
+            margin = cutoff * float(node_sigma.max())
+            bounds = (x.min() - margin, y.min() - margin, x.max() + margin, y.max() + margin)
+        grid = Grid.covering(*bounds, cell)
+        if grid.width * grid.height > MAX_HEATMAP_CELLS:
+            raise QgsProcessingException(
+                f"A heat map of {grid.width} × {grid.height} cells is too large: choose a larger "
+                f"cell size or a smaller extent (at most {MAX_HEATMAP_CELLS:,} cells).")
+        w = run_core(feedback, heat_grid, MapPrior(x, y, node_sigma), grid, cutoff,
+                     progress_bridge(feedback, 0.0, 80.0))
+        if w is None:
+            return False
+        tmp = path + ".part.tif"
+        driver = gdal.GetDriverByName("GTiff")
+        ds = driver.Create(tmp, grid.width, grid.height, 1, gdal.GDT_Float32,
+                           ["COMPRESS=DEFLATE", "PREDICTOR=3", "TILED=YES", "BIGTIFF=IF_SAFER"])
+        ds.SetGeoTransform(grid.geotransform)
+        srs = osr.SpatialReference()
+        srs.ImportFromWkt(crs.toWkt(QgsCoordinateReferenceSystem.WKT_PREFERRED_GDAL))
+        ds.SetProjection(srs.ExportToWkt())
+        band = ds.GetRasterBand(1)
+        band.SetDescription("W(x): map-prior weight, 0 on roads and walls, 1 away from them")
+        band.WriteArray(w)
+        band.ComputeStatistics(False)
+        ds.FlushCache()
+        ds = None
+        os.replace(tmp, path)
+        shutil.copyfile(os.path.join(STYLES, "prior_heatmap.qml"), os.path.splitext(path)[0] + ".qml")
+        feedback.setProgress(100)
+        return True
