@@ -43,7 +43,9 @@ class QgisProcess:
             XDG_RUNTIME_DIR=str(self.workdir / "runtime"),
         )
         (self.workdir / "runtime").mkdir(mode=0o700, exist_ok=True)
-        self._call(["plugins", "enable", PLUGIN])
+        proc = self._call(["plugins", "enable", PLUGIN], check=False)
+        if proc.returncode != 0 and "already enabled" not in proc.stdout + proc.stderr:
+            raise RuntimeError(f"qgis_process could not enable {PLUGIN}:\n{proc.stdout}\n{proc.stderr}")
 
     def _call(self, args, check=True):
         proc = subprocess.run([self.executable, *args], env=self.env, capture_output=True,
