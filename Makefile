@@ -52,13 +52,15 @@ demo: system deps
 
 bench: system deps
 	$(PYTHON) bench/bench_triangulate.py
+	$(PYTHON) bench/bench_triangulate_algorithm.py
+	$(PYTHON) bench/bench_map_prior.py
 
 # Link the plugin into the QGIS user profile and enable it for QGIS and qgis_process.
 install-plugin: system deps
 	@mkdir -p "$(QGIS_PROFILE_DIR)/python/plugins"
 	@ln -sfn "$(CURDIR)" "$(QGIS_PROFILE_DIR)/python/plugins/$(PLUGIN)"
-	@$(QGIS_PROCESS) plugins enable $(PLUGIN) >/dev/null 2>&1 || \
-	  { echo "qgis_process could not enable the plugin"; exit 1; }
+	@out=$$($(QGIS_PROCESS) plugins enable $(PLUGIN) 2>&1) || echo "$$out" | grep -q "already enabled" || \
+	  { echo "$$out"; echo "qgis_process could not enable the plugin"; exit 1; }
 	@$(QGIS_PROCESS) list 2>/dev/null | grep -q "geotagger:triangulate" || \
 	  { echo "the geotagger provider did not load in qgis_process"; exit 1; }
 	@echo "Installed: $(QGIS_PROFILE_DIR)/python/plugins/$(PLUGIN) → $(CURDIR), enabled."

@@ -26,17 +26,15 @@ Target (not asserted): each case under 30 s on 2 cores.
 import argparse
 import json
 import os
-import platform
-import resource
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-REPO = Path(__file__).resolve().parents[1]
-PLUGIN_PATH = REPO / ".build" / "plugins"
-PACKAGE = "street_asset_geotagger"
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from benchlib import import_package, machine_line, maxrss_mb  # noqa: E402
+
 
 #: City layout, in metres.
 EXTENT_M = 1000.0
@@ -50,17 +48,6 @@ BUILDING_DEPTH_M = (10.0, 16.0)  # uniform, into the block
 TARGET_S = 30.0
 
 
-def _import_package():
-    PLUGIN_PATH.mkdir(parents=True, exist_ok=True)
-    link = PLUGIN_PATH / PACKAGE
-    if not link.exists():
-        link.symlink_to(REPO, target_is_directory=True)
-    if str(PLUGIN_PATH) not in sys.path:
-        sys.path.insert(0, str(PLUGIN_PATH))
-
-
-def _maxrss_mb():
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # Linux: KiB
 
 
 # --------------------------------------------------------------------------- the city
@@ -150,13 +137,13 @@ def city_prior(seed):
 def child(path, case, cell):
     import numpy as np
 
-    _import_package()
+    import_package()
     from street_asset_geotagger.core import map_prior as mp
 
     data = np.load(path)
     x, y, sigma = data["x"], data["y"], data["sigma"]
     sx, sy = (data["sx"], data["sy"]) if case == "weight" else (None, None)
-    baseline = _maxrss_mb()
+    baseline = maxrss_mb()
     cpu0 = time.process_time()
     t0 = time.perf_counter()
     prior = mp.MapPrior(x, y, sigma)
@@ -169,7 +156,7 @@ def child(path, case, cell):
         size = f"{len(sx):,} sites"
     wall = time.perf_counter() - t0
     cpu = time.process_time() - cpu0
-    peak = _maxrss_mb()
+    peak = maxrss_mb()
     report = dict(case=case, size=size, time=wall, cpu=cpu, baseline_mb=baseline, peak_mb=peak,
                   w_zero=float(np.mean(out == 0)), w_one=float(np.mean(out == 1)),
                   w_mean=float(np.mean(out)), w_min=float(out.min()), w_max=float(out.max()))
@@ -177,25 +164,6 @@ def child(path, case, cell):
 
 
 # --------------------------------------------------------------------------- the parent
-
-def machine_line():
-    import numpy as np
-    import scipy
-
-    model = "unknown CPU"
-    try:
-        for line in open("/proc/cpuinfo"):
-            if line.startswith("model name"):
-                model = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    try:
-        nproc = len(os.sched_getaffinity(0))
-    except AttributeError:
-        nproc = os.cpu_count()
-    return (f"Machine: nproc={nproc}, CPU: {model}, Python {platform.python_version()} "
-            f"({sys.executable}), numpy {np.__version__}, scipy {scipy.__version__}")
 
 
 def main():
@@ -214,7 +182,7 @@ def main():
 
     import numpy as np
 
-    _import_package()
+    import_package()
     print(machine_line(), flush=True)
     t0 = time.perf_counter()
     x, y, sigma, n = city_prior(args.seed)

@@ -25,17 +25,15 @@ Target (not asserted): 100k detections under 60 s and under 2 GB on 2 cores.
 import argparse
 import json
 import os
-import platform
-import resource
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-REPO = Path(__file__).resolve().parents[1]
-PLUGIN_PATH = REPO / ".build" / "plugins"
-PACKAGE = "street_asset_geotagger"
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from benchlib import import_package, machine_line, maxrss_mb  # noqa: E402
+
 
 #: City layout, in metres.
 BLOCK_M = 80.0
@@ -48,17 +46,6 @@ OBJECT_JITTER_M = 0.5
 LON0, LAT0 = -6.26, 53.35
 
 
-def _import_package():
-    PLUGIN_PATH.mkdir(parents=True, exist_ok=True)
-    link = PLUGIN_PATH / PACKAGE
-    if not link.exists():
-        link.symlink_to(REPO, target_is_directory=True)
-    if str(PLUGIN_PATH) not in sys.path:
-        sys.path.insert(0, str(PLUGIN_PATH))
-
-
-def _maxrss_mb():
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # Linux: KiB
 
 
 # --------------------------------------------------------------------------- the city
@@ -141,7 +128,7 @@ def city_for(target, seed, per_segment):
 def child(path, profile):
     import numpy as np
 
-    _import_package()
+    import_package()
     from street_asset_geotagger.core import triangulation as T
 
     data = np.load(path)
@@ -153,7 +140,7 @@ def child(path, profile):
             t0 = time.perf_counter()
             out = fn(*args, **kwargs)
             times[stage] = times.get(stage, 0.0) + time.perf_counter() - t0
-            rss[stage] = _maxrss_mb()
+            rss[stage] = maxrss_mb()
             return out
         return wrapper
 
@@ -163,7 +150,7 @@ def child(path, profile):
                         ("node_objects", "clustering")):
         setattr(T, name, timed(stage, getattr(T, name)))
 
-    baseline = _maxrss_mb()
+    baseline = maxrss_mb()
     cpu0 = time.process_time()
     t0 = time.perf_counter()
     if profile:
@@ -177,7 +164,7 @@ def child(path, profile):
         result = T.triangulate(lon, lat, bearing, depth, camera)
     wall = time.perf_counter() - t0
     cpu = time.process_time() - cpu0
-    peak = _maxrss_mb()
+    peak = maxrss_mb()
     if profile:
         out = io.StringIO()
         pstats.Stats(prof, stream=out).sort_stats("tottime").print_stats(15)
@@ -194,25 +181,6 @@ def child(path, profile):
 
 # --------------------------------------------------------------------------- the parent
 
-def machine_line():
-    import numpy as np
-    import scipy
-
-    model = "unknown CPU"
-    try:
-        for line in open("/proc/cpuinfo"):
-            if line.startswith("model name"):
-                model = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    try:
-        nproc = len(os.sched_getaffinity(0))
-    except AttributeError:
-        nproc = os.cpu_count()
-    return (f"Machine: nproc={nproc}, CPU: {model}, Python {platform.python_version()} "
-            f"({sys.executable}), numpy {np.__version__}, scipy {scipy.__version__}")
-
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
@@ -228,7 +196,7 @@ def main():
 
     import numpy as np
 
-    _import_package()
+    import_package()
     sizes = [int(float(s)) for s in args.sizes.split(",") if s.strip()]
     if any(s <= 0 for s in sizes):
         parser.error("sizes must be positive")

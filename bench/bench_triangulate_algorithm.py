@@ -43,7 +43,7 @@ def main():
     parser.add_argument("--size", type=int, default=100000)
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
-    city_bench._import_package()
+    city_bench.import_package()
     sys.path.append("/usr/share/qgis/python/plugins")
     from qgis.core import QgsApplication, QgsProcessingContext, QgsProcessingFeedback
 

@@ -39,6 +39,15 @@ def study_extent(margin_deg=0.0005):
             f"{max(lat) + margin_deg} [EPSG:4326]")
 
 
+def add_raster_to_geopackage(raster, gpkg, table):
+    """The float heat map as a tiled gridded coverage of the GeoPackage, beside the layers."""
+    from osgeo import gdal
+
+    gdal.UseExceptions()
+    gdal.Translate(str(gpkg), str(raster), format="GPKG",
+                   creationOptions=["APPEND_SUBDATASET=YES", f"RASTER_TABLE={table}", "TILE_FORMAT=TIFF"])
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--qgis-process", default=None, help="qgis_process executable")
@@ -84,6 +93,8 @@ def main():
         rows.append((gps_sd, bearing_sd, sim, tri, ev, ev_osm, ref))
     if scratch.exists():
         scratch.unlink()
+    heatmap = out / "osm_prior_heatmap.tif"
+    add_raster_to_geopackage(heatmap, gpkg, "osm_prior_heatmap")
 
     print(f"\nDublinTL: 192 real traffic lights, 1307 real panorama positions, simulated detections "
           f"(seed {args.seed});\nOSM prior: {prior['ROAD_NODES']} road and {prior['BUILDING_NODES']} "
@@ -95,9 +106,9 @@ def main():
         print(f"| {gps_sd:g} m | {bearing_sd:g}° | {ev['N_ACTUAL']} | {ev['N_DETECTED']} | {ev['TP']} "
               f"| {ev['PRECISION']:.2f} | {ev['RECALL']:.2f} | {ev['F_MEASURE']:.2f} "
               f"| {ev['MEAN_ERROR_M']:.2f} | {ev_osm['MEAN_ERROR_M']:.2f} | {ref['MEAN_SHIFT_M']:.3f} |")
-    print(f"\n{gpkg}: ground_truth, cameras, osm_prior and, for the first row, detections, nodes, "
-          f"sites, assets, assets_osm, matches, metrics, metrics_osm\n{out / 'osm_prior_heatmap.tif'}: "
-          f"the prior's heat map W(x) ({time.time() - started:.0f} s)")
+    print(f"\n{gpkg}: ground_truth, cameras, osm_prior, osm_prior_heatmap (raster) and, for the first "
+          f"row, detections, nodes, sites, assets, assets_osm, matches, metrics, metrics_osm\n"
+          f"{heatmap}: the prior's heat map W(x), styled ({time.time() - started:.0f} s)")
 
 
 if __name__ == "__main__":

@@ -43,3 +43,27 @@ def test_bad_input_fails_with_a_message(qgis_process, tmp_path):
                            NODES=tmp_path / "n.gpkg", ASSETS=tmp_path / "a.gpkg")
     assert out["returncode"] != 0
     assert "no bearing field 'bearing'" in out["stdout"] + out["stderr"]
+
+
+def test_make_install_plugin_links_and_enables_it(tmp_path):
+    """After `make install-plugin` plain qgis_process (no QGIS_PLUGINPATH) runs the algorithms;
+    here into a throw-away profile instead of the user's."""
+    import os
+    import subprocess
+
+    from conftest import REPO
+    from street_asset_geotagger.headless import find_qgis_process
+
+    env = {k: v for k, v in os.environ.items() if k != "QGIS_PLUGINPATH"}
+    env.update(QGIS_CUSTOM_CONFIG_PATH=str(tmp_path), QT_QPA_PLATFORM="offscreen")
+    profile = tmp_path / "profiles" / "default"
+    make = subprocess.run(["make", "-s", "install-plugin", f"QGIS_PROFILE_DIR={profile}"], cwd=REPO,
+                          env=env, capture_output=True, text=True)
+    assert make.returncode == 0, make.stdout + make.stderr
+    link = profile / "python" / "plugins" / "street_asset_geotagger"
+    assert link.is_symlink() and link.resolve() == REPO
+    listing = subprocess.run([find_qgis_process(), "list"], env=env, capture_output=True, text=True)
+    assert "geotagger:triangulate" in listing.stdout
+    again = subprocess.run(["make", "-s", "install-plugin", f"QGIS_PROFILE_DIR={profile}"], cwd=REPO,
+                           env=env, capture_output=True, text=True)
+    assert again.returncode == 0, again.stdout + again.stderr  # idempotent

@@ -1,0 +1,46 @@
+"""What the benchmark scripts share: importing the plugin package from the repository, the
+peak-memory reading, and the machine line printed under each table."""
+import os
+import platform
+import resource
+import sys
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+PLUGIN_PATH = REPO / ".build" / "plugins"
+PACKAGE = "street_asset_geotagger"
+
+
+def import_package():
+    """Make `street_asset_geotagger` importable (a link named like the package → the repo)."""
+    PLUGIN_PATH.mkdir(parents=True, exist_ok=True)
+    link = PLUGIN_PATH / PACKAGE
+    if not link.exists():
+        link.symlink_to(REPO, target_is_directory=True)
+    if str(PLUGIN_PATH) not in sys.path:
+        sys.path.insert(0, str(PLUGIN_PATH))
+
+
+def maxrss_mb():
+    """This process's peak resident memory in MB (2**20 bytes; Linux reports KiB)."""
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def machine_line():
+    import numpy as np
+    import scipy
+
+    model = "unknown CPU"
+    try:
+        for line in open("/proc/cpuinfo"):
+            if line.startswith("model name"):
+                model = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    try:
+        nproc = len(os.sched_getaffinity(0))
+    except AttributeError:
+        nproc = os.cpu_count()
+    return (f"Machine: nproc={nproc}, CPU: {model}, Python {platform.python_version()} "
+            f"({sys.executable}), numpy {np.__version__}, scipy {scipy.__version__}")
