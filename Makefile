@@ -12,7 +12,7 @@ BUILD := .build
 QGIS_PROCESS ?= $(shell command -v qgis_process.bin 2>/dev/null || command -v qgis_process 2>/dev/null || echo qgis_process.bin)
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 APT_PACKAGES := qgis python3-qgis qgis-providers python3-pip python3-numpy python3-scipy \
-	python3-pyproj python3-shapely python3-pytest python3-matplotlib xvfb
+	python3-pyproj python3-shapely python3-pytest python3-matplotlib python3-pil xvfb
 QGIS_PROFILE_DIR ?= $(HOME)/.local/share/QGIS/QGIS3/profiles/default
 PYTEST_ARGS ?=
 
@@ -26,7 +26,7 @@ all: test
 system: $(BUILD)/system.stamp
 $(BUILD)/system.stamp:
 	@mkdir -p $(BUILD)
-	@if $(PYTHON) -c 'import qgis.core, numpy, scipy, pyproj, shapely, pytest, pip' 2>/dev/null \
+	@if $(PYTHON) -c 'import qgis.core, numpy, scipy, pyproj, shapely, pytest, pip, PIL' 2>/dev/null \
 	    && command -v $(QGIS_PROCESS) >/dev/null; then \
 	  echo "QGIS and its Python packages are installed."; \
 	else \

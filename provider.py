@@ -6,17 +6,19 @@ from qgis.core import QgsProcessingProvider
 from qgis.PyQt.QtGui import QIcon
 
 from .algorithms.evaluate import EvaluateAlgorithm
+from .algorithms.importpanoramas import ImportPanoramasAlgorithm
 from .algorithms.mapprior import MapPriorAlgorithm
 from .algorithms.refineassets import RefineAssetsAlgorithm
 from .algorithms.simulatedetections import SimulateDetectionsAlgorithm
+from .algorithms.splitpanoramas import SplitPanoramasAlgorithm
 from .algorithms.triangulate import TriangulateAlgorithm
 
 ICON = os.path.join(os.path.dirname(__file__), "resources", "icons", "geotagger.svg")
 
 
 class GeotaggerProvider(QgsProcessingProvider):
-    ALGORITHMS = (TriangulateAlgorithm, MapPriorAlgorithm, RefineAssetsAlgorithm, EvaluateAlgorithm,
-                  SimulateDetectionsAlgorithm)
+    ALGORITHMS = (ImportPanoramasAlgorithm, SplitPanoramasAlgorithm, TriangulateAlgorithm,
+                  MapPriorAlgorithm, RefineAssetsAlgorithm, EvaluateAlgorithm, SimulateDetectionsAlgorithm)
 
     def id(self):
         return "geotagger"

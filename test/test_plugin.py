@@ -7,7 +7,9 @@ from pathlib import Path
 
 from conftest import PLUGIN_PATH, REPO
 
-ALGORITHMS = {"geotagger:triangulate", "geotagger:evaluate", "geotagger:simulatedetections"}
+ALGORITHMS = {"geotagger:triangulate", "geotagger:evaluate", "geotagger:simulatedetections",
+              "geotagger:mapprior", "geotagger:refineassets", "geotagger:importpanoramas",
+              "geotagger:splitpanoramas"}
 
 
 def test_metadata_is_complete():

@@ -1,0 +1,304 @@
+"""geotagger:importpanoramas: the cameras of a street-view survey (360° panoramas or photos)
+as a point layer, from the images' own metadata (a folder) or from a table listing them."""
+import math
+import os
+
+import numpy as np
+from qgis.core import (
+    QgsCoordinateTransform,
+    QgsCsException,
+    QgsFeatureRequest,
+    QgsProcessing,
+    QgsProcessingException,
+    QgsProcessingOutputNumber,
+    QgsProcessingParameterBoolean,
+    QgsProcessingParameterFeatureSink,
+    QgsProcessingParameterFeatureSource,
+    QgsProcessingParameterField,
+    QgsProcessingParameterFile,
+    QgsProviderRegistry,
+    QgsWkbTypes,
+)
+from qgis.PyQt.QtCore import QUrl, QVariant
+
+from ..core.metadata import EQUIRECTANGULAR, EXIF_HEADING, MetadataError, read_image_metadata, scan_folder
+from .base import GeotaggerAlgorithm, progress_bridge, run_core
+from .layers import WGS84, from_wgs84, make_fields, resolve_field, single_point, to_float, write_points
+
+CAMERA_FIELDS = (("pano_id", QVariant.String), ("image", QVariant.String),
+                 ("heading", QVariant.Double), ("altitude", QVariant.Double),
+                 ("captured_at", QVariant.String), ("projection", QVariant.String),
+                 ("width", QVariant.Int), ("height", QVariant.Int), ("focal_px", QVariant.Double))
+#: Skip reasons quoted in the error when nothing could be imported.
+FIRST_REASONS = 5
+
+HELP = """Reads the cameras of a street-view survey, 360° panoramas or ordinary photos, into a point layer (EPSG:4326) that the other geotagger steps use.
+
+Give either FOLDER, a folder of JPEG images (every *.jpg / *.jpeg, any case; with "Include sub-folders" also those below it), or TABLE, a layer or table (a CSV loaded as a layer, a GeoPackage, ...) listing them, not both.
+
+From a folder, the position is the EXIF GPS position (WGS84 longitude, latitude, altitude) and an image without one is skipped. From a table, the image path comes from the image field (a path relative to the table's own folder is resolved against it), the position from the point geometry (in any CRS) or, for a table without geometry, from the latitude/longitude fields (WGS84 degrees); a missing or unreadable image is skipped.
+
+Heading: the heading field of a table when it has a value, else the image's XMP GPano:PoseHeadingDegrees (as 360° cameras and Street View tools write it), else its EXIF GPSImgDirection. Convention: heading is the compass bearing of the panorama's centre column, in degrees clockwise from true north; column x (0 = left edge) of a W-pixel-wide equirectangular panorama looks at heading + ((x + 0.5)/W - 0.5)·360 degrees. A magnetic EXIF heading (GPSImgDirectionRef M) is used as it is and reported.
+
+Projection: equirectangular when the XMP GPano:ProjectionType says so or, without one, when the width is exactly twice the height; otherwise perspective.
+
+Output CAMERAS: pano_id (the file name without its extension; _2, _3, ... added to repeated names), image (absolute path), heading (NULL when unknown), altitude, captured_at (ISO 8601, from EXIF DateTimeOriginal or the GPS time), projection, width, height and focal_px (focal length in pixels of a perspective photo from its EXIF; NULL for panoramas). Features are ordered by capture time, then image path. Every skipped file is reported with its reason; the results count IMPORTED and SKIPPED.
+"""
+
+
+class ImportPanoramasAlgorithm(GeotaggerAlgorithm):
+    NAME = "importpanoramas"
+    DISPLAY_NAME = "Import panoramas"
+    GROUP = "Cameras"
+    HELP = HELP
+
+    FOLDER = "FOLDER"
+    RECURSIVE = "RECURSIVE"
+    TABLE = "TABLE"
+    IMAGE_FIELD = "IMAGE_FIELD"
+    LAT_FIELD = "LAT_FIELD"
+    LON_FIELD = "LON_FIELD"
+    HEADING_FIELD = "HEADING_FIELD"
+    CAMERAS = "CAMERAS"
+
+    DEFAULT_FIELDS = {IMAGE_FIELD: "image", LAT_FIELD: "lat", LON_FIELD: "lon",
+                      HEADING_FIELD: "heading"}
+
+    def initAlgorithm(self, config=None):  # noqa: N802
+        self.addParameter(QgsProcessingParameterFile(
+            self.FOLDER, self.tr("Folder of images (or give a table)"),
+            behavior=QgsProcessingParameterFile.Folder, optional=True))
+        self.addParameter(QgsProcessingParameterBoolean(
+            self.RECURSIVE, self.tr("Include sub-folders"), False))
+        self.addParameter(QgsProcessingParameterFeatureSource(
+            self.TABLE, self.tr("Table of images (or give a folder)"), [QgsProcessing.TypeVector],
+            optional=True))
+        fields = (
+            (self.IMAGE_FIELD, "Image path field", QgsProcessingParameterField.Any),
+            (self.LAT_FIELD, "Latitude field (tables without geometry)", QgsProcessingParameterField.Any),
+            (self.LON_FIELD, "Longitude field (tables without geometry)", QgsProcessingParameterField.Any),
+            (self.HEADING_FIELD, "Heading field (degrees clockwise from true north)",
+             QgsProcessingParameterField.Any),
+        )
+        for name, text, kind in fields:
+            default = self.DEFAULT_FIELDS[name]
+            self.addParameter(QgsProcessingParameterField(
+                name, self.tr(f"{text} [empty: {default}]"), default, self.TABLE, kind, optional=True))
+        self.addParameter(QgsProcessingParameterFeatureSink(
+            self.CAMERAS, self.tr("Cameras"), QgsProcessing.TypeVectorPoint))
+        self.addOutput(QgsProcessingOutputNumber("IMPORTED", self.tr("Cameras imported")))
+        self.addOutput(QgsProcessingOutputNumber("SKIPPED", self.tr("Files skipped")))
+
+    # -- which input ----------------------------------------------------------------------------
+
+    def _inputs_given(self, parameters, context):
+        folder = (self.parameterAsFile(parameters, self.FOLDER, context) or "").strip()
+        value = parameters.get(self.TABLE)
+        table = value is not None and not (isinstance(value, str) and not value.strip())
+        return folder, table
+
+    def _input_error(self, parameters, context):
+        folder, table = self._inputs_given(parameters, context)
+        if folder and table:
+            return "Give either a folder of images (FOLDER) or a table of images (TABLE), not both."
+        if not folder and not table:
+            return "Give a folder of images (FOLDER) or a table of images (TABLE)."
+        return None
+
+    def checkParameterValues(self, parameters, context):  # noqa: N802
+        ok, message = super().checkParameterValues(parameters, context)
+        if not ok:
+            return ok, message
+        error = self._input_error(parameters, context)
+        return (False, error) if error else (True, "")
+
+    # -- run ------------------------------------------------------------------------------------
+
+    def processAlgorithm(self, parameters, context, feedback):  # noqa: N802
+        error = self._input_error(parameters, context)
+        if error:
+            raise QgsProcessingException(error)
+        folder, _ = self._inputs_given(parameters, context)
+        if folder:
+            records, skipped, what = self._from_folder(parameters, context, feedback, folder)
+        else:
+            records, skipped, what = self._from_table(parameters, context, feedback)
+        if records is None:
+            return {}
+        for path, reason in skipped:
+            feedback.reportError(f"Skipped {path}: {reason}")
+        if not records:
+            if not skipped:
+                raise QgsProcessingException(f"No cameras: {what} has no image.")
+            first = "; ".join(f"{os.path.basename(p) or p}: {r}" for p, r in skipped[:FIRST_REASONS])
+            more = f" (and {len(skipped) - FIRST_REASONS} more)" if len(skipped) > FIRST_REASONS else ""
+            raise QgsProcessingException(
+                f"No cameras: all {len(skipped)} image(s) of {what} were skipped — {first}{more}.")
+
+        records.sort(key=lambda r: (r["captured_at"] is None, r["captured_at"] or "", r["image"]))
+        assign_pano_ids(records)
+        fields = make_fields(CAMERA_FIELDS)
+        sink, dest = self.parameterAsSink(
+            parameters, self.CAMERAS, context, fields, QgsWkbTypes.Point, WGS84)
+        if sink is None:
+            raise QgsProcessingException(self.invalidSinkError(parameters, self.CAMERAS))
+        rows = [(r["pano_id"], r["image"], r["heading"], r["altitude"], r["captured_at"],
+                 r["projection"], r["width"], r["height"], r["focal_px"]) for r in records]
+        lon = np.array([r["lon"] for r in records], float)
+        lat = np.array([r["lat"] for r in records], float)
+        if not write_points(sink, fields, lon, lat, rows, from_wgs84(WGS84, context), feedback,
+                            (90.0, 100.0)):
+            return {}
+
+        panoramas = sum(r["projection"] == EQUIRECTANGULAR for r in records)
+        no_heading = sum(r["heading"] is None for r in records)
+        magnetic = sum(bool(r["magnetic"]) for r in records)
+        if magnetic:
+            feedback.pushWarning(
+                f"{magnetic} image(s) give a magnetic heading (EXIF GPSImgDirectionRef M): used "
+                "as it is, not corrected for the magnetic declination.")
+        if no_heading:
+            feedback.pushWarning(f"{no_heading} camera(s) have no heading (NULL).")
+        feedback.pushInfo(f"Imported {len(records)} camera(s) ({panoramas} equirectangular "
+                          f"panorama(s), {len(records) - panoramas} perspective) from {what}; "
+                          f"skipped {len(skipped)} file(s).")
+        return {self.CAMERAS: dest, "IMPORTED": len(records), "SKIPPED": len(skipped)}
+
+    def _from_folder(self, parameters, context, feedback, folder):
+        if not os.path.isdir(folder):
+            raise QgsProcessingException(f"FOLDER '{folder}' is not a folder.")
+        recursive = self.parameterAsBool(parameters, self.RECURSIVE, context)
+        what = f"the folder {folder}" + (" and its sub-folders" if recursive else "")
+        scanned = run_core(feedback, scan_folder, folder, recursive,
+                           progress=progress_bridge(feedback, 0.0, 90.0))
+        if scanned is None:
+            return None, None, what
+        images, skipped = scanned
+        return [record(meta, meta.lon, meta.lat, meta.heading) for meta in images], skipped, what
+
+    def _from_table(self, parameters, context, feedback):
+        source = self.source_or_raise(parameters, self.TABLE, context)
+        what = f"the table '{source.sourceName()}'"
+
+        def field(name, label, required):
+            value = self.parameterAsString(parameters, name, context)
+            return resolve_field(source, value, label, required, self.DEFAULT_FIELDS[name])
+
+        geometry_type = QgsWkbTypes.geometryType(source.wkbType())
+        has_points = geometry_type == QgsWkbTypes.PointGeometry
+        if geometry_type not in (QgsWkbTypes.PointGeometry, QgsWkbTypes.NullGeometry,
+                                 QgsWkbTypes.UnknownGeometry):
+            raise QgsProcessingException(
+                f"TABLE '{source.sourceName()}' has {QgsWkbTypes.geometryDisplayString(geometry_type)} "
+                "geometry: give a point layer or a table without geometry with latitude and "
+                "longitude fields.")
+        i_image = field(self.IMAGE_FIELD, "image path", True)
+        i_lat = field(self.LAT_FIELD, "latitude", not has_points)
+        i_lon = field(self.LON_FIELD, "longitude", not has_points)
+        i_heading = field(self.HEADING_FIELD, "heading", False)
+        transform = None
+        if has_points:
+            if not source.sourceCrs().isValid():
+                raise QgsProcessingException("TABLE has no valid CRS: set one first.")
+            transform = QgsCoordinateTransform(source.sourceCrs(), WGS84, context.transformContext())
+        base = self._table_folder(parameters, context)
+        indices = [i for i in (i_image, i_lat, i_lon, i_heading) if i >= 0]
+        request = QgsFeatureRequest().setSubsetOfAttributes(indices)
+        if not has_points:
+            request.setFlags(QgsFeatureRequest.NoGeometry)
+        total = source.featureCount()
+        records, skipped = [], []
+        for n, feature in enumerate(source.getFeatures(request)):
+            if feedback.isCanceled():
+                return None, None, what
+            if total > 0:
+                feedback.setProgress(90.0 * n / total)
+            raw = feature.attribute(i_image)
+            text = "" if raw is None or (hasattr(raw, "isNull") and raw.isNull()) else str(raw).strip()
+            if not text:
+                skipped.append((f"feature {feature.id()}", "no image path"))
+                continue
+            path = resolve_image_path(text, base)
+            position = None
+            if has_points:
+                point = single_point(feature.geometry())
+                if point is not None:
+                    try:
+                        p = transform.transform(point)
+                    except QgsCsException as exc:
+                        skipped.append((path, f"position not transformable to WGS84: {exc}"))
+                        continue
+                    position = (p.x(), p.y())
+            if position is None and i_lat >= 0 and i_lon >= 0:
+                lon = to_float(feature.attribute(i_lon))
+                lat = to_float(feature.attribute(i_lat))
+                if math.isfinite(lon) and math.isfinite(lat):
+                    if abs(lat) > 90 or abs(lon) > 180:
+                        skipped.append((path, f"position out of range (lat {lat}, lon {lon})"))
+                        continue
+                    position = (lon, lat)
+            if position is None:
+                skipped.append((path, "no position in the table"))
+                continue
+            if not os.path.isfile(path):
+                skipped.append((path, "image file not found"))
+                continue
+            try:
+                meta = read_image_metadata(path)
+            except MetadataError as exc:
+                skipped.append((path, exc.reason))
+                continue
+            heading = to_float(feature.attribute(i_heading)) if i_heading >= 0 else math.nan
+            records.append(record(meta, position[0], position[1],
+                                  heading % 360.0 if math.isfinite(heading) else meta.heading,
+                                  from_table=math.isfinite(heading)))
+        return records, skipped, what
+
+    def _table_folder(self, parameters, context):
+        """The folder of the table's file (relative image paths are resolved against it);
+        the project's folder or the working directory for a layer without a file."""
+        layer = self.parameterAsVectorLayer(parameters, self.TABLE, context)
+        if layer is not None:
+            path = ""
+            try:
+                path = QgsProviderRegistry.instance().decodeUri(
+                    layer.providerType(), layer.source()).get("path") or ""
+            except Exception:  # a provider without decodeUri
+                path = ""
+            if not path and layer.source().startswith("file:"):
+                path = QUrl(layer.source().split("?", 1)[0]).toLocalFile()
+            if path:
+                return os.path.dirname(os.path.abspath(path))
+        project = context.project()
+        return (project.homePath() if project is not None else "") or os.getcwd()
+
+
+def resolve_image_path(text, base):
+    """An absolute, normalised path: file:// URLs and ~ understood, relative to base."""
+    if text.startswith("file:"):
+        text = QUrl(text).toLocalFile() or text
+    text = os.path.expanduser(text)
+    if not os.path.isabs(text):
+        text = os.path.join(base, text)
+    return os.path.normpath(os.path.abspath(text))
+
+
+def record(meta, lon, lat, heading, from_table=False):
+    magnetic = not from_table and meta.heading_source == EXIF_HEADING and meta.heading_ref == "M"
+    return {"lon": float(lon), "lat": float(lat), "image": os.path.abspath(meta.path),
+            "heading": heading, "altitude": meta.altitude, "captured_at": meta.captured_at,
+            "projection": meta.projection, "width": meta.width, "height": meta.height,
+            "focal_px": meta.focal_length_px, "magnetic": magnetic}
+
+
+def assign_pano_ids(records):
+    """pano_id = the file stem, unique: a repeated stem gets _2, _3, ... in record order."""
+    used = set()
+    for r in records:
+        stem = os.path.splitext(os.path.basename(r["image"]))[0]
+        candidate, k = stem, 1
+        while candidate in used:
+            k += 1
+            candidate = f"{stem}_{k}"
+        used.add(candidate)
+        r["pano_id"] = candidate
