@@ -5,6 +5,7 @@ import os
 from qgis.core import QgsProcessingProvider
 from qgis.PyQt.QtGui import QIcon
 
+from .algorithms.correctcameras import CorrectCamerasAlgorithm
 from .algorithms.evaluate import EvaluateAlgorithm
 from .algorithms.importpanoramas import ImportPanoramasAlgorithm
 from .algorithms.mapprior import MapPriorAlgorithm
@@ -17,7 +18,7 @@ ICON = os.path.join(os.path.dirname(__file__), "resources", "icons", "geotagger.
 
 
 class GeotaggerProvider(QgsProcessingProvider):
-    ALGORITHMS = (ImportPanoramasAlgorithm, SplitPanoramasAlgorithm, TriangulateAlgorithm,
+    ALGORITHMS = (ImportPanoramasAlgorithm, SplitPanoramasAlgorithm, CorrectCamerasAlgorithm, TriangulateAlgorithm,
                   MapPriorAlgorithm, RefineAssetsAlgorithm, EvaluateAlgorithm, SimulateDetectionsAlgorithm)
 
     def id(self):

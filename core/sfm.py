@@ -1,0 +1,677 @@
+"""Structure from Motion to correct camera metadata (method step 2), with pycolmap.
+
+The GPS positions and headings of street-view cameras are noisy. The views of each panorama
+(8 rectilinear views, one rig frame) or each perspective photo are reconstructed with pycolmap:
+SIFT features, pairs chosen from GPS neighbours and view directions that can overlap (never
+all pairs), geometric verification, incremental mapping with the GPS positions as priors of a
+stated covariance, then a similarity transform that registers the model to the GPS frame.
+Corrected positions and headings come from the registered poses.
+
+pycolmap is only imported inside the functions that need it, which run in a worker process
+(core/sfm_worker.py): its bundled libraries never meet QGIS's, and a cancel ends the worker.
+The pure helpers here (pairing, headings, similarity fits) need only numpy and scipy.
+"""
+import hashlib
+import json
+import os
+import shutil
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Callable, List, Optional
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+PANORAMA = "panorama"
+PERSPECTIVE = "perspective"
+#: Folder (inside the workspace) of the images COLMAP reads.
+IMAGES = "images"
+DATABASE = "database.db"
+MANIFEST = "manifest.json"
+RESULT = "result.json"
+
+
+@dataclass
+class SfmCamera:
+    """One panorama or photo: its metadata in the local metric frame (x east, y north, z up)."""
+
+    pano_id: str
+    image: str
+    x: float
+    y: float
+    z: float
+    heading: Optional[float]  # compass degrees of the centre column (grid-corrected by caller)
+    width: int = 0
+    height: int = 0
+    focal_px: Optional[float] = None
+
+
+@dataclass
+class SfmOptions:
+    kind: str = PANORAMA  # or PERSPECTIVE
+    n_views: int = 8
+    fov_deg: float = 90.0
+    view_size: int = 0  # 0: pano width · fov / 360
+    max_features: int = 6000
+    gps_sigma_m: float = 2.0
+    heading_sigma_deg: float = 5.0  # expected error of the metadata's headings
+    altitude_sigma_m: float = 5.0
+    neighbours: int = 4  # matched panoramas (photos) per panorama (photo), by GPS distance
+    max_pair_distance_m: float = 40.0
+    max_view_angle_deg: float = 60.0  # views whose directions differ more are not matched
+    num_threads: int = 2
+    seed: int = 0
+
+    def validate(self):
+        if self.kind not in (PANORAMA, PERSPECTIVE):
+            raise ValueError(f"unknown camera kind {self.kind!r}")
+        if self.n_views < 1 or not 0 < self.fov_deg < 180:
+            raise ValueError("the views need n ≥ 1 and a field of view in (0°, 180°)")
+        if not self.gps_sigma_m > 0:
+            raise ValueError("the GPS sigma must be positive")
+        if not self.heading_sigma_deg > 0:
+            raise ValueError("the heading sigma must be positive")
+        if self.max_features < 100:
+            raise ValueError("at least 100 features per image are needed")
+        if self.neighbours < 1:
+            raise ValueError("each camera needs at least one neighbour to match")
+
+
+@dataclass
+class SfmJob:
+    workspace: str
+    cameras: List[SfmCamera]
+    options: SfmOptions = field(default_factory=SfmOptions)
+
+    def to_json(self):
+        return json.dumps({"workspace": self.workspace, "cameras": [asdict(c) for c in self.cameras],
+                           "options": asdict(self.options)})
+
+    @classmethod
+    def from_json(cls, text):
+        d = json.loads(text)
+        return cls(workspace=d["workspace"], cameras=[SfmCamera(**c) for c in d["cameras"]],
+                   options=SfmOptions(**d["options"]))
+
+
+@dataclass
+class CameraResult:
+    pano_id: str
+    registered: bool
+    x: float
+    y: float
+    z: float
+    heading: Optional[float]  # grid bearing in the local frame; the caller adds convergence
+    n_observations: int = 0
+    reprojection_error_px: Optional[float] = None
+
+
+# ----------------------------------------------------------------------------- pure helpers
+
+def safe_name(pano_id):
+    """A file-name-safe, unique-preserving form of an id (COLMAP images are named by it)."""
+    keep = "".join(c if c.isalnum() or c in "-_." else "_" for c in str(pano_id))
+    digest = hashlib.sha1(str(pano_id).encode()).hexdigest()[:8]
+    return f"{keep[:80]}-{digest}"
+
+
+def camera_pairs(x, y, neighbours, max_distance):
+    """Pairs (i < j) of cameras to match: each camera's `neighbours` nearest within
+    `max_distance`, made symmetric. Counted per panorama, not per view image."""
+    pts = np.column_stack([x, y])
+    n = len(pts)
+    if n < 2:
+        return np.empty((0, 2), np.int64)
+    k = min(neighbours + 1, n)
+    dist, idx = cKDTree(pts).query(pts, k=k, distance_upper_bound=max_distance)
+    rows = np.repeat(np.arange(n), k)
+    cols = idx.ravel()
+    ok = (cols < n) & (cols != rows) & np.isfinite(dist.ravel())
+    a, b = np.minimum(rows[ok], cols[ok]), np.maximum(rows[ok], cols[ok])
+    pairs = np.unique(np.column_stack([a, b]), axis=0)
+    return pairs.astype(np.int64)
+
+
+def angle_difference(a_deg, b_deg):
+    return np.abs((np.asarray(a_deg) - np.asarray(b_deg) + 180.0) % 360.0 - 180.0)
+
+
+def view_pairs(pairs, heading, view_yaws, max_angle):
+    """(pano a, view i, pano b, view j) whose look directions (heading + yaw) differ by at most
+    max_angle: views that can see the same façade. Unknown headings pair every view."""
+    yaws = np.asarray(view_yaws, float)
+    out = []
+    for a, b in np.asarray(pairs).tolist():
+        ha, hb = heading[a], heading[b]
+        for i, ya in enumerate(yaws):
+            for j, yb in enumerate(yaws):
+                if ha is None or hb is None or angle_difference(ha + ya, hb + yb) <= max_angle:
+                    out.append((a, i, b, j))
+    return out
+
+
+def heading_from_rotation(cam_from_world_rotation):
+    """Grid bearing (degrees clockwise from the frame's +y) of a camera's optical axis."""
+    r = np.asarray(cam_from_world_rotation)
+    forward = r.T @ np.array([0.0, 0.0, 1.0])
+    return float(np.degrees(np.arctan2(forward[0], forward[1])) % 360.0)
+
+
+def fit_similarity(src, dst, with_scale=True):
+    """Least-squares similarity (Umeyama): dst ≈ s·R·src + t. Returns (s, R, t)."""
+    src = np.asarray(src, float)
+    dst = np.asarray(dst, float)
+    mu_s, mu_d = src.mean(0), dst.mean(0)
+    a, b = src - mu_s, dst - mu_d
+    cov = b.T @ a / len(src)
+    u, d, vt = np.linalg.svd(cov)
+    sign = np.eye(src.shape[1])
+    if np.linalg.det(u) * np.linalg.det(vt) < 0:
+        sign[-1, -1] = -1
+    rot = u @ sign @ vt
+    var = (a ** 2).sum() / len(src)
+    scale = float(np.trace(np.diag(d) @ sign) / var) if with_scale and var > 0 else 1.0
+    return scale, rot, mu_d - scale * rot @ mu_s
+
+
+def up_in_model(cam_from_world_rotations):
+    """The model's up direction: street cameras are held level, so the mean of their
+    image-down axes (camera +y) points down."""
+    downs = np.array([np.asarray(r).T @ np.array([0.0, 1.0, 0.0]) for r in cam_from_world_rotations])
+    up = -downs.mean(axis=0)
+    return up / np.linalg.norm(up)
+
+
+def rotation_between(a, b):
+    """The rotation taking unit vector a onto unit vector b (Rodrigues)."""
+    a = np.asarray(a, float) / np.linalg.norm(a)
+    b = np.asarray(b, float) / np.linalg.norm(b)
+    v = np.cross(a, b)
+    c = float(a @ b)
+    if np.linalg.norm(v) < 1e-12:
+        if c > 0:
+            return np.eye(3)
+        axis = np.cross(a, [1.0, 0.0, 0.0] if abs(a[0]) < 0.9 else [0.0, 1.0, 0.0])
+        axis /= np.linalg.norm(axis)
+        return 2 * np.outer(axis, axis) - np.eye(3)
+    k = np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
+    return np.eye(3) + k + k @ k * (1.0 / (1.0 + c))
+
+
+def robust_similarity_2d(src, dst, threshold, seed=0, trials=500):
+    """dst ≈ s·R(θ)·src + t in the plane, by RANSAC over camera pairs then least squares on
+    the inliers. Camera tracks along a street are nearly collinear: a 3-D similarity is
+    degenerate there (roll about the street is free), a levelled 2-D one is not."""
+    src = np.asarray(src, float)
+    dst = np.asarray(dst, float)
+    n = len(src)
+    rng = np.random.default_rng(seed)
+    best = np.ones(n, bool)
+    best_count = -1
+    for _ in range(trials if n > 2 else 0):
+        i, j = rng.choice(n, 2, replace=False)
+        if np.linalg.norm(src[i] - src[j]) < 1e-9:
+            continue
+        s, r, t = fit_similarity(src[[i, j]], dst[[i, j]])
+        res = np.linalg.norm((s * (r @ src.T)).T + t - dst, axis=1)
+        inliers = res <= threshold
+        if inliers.sum() > best_count:
+            best, best_count = inliers, int(inliers.sum())
+    if best.sum() < 2:
+        best = np.ones(n, bool)
+    return fit_similarity(src[best], dst[best]) + (best,)
+
+
+def fused_yaw_correction(model_heading, raw_heading, positions, gps_sigma_m, heading_sigma_deg):
+    """The yaw (degrees, clockwise) to add to a model registered on GPS positions so that it
+    also agrees with the metadata's headings, each source weighted by its precision.
+
+    A similarity fitted to positions alone turns the model by about σ_gps / √Σ|pᵢ − p̄|²
+    radians (a short track, a large angle); the mean heading difference has σ_h / √n. The
+    inverse-variance mean of the two is better than either."""
+    model_heading = np.asarray(model_heading, float)
+    raw_heading = np.asarray(raw_heading, float)
+    ok = np.isfinite(raw_heading) & np.isfinite(model_heading)
+    if ok.sum() == 0:
+        return 0.0
+    delta = (raw_heading[ok] - model_heading[ok] + 180.0) % 360.0 - 180.0
+    centre = np.median(delta)
+    keep = np.abs(delta - centre) <= 3 * heading_sigma_deg
+    if not keep.any():
+        return 0.0
+    mean_delta = float(np.mean(delta[keep]))
+    p = np.asarray(positions, float)
+    spread = np.sqrt(np.sum((p - p.mean(axis=0)) ** 2))
+    var_positions = np.degrees(gps_sigma_m / max(spread, 1e-9)) ** 2
+    var_headings = heading_sigma_deg ** 2 / keep.sum()
+    return mean_delta * var_positions / (var_positions + var_headings)
+
+
+def registration_floor(true_xy, gps_xy):
+    """RMS error of the true layout after the best similarity to the noisy GPS: the part of
+    the GPS error no correction can remove (the registration absorbs it)."""
+    s, r, t = fit_similarity(true_xy, gps_xy)
+    fitted = (s * (r @ np.asarray(true_xy, float).T)).T + t
+    return float(np.sqrt(np.mean(np.sum((fitted - np.asarray(true_xy)) ** 2, axis=1))))
+
+
+# ----------------------------------------------------------------------------- workspace
+
+def file_signature(path):
+    st = os.stat(path)
+    return [str(path), st.st_size, int(st.st_mtime)]
+
+
+def stage_key(job: SfmJob, stage):
+    """A hash of what a stage's output depends on: unchanged inputs → reuse the stage."""
+    o = job.options
+    base = {"kind": o.kind, "n_views": o.n_views, "fov": o.fov_deg, "view_size": o.view_size,
+            "images": sorted([c.pano_id, *file_signature(c.image)] for c in job.cameras),
+            "max_features": o.max_features}
+    if stage == "matches":
+        base.update(neighbours=o.neighbours, max_pair_distance=o.max_pair_distance_m,
+                    max_view_angle=o.max_view_angle_deg,
+                    positions=[[round(c.x, 2), round(c.y, 2), None if c.heading is None else round(c.heading, 2)]
+                               for c in job.cameras])
+    return hashlib.sha256(json.dumps(base, sort_keys=True).encode()).hexdigest()
+
+
+def read_manifest(workspace):
+    path = Path(workspace) / MANIFEST
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):
+        return {}
+
+
+def write_json_atomic(path, data):
+    path = Path(path)
+    tmp = path.with_name(path.name + ".partial")
+    tmp.write_text(json.dumps(data, indent=1))
+    os.replace(tmp, path)
+
+
+def clean_partial(workspace):
+    """Remove what an interrupted run left half-written (every *.partial)."""
+    ws = Path(workspace)
+    for p in ws.glob("**/*.partial"):
+        if p.is_dir():
+            shutil.rmtree(p, ignore_errors=True)
+        else:
+            p.unlink(missing_ok=True)
+
+
+# ----------------------------------------------------------------------------- the pipeline
+
+class Pipeline:
+    """The SfM stages over a workspace folder; `report(stage, fraction, message)` gets progress."""
+
+    STAGES = ("split", "extract", "match", "map", "register")
+
+    def __init__(self, job: SfmJob, report: Callable = None):
+        job.options.validate()
+        if len(job.cameras) < 2:
+            raise ValueError("at least two cameras are needed for Structure from Motion")
+        self.job = job
+        self.options = job.options
+        self.ws = Path(job.workspace)
+        self.ws.mkdir(parents=True, exist_ok=True)
+        self.report = report or (lambda stage, fraction, message="": None)
+        self.names = [safe_name(c.pano_id) for c in job.cameras]
+        if len(set(self.names)) != len(self.names):
+            raise ValueError("camera ids must be unique")
+
+    # -- images --------------------------------------------------------------------------
+    def view_list(self):
+        from .panorama import views
+
+        cam = self.job.cameras[0]
+        size = self.options.view_size or None
+        return views(self.options.n_views, self.options.fov_deg, width=size, height=size,
+                     pano_width=cam.width)
+
+    def image_names(self, index):
+        """COLMAP image names of camera `index` (one per view; one for a photo)."""
+        if self.options.kind == PERSPECTIVE:
+            return [f"photos/{self.names[index]}.jpg"]
+        return [f"pano_camera{v}/{self.names[index]}.jpg" for v in range(self.options.n_views)]
+
+    def split(self):
+        """Write the views (or link the photos) under workspace/images."""
+        from ..dependencies import require
+
+        cv2 = require("cv2")
+        root = self.ws / IMAGES
+        cams = self.job.cameras
+        if self.options.kind == PERSPECTIVE:
+            (root / "photos").mkdir(parents=True, exist_ok=True)
+            for i, c in enumerate(cams):
+                target = root / self.image_names(i)[0]
+                tmp = target.with_name(target.name + ".partial")
+                shutil.copyfile(c.image, tmp)
+                os.replace(tmp, target)
+                self.report("split", (i + 1) / len(cams))
+            return
+        from .panorama import RemapTables, split_panorama
+
+        vlist = self.view_list()
+        tables = RemapTables()
+        for v in range(len(vlist)):
+            (root / f"pano_camera{v}").mkdir(parents=True, exist_ok=True)
+        for i, c in enumerate(cams):
+            pano = cv2.imread(c.image, cv2.IMREAD_COLOR)
+            if pano is None:
+                raise ValueError(f"cannot read panorama {c.image}")
+            if pano.shape[1] != 2 * pano.shape[0]:
+                raise ValueError(f"{c.image} is not a 2:1 equirectangular panorama")
+            for name, img in zip(self.image_names(i), split_panorama(pano, vlist, tables)):
+                target = root / name
+                tmp = target.with_name(target.stem + ".partial.jpg")
+                cv2.imwrite(str(tmp), img, [cv2.IMWRITE_JPEG_QUALITY, 95])
+                os.replace(tmp, target)
+            self.report("split", (i + 1) / len(cams))
+
+    # -- features ------------------------------------------------------------------------
+    def extract(self, db_path):
+        """SIFT features. One COLMAP camera per rig sensor (view folder) for panoramas, one
+        per device (size and EXIF focal length) for photos: one extraction call each."""
+        import pycolmap
+
+        o = self.options
+        eo = pycolmap.FeatureExtractionOptions()
+        eo.num_threads = o.num_threads
+        eo.use_gpu = False
+        eo.sift.max_num_features = o.max_features
+        if o.kind == PANORAMA:
+            view = self.view_list()[0]
+            params = f"{view.focal_px},{view.width / 2},{view.height / 2}"
+            groups = [("SIMPLE_PINHOLE", params, [self.image_names(i)[v] for i in range(len(self.job.cameras))])
+                      for v in range(o.n_views)]
+        else:
+            devices = {}
+            for i, c in enumerate(self.job.cameras):
+                devices.setdefault((c.width, c.height, c.focal_px), []).append(self.image_names(i)[0])
+            groups = [("SIMPLE_RADIAL", f"{f},{w / 2},{h / 2},0" if f else "", names)
+                      for (w, h, f), names in devices.items()]
+        total = sum(len(g[2]) for g in groups)
+        done = 0
+        for model, params, names in groups:
+            reader = pycolmap.ImageReaderOptions(camera_model=model, camera_params=params)
+            pycolmap.extract_features(db_path, self.ws / IMAGES, image_names=names,
+                                      camera_mode=pycolmap.CameraMode.SINGLE, reader_options=reader,
+                                      extraction_options=eo, device=pycolmap.Device.cpu)
+            done += len(names)
+            self.report("extract", done / total)
+        with pycolmap.Database.open(db_path) as db:
+            if o.kind == PANORAMA:
+                pycolmap.apply_rig_config([self.rig_config()], db)
+            else:
+                # EXIF focal lengths start the cameras but are not trusted as priors: phone and
+                # dash-cam EXIF is often wrong (the Lund photos say 35 mm equivalent, 995 px;
+                # bundle adjustment finds 734 px)
+                for cam in db.read_all_cameras():
+                    cam.has_prior_focal_length = False
+                    db.update_camera(cam)
+
+    def rig_config(self):
+        import pycolmap
+
+        vlist = self.view_list()
+        ref = vlist[0].cam_from_pano
+        cameras = []
+        for v, view in enumerate(vlist):
+            cam_from_rig = None if v == 0 else pycolmap.Rigid3d(
+                pycolmap.Rotation3d(view.cam_from_pano @ ref.T), np.zeros((3, 1)))
+            cameras.append(pycolmap.RigConfigCamera(ref_sensor=v == 0, image_prefix=f"pano_camera{v}/",
+                                                    cam_from_rig=cam_from_rig))
+        return pycolmap.RigConfig(cameras=cameras)
+
+    # -- matching ------------------------------------------------------------------------
+    def pair_list(self):
+        cams = self.job.cameras
+        o = self.options
+        pairs = camera_pairs([c.x for c in cams], [c.y for c in cams], o.neighbours, o.max_pair_distance_m)
+        if o.kind == PERSPECTIVE:
+            return [(self.image_names(a)[0], self.image_names(b)[0]) for a, b in pairs.tolist()]
+        yaws = [v.yaw_deg for v in self.view_list()]
+        heading = [c.heading for c in cams]
+        return [(self.image_names(a)[i], self.image_names(b)[j])
+                for a, i, b, j in view_pairs(pairs, heading, yaws, o.max_view_angle_deg)]
+
+    def match(self, db_path):
+        import pycolmap
+
+        pairs = self.pair_list()
+        if not pairs:
+            raise ValueError("no two cameras are close enough to be matched "
+                             f"(within {self.options.max_pair_distance_m} m)")
+        mo = pycolmap.FeatureMatchingOptions()
+        mo.num_threads = self.options.num_threads
+        mo.use_gpu = False
+        if self.options.kind == PANORAMA:
+            mo.rig_verification = True
+            mo.skip_image_pairs_in_same_frame = True
+        vo = pycolmap.TwoViewGeometryOptions()
+        vo.ransac.random_seed = self.options.seed
+        chunk = 200
+        for start in range(0, len(pairs), chunk):
+            path = self.ws / "pairs.txt.partial"
+            path.write_text("\n".join(f"{a} {b}" for a, b in pairs[start:start + chunk]) + "\n")
+            po = pycolmap.ImportedPairingOptions()
+            po.match_list_path = path
+            pycolmap.match_image_pairs(db_path, matching_options=mo, pairing_options=po,
+                                       verification_options=vo, device=pycolmap.Device.cpu)
+            self.report("match", min(1.0, (start + chunk) / len(pairs)), f"{len(pairs)} image pairs")
+        (self.ws / "pairs.txt.partial").unlink(missing_ok=True)
+        return len(pairs)
+
+    # -- mapping -------------------------------------------------------------------------
+    def write_priors(self, db):
+        import pycolmap
+
+        o = self.options
+        cov = np.diag([o.gps_sigma_m ** 2, o.gps_sigma_m ** 2, o.altitude_sigma_m ** 2])
+        by_name = {img.name: img for img in db.read_all_images()}
+        db.clear_pose_priors()
+        for i, c in enumerate(self.job.cameras):
+            image = by_name.get(self.image_names(i)[0])
+            if image is None:
+                continue
+            # COLMAP keys pose priors by frame (a panorama's rig frame, or a photo's own)
+            prior = pycolmap.PosePrior(
+                corr_data_id=image.data_id, position=np.array([c.x, c.y, c.z], float),
+                position_covariance=cov, coordinate_system=pycolmap.PosePriorCoordinateSystem.CARTESIAN)
+            prior.pose_prior_id = image.frame_id
+            db.write_pose_prior(prior, use_pose_prior_id=True)
+
+    def map(self, db_path):
+        """Incremental mapping, the largest model. The GPS priors are not used here (with them
+        COLMAP's mapper registered fewer of the Lund photos): the model is registered to GPS
+        afterwards and bundle-adjusted with the priors (prior_bundle_adjust)."""
+        import pycolmap
+
+        with pycolmap.Database.open(db_path) as db:
+            self.write_priors(db)
+        o = self.options
+        pycolmap.set_random_seed(o.seed)
+        opts = pycolmap.IncrementalPipelineOptions()
+        # one thread: the incremental mapper's results then depend on the seed alone
+        opts.num_threads = 1
+        opts.random_seed = o.seed
+        opts.multiple_models = True  # a failed first model (bad initial pair) is not the end
+        if o.kind == PANORAMA:
+            opts.ba_refine_sensor_from_rig = False
+            opts.ba_refine_focal_length = False
+            opts.ba_refine_principal_point = False
+            opts.ba_refine_extra_params = False
+        total = len(self.job.cameras) * (o.n_views if o.kind == PANORAMA else 1)
+        done = [0]
+
+        def next_image():
+            done[0] += 1
+            self.report("map", min(1.0, done[0] / total))
+
+        out = self.ws / "sparse.partial"
+        shutil.rmtree(out, ignore_errors=True)
+        out.mkdir(parents=True)
+        recs = pycolmap.incremental_mapping(db_path, self.ws / IMAGES, out, opts,
+                                            next_image_callback=next_image)
+        shutil.rmtree(out, ignore_errors=True)
+        if not recs:
+            return None
+        return max(recs.values(), key=lambda r: r.num_reg_images())
+
+    def prior_bundle_adjust(self, rec, db_path):
+        """Bundle adjustment of the registered model with the GPS positions as priors of the
+        stated covariance (rig and intrinsics of panorama views held constant)."""
+        import pycolmap
+
+        with pycolmap.Database.open(db_path) as db:
+            priors = db.read_all_pose_priors()
+        config = pycolmap.BundleAdjustmentConfig()
+        for image_id in rec.reg_image_ids():
+            config.add_image(image_id)
+        if self.options.kind == PANORAMA:
+            for camera_id in rec.cameras:
+                config.set_constant_cam_intrinsics(camera_id)
+        ba = pycolmap.BundleAdjustmentOptions()
+        prior_options = pycolmap.PosePriorBundleAdjustmentOptions()
+        prior_options.alignment_ransac.max_error = 3.0 * self.options.gps_sigma_m
+        adjuster = pycolmap.create_pose_prior_bundle_adjuster(ba, prior_options, config, priors, rec)
+        adjuster.solve()
+
+    def register(self, rec):
+        """Register the model to the GPS frame: level it (cameras are held level), then a
+        robust 2-D similarity of the camera centres to the GPS positions plus a vertical
+        offset. Returns False when fewer than 3 cameras are registered."""
+        import pycolmap
+
+        refs, targets = [], []
+        reg = {rec.image(i).name: rec.image(i) for i in rec.reg_image_ids()}
+        for i, c in enumerate(self.job.cameras):
+            image = reg.get(self.image_names(i)[0])
+            if image is not None:
+                refs.append(image)
+                targets.append([c.x, c.y, c.z])
+        if len(refs) < 3:
+            return False
+        targets = np.array(targets, float)
+        level = rotation_between(up_in_model([im.cam_from_world().rotation.matrix() for im in refs]),
+                                 [0.0, 0.0, 1.0])
+        centres = (level @ np.array([im.projection_center() for im in refs]).T).T
+        scale, rot2, t2, _ = robust_similarity_2d(centres[:, :2], targets[:, :2],
+                                                  3.0 * self.options.gps_sigma_m, self.options.seed)
+        rotation = np.eye(3)
+        rotation[:2, :2] = rot2
+        rotation = rotation @ level
+        tz = float(np.median(targets[:, 2] - scale * centres[:, 2]))
+        sim = pycolmap.Sim3d(scale, pycolmap.Rotation3d(rotation), np.array([t2[0], t2[1], tz]))
+        rec.transform(sim)
+        return True
+
+    def fuse_headings(self, rec):
+        """Turn the registered model about the cameras' centroid by the yaw on which the GPS
+        positions and the metadata's headings agree best (fused_yaw_correction)."""
+        import pycolmap
+
+        refs, raw = [], []
+        reg = {rec.image(i).name: rec.image(i) for i in rec.reg_image_ids()}
+        for i, c in enumerate(self.job.cameras):
+            image = reg.get(self.image_names(i)[0])
+            if image is not None:
+                refs.append(image)
+                raw.append(np.nan if c.heading is None else c.heading)
+        if not refs:
+            return 0.0
+        model = [heading_from_rotation(im.cam_from_world().rotation.matrix()) for im in refs]
+        centres = np.array([im.projection_center() for im in refs])
+        yaw = fused_yaw_correction(model, raw, centres[:, :2], self.options.gps_sigma_m,
+                                   self.options.heading_sigma_deg)
+        if yaw == 0.0:
+            return 0.0
+        phi = np.radians(-yaw)  # a clockwise heading change is a counter-clockwise turn of -yaw
+        rz = np.array([[np.cos(phi), -np.sin(phi), 0.0], [np.sin(phi), np.cos(phi), 0.0], [0.0, 0.0, 1.0]])
+        c = centres.mean(axis=0)
+        rec.transform(pycolmap.Sim3d(1.0, pycolmap.Rotation3d(rz), c - rz @ c))
+        return yaw
+
+    def results(self, rec):
+        import pycolmap  # noqa: F401
+
+        by_name = {}
+        if rec is not None:
+            for image_id in rec.reg_image_ids():
+                img = rec.image(image_id)
+                by_name[img.name] = img
+        out = []
+        for i, c in enumerate(self.job.cameras):
+            imgs = [by_name[n] for n in self.image_names(i) if n in by_name]
+            ref = by_name.get(self.image_names(i)[0])
+            if ref is None:
+                out.append(CameraResult(c.pano_id, False, c.x, c.y, c.z, c.heading))
+                continue
+            centre = ref.projection_center()
+            heading = heading_from_rotation(ref.cam_from_world().rotation.matrix())
+            n_obs = sum(img.num_points3D for img in imgs)
+            errors = []
+            for img in imgs:
+                for p2 in img.points2D:
+                    if p2.has_point3D():
+                        errors.append(rec.point3D(p2.point3D_id).error)
+            out.append(CameraResult(c.pano_id, True, float(centre[0]), float(centre[1]), float(centre[2]),
+                                    heading, int(n_obs), float(np.mean(errors)) if errors else None))
+        return out
+
+    def run(self):
+        """All stages; reuses the workspace's features and matches when inputs are unchanged."""
+        clean_partial(self.ws)
+        manifest = read_manifest(self.ws)
+        db_path = self.ws / DATABASE
+        features_key, matches_key = stage_key(self.job, "features"), stage_key(self.job, "matches")
+        reuse_features = db_path.exists() and manifest.get("features") == features_key
+        reuse_matches = reuse_features and manifest.get("matches") == matches_key
+        work = self.ws / (DATABASE + ".partial")
+        if reuse_matches:
+            for stage in ("split", "extract", "match"):
+                self.report(stage, 1.0, "reused")
+        else:
+            import pycolmap
+
+            if reuse_features:
+                for stage in ("split", "extract"):
+                    self.report(stage, 1.0, "reused")
+                shutil.copyfile(db_path, work)
+                with pycolmap.Database.open(work) as db:
+                    db.clear_matches()
+                    db.clear_two_view_geometries()
+            else:  # start afresh: nothing old may pass for the new features
+                db_path.unlink(missing_ok=True)
+                write_json_atomic(self.ws / MANIFEST, {})
+                shutil.rmtree(self.ws / IMAGES, ignore_errors=True)
+                self.split()
+                self.extract(work)
+            self.match(work)
+            os.replace(work, db_path)
+            write_json_atomic(self.ws / MANIFEST, {"features": features_key, "matches": matches_key})
+        # mapping works on a copy: the kept database holds features and matches only
+        shutil.copyfile(db_path, work)
+        rec = self.map(work)
+        registered = rec is not None and self.register(rec)
+        if registered:
+            self.prior_bundle_adjust(rec, work)
+            self.fuse_headings(rec)
+        work.unlink(missing_ok=True)
+        self.report("register", 1.0)
+        results = self.results(rec if registered else None)
+        if registered:
+            model = self.ws / "model"
+            tmp = self.ws / "model.partial"
+            shutil.rmtree(tmp, ignore_errors=True)
+            tmp.mkdir()
+            rec.write(tmp)
+            shutil.rmtree(model, ignore_errors=True)
+            os.replace(tmp, model)
+        write_json_atomic(self.ws / RESULT, {"cameras": [asdict(r) for r in results],
+                                             "reused_features": bool(reuse_features),
+                                             "reused_matches": bool(reuse_matches)})
+        return results
