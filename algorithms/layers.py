@@ -30,6 +30,11 @@ def make_fields(spec):
     return fields
 
 
+def is_null(value):
+    """None or a QVariant NULL."""
+    return value is None or (hasattr(value, "isNull") and value.isNull())
+
+
 def to_float(value):
     """A field value as float; NULL, empty and non-numeric values → NaN."""
     if value is None:
@@ -63,18 +68,21 @@ class PointTable:
     """Point features of a source as arrays: fid, lon, lat (WGS84), x, y (source CRS), and
     the requested attributes. Features without a usable point are counted, not kept."""
 
-    def __init__(self, source, context, feedback, field_indices=(), progress_span=(0.0, 100.0)):
-        if QgsWkbTypes.geometryType(source.wkbType()) != QgsWkbTypes.PointGeometry:
+    def __init__(self, source, context, feedback, field_indices=(), progress_span=(0.0, 100.0),
+                 geometry=True):
+        if geometry and QgsWkbTypes.geometryType(source.wkbType()) != QgsWkbTypes.PointGeometry:
             raise QgsProcessingException(
                 f"'{source.sourceName()}' is not a point layer "
                 f"({QgsWkbTypes.displayString(source.wkbType())}).")
         crs = source.sourceCrs()
-        if not crs.isValid():
+        if geometry and not crs.isValid():
             raise QgsProcessingException("The input layer has no valid CRS: set one first.")
         self.crs = crs
-        transform = QgsCoordinateTransform(crs, WGS84, context.transformContext())
+        transform = QgsCoordinateTransform(crs, WGS84, context.transformContext()) if geometry else None
         indices = [i for i in field_indices if i >= 0]
         request = QgsFeatureRequest().setSubsetOfAttributes(indices)
+        if not geometry:
+            request.setFlags(QgsFeatureRequest.NoGeometry)
         total = source.featureCount()  # -1 when unknown (e.g. OSM files)
         lo, hi = progress_span
         fid, xs, ys, attrs = [], [], [], {i: [] for i in indices}
@@ -86,7 +94,7 @@ class PointTable:
                     return
                 if total > 0:
                     feedback.setProgress(lo + (hi - lo) * n / total)
-            point = single_point(feature.geometry())
+            point = single_point(feature.geometry()) if geometry else QgsPointXY(math.nan, math.nan)
             if point is None:
                 self.skipped_geometry += 1
                 continue
@@ -100,10 +108,10 @@ class PointTable:
         self.x = np.asarray(xs, float)
         self.y = np.asarray(ys, float)
         self.attributes = attrs
-        if len(xs):
+        if len(xs) and geometry:
             self.lon, self.lat = transform_arrays(transform, self.x, self.y)
         else:
-            self.lon = self.lat = np.empty(0)
+            self.lon = self.lat = np.full(len(xs), np.nan)
 
     def __len__(self):
         return len(self.fid)

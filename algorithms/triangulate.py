@@ -14,9 +14,11 @@ from qgis.core import (
 
 from ..core.mrf import MRFOptions
 from ..core.map_prior import DEFAULT_CUTOFF
+from ..core.metadata import MetadataError, read_image_metadata
+from ..core.panorama import column_to_bearing
 from ..core.triangulation import triangulate
 from .base import GeotaggerAlgorithm, progress_bridge, run_core
-from .layers import PointTable, from_wgs84, make_fields, read_prior, resolve_field, write_points
+from .layers import PointTable, from_wgs84, is_null, make_fields, read_prior, resolve_field, write_points
 from .schemas import ASSET_FIELDS, ASSETS_HELP, NODE_FIELDS, SITE_FIELDS, asset_rows
 
 HELP = """Finds where objects stand from detections seen by several cameras.
@@ -58,18 +60,22 @@ class TriangulateAlgorithm(GeotaggerAlgorithm):
     SEED = "SEED"
     CLUSTER_DISTANCE = "CLUSTER_DISTANCE"
     MIN_VIEWS = "MIN_VIEWS"
+    CAMERAS = "CAMERAS"
+    PANO_ID_FIELD = "PANO_ID_FIELD"
+    COLUMN_FIELD = "COLUMN_FIELD"
     PRIOR = "PRIOR"
     KERNEL_CUTOFF = "KERNEL_CUTOFF"
     NODES = "NODES"
     SITES = "SITES"
     ASSETS = "ASSETS"
 
-    DEFAULT_FIELDS = {BEARING_FIELD: "bearing", DEPTH_FIELD: "depth", CAMERA_FIELD: "camera_id"}
+    DEFAULT_FIELDS = {BEARING_FIELD: "bearing", DEPTH_FIELD: "depth", CAMERA_FIELD: "camera_id",
+                      PANO_ID_FIELD: "pano_id", COLUMN_FIELD: "column"}
 
     def initAlgorithm(self, config=None):  # noqa: N802
         self.addParameter(QgsProcessingParameterFeatureSource(
-            self.INPUT, self.tr("Detections (points at the camera positions)"),
-            [QgsProcessing.TypeVectorPoint]))
+            self.INPUT, self.tr("Detections (points at the camera positions, or a table with CAMERAS)"),
+            [QgsProcessing.TypeVector]))
         self.addParameter(QgsProcessingParameterField(
             self.BEARING_FIELD, self.tr("Bearing field (degrees clockwise from north) [empty: bearing]"),
             "bearing", self.INPUT, QgsProcessingParameterField.Numeric, optional=True))
@@ -107,6 +113,15 @@ class TriangulateAlgorithm(GeotaggerAlgorithm):
         self.addParameter(QgsProcessingParameterNumber(
             self.MIN_VIEWS, self.tr("Minimum number of cameras per asset"), integer, 2, minValue=1))
         self.addParameter(QgsProcessingParameterFeatureSource(
+            self.CAMERAS, self.tr("Cameras (pano_id, heading, width): detections then give pano_id and column"),
+            [QgsProcessing.TypeVectorPoint], optional=True))
+        self.addParameter(QgsProcessingParameterField(
+            self.PANO_ID_FIELD, self.tr("Panorama id field of the detections [empty: pano_id]"), "pano_id",
+            self.INPUT, QgsProcessingParameterField.Any, optional=True))
+        self.addParameter(QgsProcessingParameterField(
+            self.COLUMN_FIELD, self.tr("Pixel column field of the detections [empty: column]"), "column",
+            self.INPUT, QgsProcessingParameterField.Numeric, optional=True))
+        self.addParameter(QgsProcessingParameterFeatureSource(
             self.PRIOR, self.tr("Map prior (from Build a map prior)"), [QgsProcessing.TypeVectorPoint],
             optional=True))
         self.addParameter(QgsProcessingParameterNumber(
@@ -130,9 +145,8 @@ class TriangulateAlgorithm(GeotaggerAlgorithm):
 
     def processAlgorithm(self, parameters, context, feedback):  # noqa: N802
         source = self.source_or_raise(parameters, self.INPUT, context)
-        i_bearing = self._field(parameters, context, source, self.BEARING_FIELD, "bearing", True)
+        cameras_source = self.parameterAsSource(parameters, self.CAMERAS, context)
         i_depth = self._field(parameters, context, source, self.DEPTH_FIELD, "depth", False)
-        i_camera = self._field(parameters, context, source, self.CAMERA_FIELD, "camera id", False)
         max_sep = parameters.get(self.MAX_CAMERA_SEPARATION)
         options = MRFOptions(
             max_distance=self.parameterAsDouble(parameters, self.MAX_DISTANCE, context),
@@ -161,38 +175,19 @@ class TriangulateAlgorithm(GeotaggerAlgorithm):
         cutoff = self.parameterAsDouble(parameters, self.KERNEL_CUTOFF, context)
 
         feedback.pushInfo("Reading detections…")
-        table = PointTable(source, context, feedback, (i_bearing, i_depth, i_camera), (0.0, 10.0))
-        if table.cancelled:
-            return {}
-        bearing = table.numbers(i_bearing)
-        depth = table.numbers(i_depth) * depth_scale
-        usable = np.isfinite(bearing)
-        skipped_bearing = int((~usable).sum())
-        if skipped_bearing:
-            feedback.reportError(
-                f"Skipped {skipped_bearing} detection(s) whose bearing is NULL or not a number.")
-        if table.skipped_geometry:
-            feedback.reportError(
-                f"Skipped {table.skipped_geometry} detection(s) without a single point geometry.")
-        if i_camera >= 0:
-            values = table.values(i_camera)
-            missing = np.array([v is None or (hasattr(v, "isNull") and v.isNull()) for v in values], bool)
-            if missing.any():
-                feedback.reportError(
-                    f"Skipped {int(missing.sum())} detection(s) whose camera id is NULL.")
-                usable &= ~missing
-            keys = np.array([str(v) for v in values], dtype=object)
+        if cameras_source is None:
+            det = self._detections_with_bearings(parameters, context, source, i_depth, feedback)
         else:
-            keys = np.column_stack([table.x, table.y])
-        sel = np.flatnonzero(usable)
-        fid = table.fid[sel]
+            det = self._detections_in_panoramas(parameters, context, source, cameras_source, i_depth, feedback)
+        if det is None:
+            return {}
+        keys, fid, sel, depth = det["keys"], det["fid"], det["sel"], det["depth"] * depth_scale
         n_used = len(sel)
-        skipped = table.skipped_geometry + len(table) - n_used
-
+        skipped = det["total"] - n_used
         result = None
         if n_used:
             result = run_core(
-                feedback, triangulate, table.lon[sel], table.lat[sel], bearing[sel], depth[sel],
+                feedback, triangulate, det["lon"][sel], det["lat"][sel], det["bearing"][sel], depth[sel],
                 keys[sel], options, cluster_distance, min_views, progress_bridge(feedback, 10.0, 80.0),
                 prior, cutoff)
             if result is None:
@@ -201,7 +196,7 @@ class TriangulateAlgorithm(GeotaggerAlgorithm):
         else:
             feedback.reportError("There are no usable detections: the outputs are empty.")
 
-        crs = source.sourceCrs()
+        crs = det["crs"]
         sinks = {}
         for name, schema, optional in ((self.NODES, NODE_FIELDS, False), (self.SITES, SITE_FIELDS, True),
                                        (self.ASSETS, ASSET_FIELDS, False)):
@@ -215,13 +210,88 @@ class TriangulateAlgorithm(GeotaggerAlgorithm):
         counts = {"DETECTIONS": n_used, "SKIPPED": skipped, "NODE_COUNT": 0,
                   "POSITIVE_NODES": 0, "ASSET_COUNT": 0}
         if result is not None:
-            if not self._write(result, fid, keys[sel] if i_camera >= 0 else None, sinks,
+            if not self._write(result, fid, keys[sel] if det["camera_ids"] else None, sinks,
                                from_wgs84(crs, context), feedback):
                 return {}
             counts.update(NODE_COUNT=len(result.nodes), POSITIVE_NODES=int(result.labels.sum()),
                           ASSET_COUNT=len(result.objects))
         feedback.setProgress(100)
         return {**{name: dest for name, (_, dest, _) in sinks.items()}, **counts}
+
+    def _detections_with_bearings(self, parameters, context, source, i_depth, feedback):
+        """Detections as points at their cameras with a bearing field."""
+        i_bearing = self._field(parameters, context, source, self.BEARING_FIELD, "bearing", True)
+        i_camera = self._field(parameters, context, source, self.CAMERA_FIELD, "camera id", False)
+        table = PointTable(source, context, feedback, (i_bearing, i_depth, i_camera), (0.0, 10.0))
+        if table.cancelled:
+            return None
+        bearing = table.numbers(i_bearing)
+        usable = np.isfinite(bearing)
+        if (~usable).any():
+            feedback.reportError(
+                f"Skipped {int((~usable).sum())} detection(s) whose bearing is NULL or not a number.")
+        if table.skipped_geometry:
+            feedback.reportError(
+                f"Skipped {table.skipped_geometry} detection(s) without a single point geometry.")
+        if i_camera >= 0:
+            values = table.values(i_camera)
+            missing = np.array([is_null(v) for v in values], bool)
+            if missing.any():
+                feedback.reportError(f"Skipped {int(missing.sum())} detection(s) whose camera id is NULL.")
+                usable &= ~missing
+            keys = np.array([str(v) for v in values], dtype=object)
+        else:
+            keys = np.column_stack([table.x, table.y])
+        sel = np.flatnonzero(usable)
+        return {"lon": table.lon, "lat": table.lat, "bearing": bearing, "depth": table.numbers(i_depth),
+                "keys": keys, "fid": table.fid[sel], "sel": sel, "camera_ids": i_camera >= 0,
+                "total": len(table) + table.skipped_geometry, "crs": source.sourceCrs()}
+
+    def _detections_in_panoramas(self, parameters, context, source, cameras_source, i_depth, feedback):
+        """Detections that name a panorama and a pixel column: the ray starts at the camera of
+        the CAMERAS layer and its bearing comes from that camera's (corrected) heading, so a
+        heading correction turns the rays."""
+        i_pano = self._field(parameters, context, source, self.PANO_ID_FIELD, "panorama id", True)
+        i_column = self._field(parameters, context, source, self.COLUMN_FIELD, "pixel column", True)
+        cam_fields = cameras_source.fields()
+        c_pano, c_heading, c_width = (cam_fields.lookupField(n) for n in ("pano_id", "heading", "width"))
+        c_image = cam_fields.lookupField("image")
+        if c_pano < 0 or c_heading < 0 or (c_width < 0 and c_image < 0):
+            raise QgsProcessingException(
+                "The cameras layer needs pano_id, heading and width (or image) fields, as written by "
+                "Import panoramas and Correct camera positions and headings.")
+        cams = PointTable(cameras_source, context, feedback, (c_pano, c_heading, c_width, c_image), (0.0, 3.0))
+        if cams.cancelled:
+            return None
+        widths = cams.numbers(c_width) if c_width >= 0 else np.full(len(cams), np.nan)
+        images = cams.values(c_image) if c_image >= 0 else [None] * len(cams)
+        for k in np.flatnonzero(~np.isfinite(widths)):
+            try:
+                widths[k] = read_image_metadata(str(images[k])).width
+            except (MetadataError, OSError, TypeError):
+                pass
+        camera = {str(p): k for k, p in enumerate(cams.values(c_pano))}
+        table = PointTable(source, context, feedback, (i_pano, i_column, i_depth), (3.0, 10.0), geometry=False)
+        if table.cancelled:
+            return None
+        index = np.array([camera.get(str(v), -1) for v in table.values(i_pano)], np.int64)
+        column = table.numbers(i_column)
+        heading = cams.numbers(c_heading)
+        found = index >= 0
+        if (~found).any():
+            feedback.reportError(f"Skipped {int((~found).sum())} detection(s) whose pano_id is not in the cameras layer.")
+        k = np.where(found, index, 0)
+        usable = found & np.isfinite(column) & np.isfinite(heading[k]) & np.isfinite(widths[k])
+        if (found & ~usable).any():
+            feedback.reportError(f"Skipped {int((found & ~usable).sum())} detection(s) without a column, or "
+                                 "whose camera has no heading or width.")
+        bearing = np.where(usable, column_to_bearing(np.where(usable, column, 0.0), np.where(usable, widths[k], 1.0),
+                                                     np.where(usable, heading[k], 0.0)), np.nan)
+        keys = np.array([str(v) for v in table.values(i_pano)], dtype=object)
+        sel = np.flatnonzero(usable)
+        return {"lon": cams.lon[k], "lat": cams.lat[k], "bearing": bearing, "depth": table.numbers(i_depth),
+                "keys": keys, "fid": table.fid[sel], "sel": sel, "camera_ids": True,
+                "total": len(table), "crs": cameras_source.sourceCrs()}
 
     @staticmethod
     def _write(result, fid, camera_ids, sinks, transform, feedback):

@@ -504,6 +504,11 @@ class Pipeline:
             opts.ba_refine_focal_length = False
             opts.ba_refine_principal_point = False
             opts.ba_refine_extra_params = False
+        else:
+            # forward-moving street photos: the next image often sees only 15–30 triangulated
+            # points; COLMAP's default 30 inliers / 0.25 left the Lund photos 22–29 unregistered
+            opts.mapper.abs_pose_min_num_inliers = 15
+            opts.mapper.abs_pose_min_inlier_ratio = 0.1
         total = len(self.job.cameras) * (o.n_views if o.kind == PANORAMA else 1)
         done = [0]
 
@@ -528,6 +533,15 @@ class Pipeline:
 
         with pycolmap.Database.open(db_path) as db:
             priors = db.read_all_pose_priors()
+        # COLMAP first re-aligns the model to the priors in 3-D, which is degenerate for a street
+        # of cameras whose priors share one height, and then silently skips the adjustment. The
+        # model is registered already: each prior takes the model's own height (z keeps its σ).
+        frames = {rec.image(i).frame_id: rec.image(i) for i in rec.reg_image_ids()}
+        priors = [p for p in priors if p.pose_prior_id in frames]
+        for p in priors:
+            position = np.array(p.position, float)
+            position[2] = frames[p.pose_prior_id].projection_center()[2]
+            p.position = position
         config = pycolmap.BundleAdjustmentConfig()
         for image_id in rec.reg_image_ids():
             config.add_image(image_id)
@@ -538,7 +552,12 @@ class Pipeline:
         prior_options = pycolmap.PosePriorBundleAdjustmentOptions()
         prior_options.alignment_ransac.max_error = 3.0 * self.options.gps_sigma_m
         adjuster = pycolmap.create_pose_prior_bundle_adjuster(ba, prior_options, config, priors, rec)
-        adjuster.solve()
+        summary = adjuster.solve()
+        ok = summary is not None and bool(summary.is_solution_usable())
+        if not ok:
+            self.report("register", 0.9, "the bundle adjustment with GPS priors did not run: "
+                                         "the registered model is kept as it is")
+        return ok
 
     def register(self, rec):
         """Register the model to the GPS frame: level it (cameras are held level), then a

@@ -193,3 +193,55 @@ def test_cancel_is_honoured_and_writes_nothing(context, tmp_path):
     assert "ASSET_COUNT" not in res
     assert not out.exists()
     assert max(seen) < 80  # stopped before writing began
+
+
+def _cameras_and_column_detections(heading_offset=0.0):
+    """A cameras layer (pano_id, heading, width) and a table of detections (pano_id, column,
+    depth) for the helpers' scene, seen in 2048-px panoramas with heading 30° + offset."""
+    from qgis.core import QgsFeature, QgsField
+    from qgis.PyQt.QtCore import QVariant
+
+    from street_asset_geotagger.core.panorama import bearing_to_column
+
+    width, heading = 2048, 30.0
+    rows = scene_rows()
+    cam_rows = {}
+    for lon, lat, _, _, cam in rows:
+        cam_rows[cam] = (lon, lat, cam, heading + heading_offset, width)
+    cameras = point_layer("EPSG:4326", [("pano_id", str), ("heading", float), ("width", int)],
+                          list(cam_rows.values()), "cameras")
+    table = QgsVectorLayer("None", "detections", "memory")
+    table.dataProvider().addAttributes([QgsField("pano_id", QVariant.String), QgsField("column", QVariant.Double),
+                                        QgsField("depth", QVariant.Double)])
+    table.updateFields()
+    feats = []
+    for _, _, bearing, depth, cam in rows:
+        f = QgsFeature(table.fields())
+        f.setAttributes([cam, float(bearing_to_column(bearing, width, heading)), depth])
+        feats.append(f)
+    extra = QgsFeature(table.fields())
+    extra.setAttributes(["not_a_camera", 100.0, 5.0])
+    feats.append(extra)
+    table.dataProvider().addFeatures(feats)
+    return cameras, table
+
+
+def test_detections_by_panorama_column_use_the_cameras_heading(context):
+    cameras, table = _cameras_and_column_detections()
+    res = run({"INPUT": table, "CAMERAS": cameras}, context)
+    assert res["DETECTIONS"] == 8 and res["SKIPPED"] == 1 and res["ASSET_COUNT"] == 2
+    tlon, tlat = objects_lonlat()
+    assert nearest_errors(res["ASSETS"], tlon, tlat).max() < 0.05
+    assert res["ASSETS"].crs().authid() == "EPSG:4326"
+    # a heading 3° off turns every ray: the assets move by decimetres to metres
+    turned, _ = _cameras_and_column_detections(heading_offset=3.0)
+    moved = run({"INPUT": table, "CAMERAS": turned}, context)
+    if moved["ASSET_COUNT"]:
+        assert nearest_errors(moved["ASSETS"], tlon, tlat).min() > 0.2
+
+
+def test_cameras_layer_without_heading_is_refused(context):
+    _, table = _cameras_and_column_detections()
+    bare = point_layer("EPSG:4326", [("pano_id", str)], [(-6.26, 53.35, "cam0")])
+    with pytest.raises(QgsProcessingException, match="pano_id, heading and width"):
+        run({"INPUT": table, "CAMERAS": bare}, context)
