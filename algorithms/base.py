@@ -5,7 +5,7 @@ from qgis.PyQt.QtCore import QCoreApplication
 from qgis.PyQt.QtGui import QIcon
 
 from ..core.progress import Cancelled
-from .layers import PointTable
+from .layers import PointTable, resolve_field
 
 
 class GeotaggerAlgorithm(QgsProcessingAlgorithm):
@@ -41,6 +41,14 @@ class GeotaggerAlgorithm(QgsProcessingAlgorithm):
 
     def tr(self, text):
         return QCoreApplication.translate(type(self).__name__, text)
+
+    #: Field parameter name → the field name used when the parameter is left empty.
+    DEFAULT_FIELDS = {}
+
+    def field_index(self, parameters, context, source, name, label, required):
+        """The index of the field chosen by field parameter `name` (see layers.resolve_field)."""
+        value = self.parameterAsString(parameters, name, context)
+        return resolve_field(source, value, label, required, self.DEFAULT_FIELDS[name])
 
     def source_or_raise(self, parameters, name, context):
         source = self.parameterAsSource(parameters, name, context)

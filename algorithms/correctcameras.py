@@ -33,7 +33,7 @@ from ..core.geodesy import LocalFrame, ellipsoidal_distance
 from ..core.metadata import EQUIRECTANGULAR, MetadataError, read_image_metadata
 from ..dependencies import MissingDependency, require, vendor_dirs
 from .base import GeotaggerAlgorithm
-from .layers import PointTable, from_wgs84, make_fields, resolve_field
+from .layers import PointTable, from_wgs84, make_fields
 
 CAMERA_FIELDS = (("pano_id", QVariant.String), ("image", QVariant.String),
                  ("heading", QVariant.Double), ("heading_raw", QVariant.Double),
@@ -156,8 +156,7 @@ class CorrectCamerasAlgorithm(GeotaggerAlgorithm):
         for name, label, required in ((self.PANO_ID_FIELD, "camera id", False),
                                       (self.IMAGE_FIELD, "image path", True),
                                       (self.HEADING_FIELD, "heading", False)):
-            fields[name] = resolve_field(source, self.parameterAsString(parameters, name, context), label,
-                                         required, self.DEFAULT_FIELDS[name])
+            fields[name] = self.field_index(parameters, context, source, name, label, required)
         table = PointTable(source, context, feedback, tuple(fields.values()), (0.0, 2.0))
         if table.cancelled:
             return {}

@@ -23,7 +23,7 @@ from qgis.PyQt.QtCore import QUrl, QVariant
 
 from ..core.metadata import EQUIRECTANGULAR, EXIF_HEADING, MetadataError, read_image_metadata, scan_folder
 from .base import GeotaggerAlgorithm, progress_bridge, run_core
-from .layers import WGS84, from_wgs84, make_fields, resolve_field, single_point, to_float, write_points
+from .layers import WGS84, from_wgs84, make_fields, single_point, to_float, write_points
 
 CAMERA_FIELDS = (("pano_id", QVariant.String), ("image", QVariant.String),
                  ("heading", QVariant.Double), ("altitude", QVariant.Double),
@@ -181,8 +181,7 @@ class ImportPanoramasAlgorithm(GeotaggerAlgorithm):
         what = f"the table '{source.sourceName()}'"
 
         def field(name, label, required):
-            value = self.parameterAsString(parameters, name, context)
-            return resolve_field(source, value, label, required, self.DEFAULT_FIELDS[name])
+            return self.field_index(parameters, context, source, name, label, required)
 
         geometry_type = QgsWkbTypes.geometryType(source.wkbType())
         has_points = geometry_type == QgsWkbTypes.PointGeometry

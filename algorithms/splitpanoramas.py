@@ -24,7 +24,7 @@ from qgis.PyQt.QtCore import QVariant
 from ..core import panorama
 from ..dependencies import MissingDependency, require
 from .base import GeotaggerAlgorithm
-from .layers import make_fields, resolve_field, single_point, to_float
+from .layers import make_fields, single_point, to_float
 
 HELP = """Cuts each 360° panorama of a cameras layer into rectilinear (pinhole) views, for detectors and Structure from Motion that expect ordinary photos.
 
@@ -115,10 +115,6 @@ class SplitPanoramasAlgorithm(GeotaggerAlgorithm):
         self.addOutput(QgsProcessingOutputNumber("PANORAMAS", self.tr("Panoramas split")))
         self.addOutput(QgsProcessingOutputNumber("SKIPPED", self.tr("Panoramas skipped")))
 
-    def _field(self, parameters, context, source, name, label, required):
-        value = self.parameterAsString(parameters, name, context)
-        return resolve_field(source, value, label, required, self.DEFAULT_FIELDS[name])
-
     def processAlgorithm(self, parameters, context, feedback):  # noqa: N802
         try:
             cv2 = require("cv2")
@@ -129,9 +125,9 @@ class SplitPanoramasAlgorithm(GeotaggerAlgorithm):
             raise QgsProcessingException(
                 f"'{source.sourceName()}' is not a point layer "
                 f"({QgsWkbTypes.displayString(source.wkbType())}).")
-        i_id = self._field(parameters, context, source, self.PANO_ID_FIELD, "panorama id", True)
-        i_image = self._field(parameters, context, source, self.IMAGE_FIELD, "image path", True)
-        i_heading = self._field(parameters, context, source, self.HEADING_FIELD, "heading", False)
+        i_id = self.field_index(parameters, context, source, self.PANO_ID_FIELD, "panorama id", True)
+        i_image = self.field_index(parameters, context, source, self.IMAGE_FIELD, "image path", True)
+        i_heading = self.field_index(parameters, context, source, self.HEADING_FIELD, "heading", False)
         if i_heading < 0:
             feedback.reportError("The input layer has no heading field: every bearing will be NULL.")
         n_views = self.parameterAsInt(parameters, self.N_VIEWS, context)

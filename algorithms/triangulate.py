@@ -18,7 +18,7 @@ from ..core.metadata import MetadataError, read_image_metadata
 from ..core.panorama import column_to_bearing
 from ..core.triangulation import triangulate
 from .base import GeotaggerAlgorithm, progress_bridge, run_core
-from .layers import PointTable, from_wgs84, is_null, make_fields, read_prior, resolve_field, write_points
+from .layers import PointTable, from_wgs84, is_null, make_fields, read_prior, write_points
 from .schemas import ASSET_FIELDS, ASSETS_HELP, NODE_FIELDS, SITE_FIELDS, asset_rows
 
 HELP = """Finds where objects stand from detections seen by several cameras.
@@ -139,14 +139,10 @@ class TriangulateAlgorithm(GeotaggerAlgorithm):
                            ("ASSET_COUNT", "Assets")):
             self.addOutput(QgsProcessingOutputNumber(name, self.tr(text)))
 
-    def _field(self, parameters, context, source, name, label, required):
-        value = self.parameterAsString(parameters, name, context)
-        return resolve_field(source, value, label, required, self.DEFAULT_FIELDS[name])
-
     def processAlgorithm(self, parameters, context, feedback):  # noqa: N802
         source = self.source_or_raise(parameters, self.INPUT, context)
         cameras_source = self.parameterAsSource(parameters, self.CAMERAS, context)
-        i_depth = self._field(parameters, context, source, self.DEPTH_FIELD, "depth", False)
+        i_depth = self.field_index(parameters, context, source, self.DEPTH_FIELD, "depth", False)
         max_sep = parameters.get(self.MAX_CAMERA_SEPARATION)
         options = MRFOptions(
             max_distance=self.parameterAsDouble(parameters, self.MAX_DISTANCE, context),
@@ -220,8 +216,8 @@ class TriangulateAlgorithm(GeotaggerAlgorithm):
 
     def _detections_with_bearings(self, parameters, context, source, i_depth, feedback):
         """Detections as points at their cameras with a bearing field."""
-        i_bearing = self._field(parameters, context, source, self.BEARING_FIELD, "bearing", True)
-        i_camera = self._field(parameters, context, source, self.CAMERA_FIELD, "camera id", False)
+        i_bearing = self.field_index(parameters, context, source, self.BEARING_FIELD, "bearing", True)
+        i_camera = self.field_index(parameters, context, source, self.CAMERA_FIELD, "camera id", False)
         table = PointTable(source, context, feedback, (i_bearing, i_depth, i_camera), (0.0, 10.0))
         if table.cancelled:
             return None
@@ -251,8 +247,8 @@ class TriangulateAlgorithm(GeotaggerAlgorithm):
         """Detections that name a panorama and a pixel column: the ray starts at the camera of
         the CAMERAS layer and its bearing comes from that camera's (corrected) heading, so a
         heading correction turns the rays."""
-        i_pano = self._field(parameters, context, source, self.PANO_ID_FIELD, "panorama id", True)
-        i_column = self._field(parameters, context, source, self.COLUMN_FIELD, "pixel column", True)
+        i_pano = self.field_index(parameters, context, source, self.PANO_ID_FIELD, "panorama id", True)
+        i_column = self.field_index(parameters, context, source, self.COLUMN_FIELD, "pixel column", True)
         cam_fields = cameras_source.fields()
         c_pano, c_heading, c_width = (cam_fields.lookupField(n) for n in ("pano_id", "heading", "width"))
         c_image = cam_fields.lookupField("image")

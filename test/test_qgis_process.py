@@ -67,3 +67,18 @@ def test_make_install_plugin_links_and_enables_it(tmp_path):
     again = subprocess.run(["make", "-s", "install-plugin", f"QGIS_PROFILE_DIR={profile}"], cwd=REPO,
                            env=env, capture_output=True, text=True)
     assert again.returncode == 0, again.stdout + again.stderr  # idempotent
+
+
+def test_correctcameras_runs_its_worker_from_qgis_process(qgis_process, tmp_path):
+    """The SfM worker is started from qgis_process (whose sys.executable is not Python)."""
+    from sfm_scenes import render_survey
+
+    survey = render_survey(tmp_path / "survey", n=5, width=768)
+    cams = tmp_path / "cams.gpkg"
+    imp = qgis_process.run("geotagger:importpanoramas", FOLDER=survey.folder, CAMERAS=cams)["results"]
+    assert imp["IMPORTED"] == 5
+    res = qgis_process.run("geotagger:correctcameras", INPUT=cams, MAX_FEATURES=1500,
+                           WORKSPACE=tmp_path / "ws", CAMERAS=tmp_path / "corrected.gpkg",
+                           CORRECTIONS=tmp_path / "corrections.gpkg")["results"]
+    assert res["REGISTERED"] == res["CAMERA_COUNT"] == 5
+    assert res["MEAN_SHIFT_M"] > 0.3
