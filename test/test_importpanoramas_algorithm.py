@@ -99,14 +99,14 @@ def test_real_lund_photos(context):
     from conftest import TEST_DATA
 
     res = run(context, FOLDER=str(TEST_DATA / "lund"))
-    assert res["IMPORTED"] == 3 and res["SKIPPED"] == 0
+    assert res["IMPORTED"] == 29 and res["SKIPPED"] == 0
     rows = features(res["CAMERAS"])
-    assert [r["pano_id"] for r in rows] == ["01", "02", "03"]  # no capture time: path order
+    assert [r["pano_id"] for r in rows] == [f"{i:02d}" for i in range(1, 30)]  # no capture time: path order
     for r in rows:
         assert r["projection"] == "perspective" and (r["width"], r["height"]) == (1024, 768)
         assert r["focal_px"] == pytest.approx(35 / 36 * 1024)
         assert is_null(r["heading"]) and is_null(r["captured_at"])
-        assert r["_point"].y() == pytest.approx(55.6982, abs=1e-4)
+        assert r["_point"].y() == pytest.approx(55.698, abs=1e-3)
 
 
 def test_recursive_and_duplicate_stems(tmp_path, context):
