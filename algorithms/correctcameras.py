@@ -245,6 +245,7 @@ class CorrectCamerasAlgorithm(GeotaggerAlgorithm):
         threading.Thread(target=lambda: [lines.put(line) for line in proc.stdout], daemon=True).start()
         threading.Thread(target=lambda: [errors.append(line) for line in proc.stderr], daemon=True).start()
         done_share = {stage: 0.0 for stage in STAGE_SHARE}
+        said = set()
         outcome = None
         while True:
             if feedback.isCanceled():
@@ -265,8 +266,10 @@ class CorrectCamerasAlgorithm(GeotaggerAlgorithm):
             if "stage" in msg:
                 done_share[msg["stage"]] = STAGE_SHARE.get(msg["stage"], 0.0) * msg["fraction"]
                 feedback.setProgress(2.0 + 93.0 * sum(done_share.values()))
-                if msg.get("message"):
-                    feedback.pushInfo(f"{msg['stage']}: {msg['message']}")
+                text = f"{msg['stage']}: {msg['message']}" if msg.get("message") else None
+                if text and text not in said:
+                    said.add(text)
+                    feedback.pushInfo(text)
             elif "error" in msg or "done" in msg:
                 outcome = msg
         proc.wait()

@@ -1,6 +1,5 @@
 """geotagger:correctcameras on 29 real photos (Lund, EXIF GPS, no heading): perspective
 cameras, one per device, no rig."""
-from pathlib import Path
 
 import numpy as np
 import pytest
