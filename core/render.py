@@ -124,6 +124,22 @@ def street_cameras(scene, spacing_m=5.0, height_m=2.5, lateral_offset_m=0.0):
     return pos, heading
 
 
+
+def _keep_nearer(dist, kind, index, cols, d3, valid, what, j):
+    """Where `valid` and nearer than the current hit, columns `cols` now see object j."""
+    sub = dist[:, cols]
+    upd = valid & (d3 < sub)
+    if upd.any():
+        sub[upd] = d3[upd]
+        dist[:, cols] = sub
+        ks = kind[:, cols]
+        ks[upd] = what
+        kind[:, cols] = ks
+        ix = index[:, cols]
+        ix[upd] = j
+        index[:, cols] = ix
+
+
 def render_panorama(scene, position_xyz, heading_deg, width=2048, height=None, aa=1):
     """An equirectangular panorama (H, W, 3) uint8 RGB seen from ``position_xyz``; H = W/2
     unless given. ``aa`` > 1 renders at aa× the size and averages aa×aa blocks."""
@@ -301,17 +317,7 @@ def _traces(scene, position_xyz, heading_deg, width, height):
         for j, cols, t_in in poles:
             z = oz + t_in[None, :] * tanp
             d3 = t_in[None, :] / cosp
-            sub = dist[:, cols]
-            upd = (z >= 0) & (z <= h) & (d3 < sub)
-            if upd.any():
-                sub[upd] = d3[upd]
-                dist[:, cols] = sub
-                ks = kind[:, cols]
-                ks[upd] = POLE
-                kind[:, cols] = ks
-                ix = index[:, cols]
-                ix[upd] = j
-                index[:, cols] = ix
+            _keep_nearer(dist, kind, index, cols, d3, (z >= 0) & (z <= h), POLE, j)
         # Heads: a side face at the entry, else the bottom (or top) face.
         top = h + HEAD_HEIGHT_M
         for j, cols, t0, t1 in heads:
@@ -322,17 +328,7 @@ def _traces(scene, position_xyz, heading_deg, width, height):
                 th = np.where((z0 < h) & (z1 >= h), (h - oz) / tanp, th)
                 th = np.where((z0 > top) & (z1 <= top), (top - oz) / tanp, th)
             d3 = th / cosp
-            sub = dist[:, cols]
-            upd = np.isfinite(d3) & (d3 > 0) & (d3 < sub)
-            if upd.any():
-                sub[upd] = d3[upd]
-                dist[:, cols] = sub
-                ks = kind[:, cols]
-                ks[upd] = HEAD
-                kind[:, cols] = ks
-                ix = index[:, cols]
-                ix[upd] = j
-                index[:, cols] = ix
+            _keep_nearer(dist, kind, index, cols, d3, np.isfinite(d3) & (d3 > 0), HEAD, j)
 
         dirs = np.empty(shape + (3,))
         dirs[..., 0] = cosp * dx[None, :]

@@ -11,6 +11,8 @@ from conftest import PLUGIN_PATH
 from street_asset_geotagger.core import panorama as P
 from street_asset_geotagger.dependencies import require
 
+import coded_panorama  # noqa: E402
+
 W, H = 512, 256
 
 
@@ -183,20 +185,11 @@ def test_remap_table_of_the_back_view_crosses_the_seam():
 
 
 def synthetic_panorama():
-    """BGR panorama whose channels encode where each pixel looks: cos and sin of the column's
-    angle (continuous across the seam, so bilinear sampling keeps it) and the row index."""
-    angle = 2.0 * np.pi * np.arange(W) / W
-    image = np.empty((H, W, 3), np.uint8)
-    image[:, :, 0] = np.round(128 + 127 * np.cos(angle))
-    image[:, :, 1] = np.round(128 + 127 * np.sin(angle))
-    image[:, :, 2] = np.arange(H)[:, None]
-    return image
+    return coded_panorama.synthetic_panorama(W, H)
 
 
 def decoded_column(pixels):
-    c = pixels[..., 0].astype(float) - 128
-    s = pixels[..., 1].astype(float) - 128
-    return np.mod(np.arctan2(s, c) / (2 * np.pi) * W, W)
+    return coded_panorama.decoded_column(pixels, W)
 
 
 def circular_px(a, b):

@@ -23,6 +23,8 @@ from street_asset_geotagger.core import panorama as P
 from street_asset_geotagger.dependencies import require
 
 cv2 = require("cv2")
+import coded_panorama  # noqa: E402
+
 W, H = 512, 256
 FIELDS = [("pano_id", str), ("image", str), ("heading", float)]
 CAMERAS = [(-6.2600, 53.3500), (-6.2601, 53.3501), (-6.2602, 53.3502), (-6.2603, 53.3503)]
@@ -39,18 +41,11 @@ class RecordingFeedback(QgsProcessingFeedback):
 
 
 def synthetic_panorama():
-    """Channels: cos and sin of the column's angle, and the row index (see test_core_panorama)."""
-    angle = 2.0 * np.pi * np.arange(W) / W
-    image = np.empty((H, W, 3), np.uint8)
-    image[:, :, 0] = np.round(128 + 127 * np.cos(angle))
-    image[:, :, 1] = np.round(128 + 127 * np.sin(angle))
-    image[:, :, 2] = np.arange(H)[:, None]
-    return image
+    return coded_panorama.synthetic_panorama(W, H)
 
 
 def decoded_column(pixel):
-    c, s = float(pixel[0]) - 128, float(pixel[1]) - 128
-    return math.atan2(s, c) / (2 * math.pi) * W % W
+    return float(coded_panorama.decoded_column(pixel, W))
 
 
 @pytest.fixture
