@@ -18,7 +18,7 @@ PYTEST_ARGS ?=
 
 export QT_QPA_PLATFORM ?= offscreen
 
-.PHONY: all system deps test demo bench install-plugin uninstall-plugin clean
+.PHONY: all system deps test demo bench package install-plugin uninstall-plugin clean
 
 all: test
 
@@ -55,6 +55,10 @@ bench: system deps
 	$(PYTHON) bench/bench_triangulate_algorithm.py
 	$(PYTHON) bench/bench_map_prior.py
 
+# The ZIP for QGIS's "Install from ZIP" (dist/street_asset_geotagger-<version>.zip).
+package:
+	$(PYTHON) tools/package.py
+
 # Link the plugin into the QGIS user profile and enable it for QGIS and qgis_process.
 install-plugin: system deps
 	@mkdir -p "$(QGIS_PROFILE_DIR)/python/plugins"
@@ -70,5 +74,5 @@ uninstall-plugin:
 	rm -f "$(QGIS_PROFILE_DIR)/python/plugins/$(PLUGIN)"
 
 clean:
-	rm -rf $(BUILD) demo/out .pytest_cache
+	rm -rf $(BUILD) demo/out dist .pytest_cache
 	find . -name __pycache__ -prune -exec rm -rf {} +

@@ -82,3 +82,36 @@ def test_correctcameras_runs_its_worker_from_qgis_process(qgis_process, tmp_path
                            CORRECTIONS=tmp_path / "corrections.gpkg")["results"]
     assert res["REGISTERED"] == res["CAMERA_COUNT"] == 5
     assert res["MEAN_SHIFT_M"] > 0.3
+
+
+def test_plugin_zip_installs_into_a_fresh_profile(tmp_path):
+    """`make package`'s ZIP, unpacked into a new profile's plugins folder as QGIS's "Install
+    from ZIP" does, loads in qgis_process without the repository on any path."""
+    import os
+    import subprocess
+    import sys
+    import zipfile
+
+    from conftest import REPO
+    from street_asset_geotagger.headless import find_qgis_process
+
+    out = tmp_path / "plugin.zip"
+    subprocess.run([sys.executable, str(REPO / "tools" / "package.py"), str(out)], check=True,
+                   capture_output=True)
+    with zipfile.ZipFile(out) as zf:
+        names = zf.namelist()
+        plugins = tmp_path / "profiles" / "default" / "python" / "plugins"
+        zf.extractall(plugins)
+    assert "street_asset_geotagger/metadata.txt" in names
+    assert "street_asset_geotagger/resources/icons/geotagger.svg" in names
+    assert not [n for n in names if "/test/" in n or "__pycache__" in n or n.endswith(".pyc")
+                or "/bench/" in n or "/.deps/" in n]
+    env = {k: v for k, v in os.environ.items() if k not in ("QGIS_PLUGINPATH", "PYTHONPATH")}
+    env.update(QGIS_CUSTOM_CONFIG_PATH=str(tmp_path), QT_QPA_PLATFORM="offscreen")
+    qp = find_qgis_process()
+    enable = subprocess.run([qp, "plugins", "enable", "street_asset_geotagger"], env=env,
+                            capture_output=True, text=True)
+    assert enable.returncode == 0, enable.stdout + enable.stderr
+    listing = subprocess.run([qp, "list"], env=env, capture_output=True, text=True).stdout
+    for alg in ("geotagger:triangulate", "geotagger:correctcameras", "geotagger:mapprior"):
+        assert alg in listing
