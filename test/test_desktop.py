@@ -1,0 +1,42 @@
+"""Real QGIS desktop under Xvfb with the plugin enabled: the provider and its algorithms are in
+the Processing toolbox (the GUI path, not only the headless one). The screenshot is kept in
+.build/artefacts/qgis_desktop_toolbox.png."""
+import json
+import os
+import shutil
+import subprocess
+
+import pytest
+
+from conftest import REPO
+
+ARTEFACTS = REPO / ".build" / "artefacts"
+
+
+@pytest.mark.skipif(not shutil.which("xvfb-run") or not shutil.which("qgis"), reason="needs xvfb-run and qgis")
+def test_provider_in_the_desktop_processing_toolbox(tmp_path):
+    plugins = tmp_path / "profiles" / "default" / "python" / "plugins"
+    plugins.mkdir(parents=True)
+    (plugins / "street_asset_geotagger").symlink_to(REPO, target_is_directory=True)
+    ini = tmp_path / "profiles" / "default" / "QGIS" / "QGIS3.ini"
+    ini.parent.mkdir(parents=True)
+    ini.write_text("[PythonPlugins]\nstreet_asset_geotagger=true\n")
+    out = tmp_path / "out"
+    out.mkdir()
+    env = {k: v for k, v in os.environ.items() if k not in ("QT_QPA_PLATFORM", "QGIS_PLUGINPATH")}
+    env["GEOTAGGER_DESKTOP_OUT"] = str(out)
+    proc = subprocess.run(
+        ["xvfb-run", "-a", "-s", "-screen 0 1280x800x24", "qgis", "--profiles-path", str(tmp_path),
+         "--nologo", "--noversioncheck", "--code", str(REPO / "test" / "desktop" / "toolbox_check.py")],
+        env=env, capture_output=True, text=True, timeout=180, stdin=subprocess.DEVNULL)
+    result_file = out / "result.json"
+    assert result_file.exists(), proc.stdout[-2000:] + proc.stderr[-2000:]
+    result = json.loads(result_file.read_text())
+    assert result["active"] and result["provider"], result
+    for alg in ("geotagger:triangulate", "geotagger:correctcameras", "geotagger:mapprior",
+                "geotagger:refineassets", "geotagger:evaluate", "geotagger:importpanoramas",
+                "geotagger:splitpanoramas", "geotagger:simulatedetections"):
+        assert alg in result.get("toolbox", []), result
+    assert result["screenshot"]
+    ARTEFACTS.mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(out / "qgis_desktop_toolbox.png", ARTEFACTS / "qgis_desktop_toolbox.png")
