@@ -1,6 +1,8 @@
 """What every geotagger algorithm shares: naming, icon, help, and the bridge from core's
 progress callbacks to Processing feedback."""
-from qgis.core import QgsProcessingAlgorithm, QgsProcessingException
+import os
+
+from qgis.core import QgsProcessingAlgorithm, QgsProcessingException, QgsProcessingLayerPostProcessorInterface
 from qgis.PyQt.QtCore import QCoreApplication
 from qgis.PyQt.QtGui import QIcon
 
@@ -68,6 +70,33 @@ class GeotaggerAlgorithm(QgsProcessingAlgorithm):
                     f"{name}: skipped {table.skipped_geometry} feature(s) without a single point.")
             tables.append(table)
         return tables
+
+
+STYLES = os.path.join(os.path.dirname(os.path.dirname(__file__)), "resources", "styles")
+
+
+class StyleOnLoad(QgsProcessingLayerPostProcessorInterface):
+    """Gives an output layer its style (resources/styles/<name>.qml) when QGIS loads it."""
+
+    #: Post-processors must outlive the algorithm run that created them.
+    _alive = []
+
+    def __init__(self, name):
+        super().__init__()
+        self.path = os.path.join(STYLES, f"{name}.qml")
+
+    def postProcessLayer(self, layer, context, feedback):  # noqa: N802
+        if layer is not None and layer.isValid():
+            layer.loadNamedStyle(self.path)
+            layer.triggerRepaint()
+
+
+def style_on_load(context, destination, name):
+    """Style output `destination` with resources/styles/<name>.qml if it is loaded in QGIS."""
+    if destination and context.willLoadLayerOnCompletion(destination):
+        processor = StyleOnLoad(name)
+        StyleOnLoad._alive.append(processor)
+        context.layerToLoadOnCompletionDetails(destination).setPostProcessor(processor)
 
 
 def progress_bridge(feedback, lo=0.0, hi=100.0):

@@ -32,7 +32,7 @@ from ..core import sfm
 from ..core.geodesy import LocalFrame, ellipsoidal_distance
 from ..core.metadata import EQUIRECTANGULAR, MetadataError, read_image_metadata
 from ..dependencies import MissingDependency, require, vendor_dirs
-from .base import GeotaggerAlgorithm
+from .base import GeotaggerAlgorithm, style_on_load
 from .layers import PointTable, from_wgs84, make_fields
 
 CAMERA_FIELDS = (("pano_id", QVariant.String), ("image", QVariant.String),
@@ -345,6 +345,8 @@ class CorrectCamerasAlgorithm(GeotaggerAlgorithm):
         feedback.pushInfo(f"{n_registered} of {len(ids)} camera(s) registered; mean shift "
                           f"{np.mean(shifts) if shifts else 0:.2f} m, mean |heading change| "
                           f"{np.mean(deltas) if deltas else 0:.2f}°.")
+        style_on_load(context, cams_id, "cameras")
+        style_on_load(context, cor_id, "corrections")
         feedback.setProgress(100)
         return {self.CAMERAS: cams_id, self.CORRECTIONS: cor_id, "REGISTERED": n_registered,
                 "CAMERA_COUNT": len(ids), "MEAN_SHIFT_M": float(np.mean(shifts)) if shifts else None,

@@ -27,11 +27,10 @@ from qgis.core import (
 
 from ..core.geodesy import LocalFrame
 from ..core.map_prior import DEFAULT_CUTOFF, Grid, MapPrior, dedupe_nodes, heat_grid
-from .base import GeotaggerAlgorithm, progress_bridge, run_core
+from .base import STYLES, GeotaggerAlgorithm, progress_bridge, run_core
 from .schemas import PRIOR_FIELDS
 from .layers import WGS84, from_wgs84, make_fields, transform_arrays, write_points
 
-STYLES = os.path.join(os.path.dirname(os.path.dirname(__file__)), "resources", "styles")
 
 #: OSM highway values of carriageways that vehicles use (and their _link forms).
 ROAD_HIGHWAYS = ("motorway", "trunk", "primary", "secondary", "tertiary", "unclassified",

@@ -13,7 +13,7 @@ from qgis.core import (
 from ..core.clustering import cluster_summary
 from ..core.geodesy import LocalFrame
 from ..core.map_prior import DEFAULT_CUTOFF, MapPrior, refine_objects
-from .base import GeotaggerAlgorithm, run_core
+from .base import GeotaggerAlgorithm, run_core, style_on_load
 from .layers import PointTable, from_wgs84, make_fields, read_prior, write_points
 from .schemas import ASSET_FIELDS, ASSETS_HELP, asset_rows
 
@@ -99,6 +99,7 @@ class RefineAssetsAlgorithm(GeotaggerAlgorithm):
         if not write_points(sink, out_fields, *frame.to_lonlat(refinement.x, refinement.y), rows,
                             from_wgs84(sites.crs, context), feedback, (60.0, 100.0)):
             return {}
+        style_on_load(context, dest, "assets")
         outputs.update(MEAN_SHIFT_M=float(refinement.shift_m.mean()),
                        ZERO_WEIGHT_COUNT=int(refinement.zero_weight.sum()))
         feedback.pushInfo(f"{len(ids)} asset(s) refined: mean shift {outputs['MEAN_SHIFT_M']:.2f} m, "

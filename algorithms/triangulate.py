@@ -17,7 +17,7 @@ from ..core.map_prior import DEFAULT_CUTOFF
 from ..core.metadata import MetadataError, read_image_metadata
 from ..core.panorama import column_to_bearing
 from ..core.triangulation import triangulate
-from .base import GeotaggerAlgorithm, progress_bridge, run_core
+from .base import GeotaggerAlgorithm, progress_bridge, run_core, style_on_load
 from .layers import PointTable, from_wgs84, is_null, make_fields, read_prior, write_points
 from .schemas import ASSET_FIELDS, ASSETS_HELP, NODE_FIELDS, SITE_FIELDS, asset_rows
 
@@ -213,6 +213,8 @@ class TriangulateAlgorithm(GeotaggerAlgorithm):
                 return {}
             counts.update(NODE_COUNT=len(result.nodes), POSITIVE_NODES=int(result.labels.sum()),
                           ASSET_COUNT=len(result.objects))
+        style_on_load(context, sinks[self.NODES][1], "nodes")
+        style_on_load(context, sinks[self.ASSETS][1], "assets")
         feedback.setProgress(100)
         return {**{name: dest for name, (_, dest, _) in sinks.items()}, **counts}
 

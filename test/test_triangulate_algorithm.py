@@ -245,3 +245,24 @@ def test_cameras_layer_without_heading_is_refused(context):
     bare = point_layer("EPSG:4326", [("pano_id", str)], [(-6.26, 53.35, "cam0")])
     with pytest.raises(QgsProcessingException, match="pano_id, heading and width"):
         run({"INPUT": table, "CAMERAS": bare}, context)
+
+
+def test_outputs_loaded_in_qgis_get_their_styles(qgis_app):
+    """Loaded as the Processing dialog loads them, nodes are drawn by label and assets sized by
+    n_views (resources/styles)."""
+    from qgis.core import QgsProject, QgsSymbolLayer
+
+    layer = point_layer("EPSG:4326", SCENE_FIELDS, scene_rows())
+    res = processing.runAndLoadResults("geotagger:triangulate", {
+        "INPUT": layer, "NODES": "TEMPORARY_OUTPUT", "ASSETS": "TEMPORARY_OUTPUT"})
+    project = QgsProject.instance()
+    nodes = project.mapLayer(res["NODES"]) if isinstance(res["NODES"], str) else res["NODES"]
+    assets = project.mapLayer(res["ASSETS"]) if isinstance(res["ASSETS"], str) else res["ASSETS"]
+    try:
+        assert nodes.renderer().type() == "categorizedSymbol"
+        assert nodes.renderer().classAttribute() == "label"
+        size = assets.renderer().symbol().symbolLayer(0).dataDefinedProperties().property(
+            QgsSymbolLayer.PropertySize)
+        assert "n_views" in size.expressionString()
+    finally:
+        project.removeMapLayers([nodes.id(), assets.id()])

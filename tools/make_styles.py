@@ -1,0 +1,79 @@
+#!/usr/bin/python3
+"""Write resources/styles/*.qml, the styles the algorithms' output layers are loaded with.
+
+Run with QGIS's Python (QT_QPA_PLATFORM=offscreen /usr/bin/python3 tools/make_styles.py): the
+styles are built with PyQGIS renderers and saved as QML, so they load in any QGIS ≥ 3.22.
+"""
+import os
+import sys
+from pathlib import Path
+
+os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
+STYLES = Path(__file__).resolve().parents[1] / "resources" / "styles"
+
+
+def main():
+    from qgis.core import (
+        QgsApplication, QgsArrowSymbolLayer, QgsCategorizedSymbolRenderer, QgsFillSymbol, QgsLineSymbol,
+        QgsMarkerSymbol, QgsProperty, QgsRendererCategory, QgsSingleSymbolRenderer, QgsSymbolLayer,
+        QgsVectorLayer)
+
+    app = QgsApplication([], False)
+    app.initQgis()
+
+    def save(layer, name):
+        msg, ok = layer.saveNamedStyle(str(STYLES / f"{name}.qml"))
+        assert ok, msg
+
+    def marker(color, size, shape="circle", outline="#222222"):
+        return QgsMarkerSymbol.createSimple({"name": shape, "color": color, "size": str(size),
+                                             "outline_color": outline, "outline_width": "0.2"})
+
+    # cameras: registered (corrected) vs kept raw
+    cams = QgsVectorLayer("Point?field=registered:boolean", "cameras", "memory")
+    cams.setRenderer(QgsCategorizedSymbolRenderer("registered", [
+        QgsRendererCategory(True, marker("#2b6cb0", 2.6), "corrected (registered)"),
+        QgsRendererCategory(False, marker("#e53e3e", 2.6, "triangle"), "raw metadata (not registered)")]))
+    save(cams, "cameras")
+
+    # corrections: an arrow from the raw to the corrected position
+    lines = QgsVectorLayer("LineString?field=shift_m:double", "corrections", "memory")
+    arrow = QgsArrowSymbolLayer()
+    arrow.setIsCurved(False)
+    arrow.setArrowWidth(0.4)
+    arrow.setArrowStartWidth(0.4)
+    arrow.setHeadLength(1.8)
+    arrow.setHeadThickness(1.2)
+    arrow.setSubSymbol(QgsFillSymbol.createSimple({"color": "#dd6b20", "outline_style": "no"}))
+    symbol = QgsLineSymbol()
+    symbol.changeSymbolLayer(0, arrow)
+    lines.setRenderer(QgsSingleSymbolRenderer(symbol))
+    save(lines, "corrections")
+
+    # MRF nodes by label
+    nodes = QgsVectorLayer("Point?field=label:integer", "nodes", "memory")
+    nodes.setRenderer(QgsCategorizedSymbolRenderer("label", [
+        QgsRendererCategory(1, marker("#e53e3e", 1.6, outline="#e53e3e"), "object (label 1)"),
+        QgsRendererCategory(0, marker("#a0aec0", 0.8, outline="#a0aec0"), "no object (label 0)")]))
+    save(nodes, "nodes")
+
+    # assets sized by the number of views
+    assets = QgsVectorLayer("Point?field=n_views:integer", "assets", "memory")
+    sym = marker("#38a169", 3.0, "star")
+    sym.symbolLayer(0).setDataDefinedProperty(
+        QgsSymbolLayer.PropertySize, QgsProperty.fromExpression('2 + 0.6 * min("n_views", 12)'))
+    assets.setRenderer(QgsSingleSymbolRenderer(sym))
+    save(assets, "assets")
+
+    # ground truth: hollow black circles
+    truth = QgsVectorLayer("Point", "ground_truth", "memory")
+    truth.setRenderer(QgsSingleSymbolRenderer(QgsMarkerSymbol.createSimple(
+        {"name": "circle", "color": "0,0,0,0", "outline_color": "#000000", "outline_width": "0.5",
+         "size": "4"})))
+    save(truth, "ground_truth")
+    print("\n".join(sorted(p.name for p in STYLES.glob("*.qml"))))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
