@@ -31,6 +31,62 @@ def add_vendor_paths():
             sys.path.append(d)
 
 
+def python_executable():
+    """The Python interpreter QGIS runs on (sys.executable is QGIS itself in the desktop)."""
+    name = os.path.basename(sys.executable).lower()
+    if name.startswith("python"):
+        return sys.executable
+    version = f"{sys.version_info[0]}.{sys.version_info[1]}"
+    for candidate in (os.path.join(sys.exec_prefix, "bin", f"python{version}"),
+                      os.path.join(sys.exec_prefix, "bin", "python3"),
+                      os.path.join(sys.exec_prefix, "python.exe"),
+                      os.path.join(sys.exec_prefix, "python3.exe")):
+        if os.path.isfile(candidate):
+            return candidate
+    raise FileNotFoundError(f"Cannot find the Python interpreter of this QGIS (looked in {sys.exec_prefix}).")
+
+
+REQUIREMENTS = os.path.join(PLUGIN_DIR, "requirements.txt")
+
+
+def pinned_requirements(path=REQUIREMENTS):
+    """The pinned requirement lines of requirements.txt (comments dropped)."""
+    with open(path, encoding="utf-8") as f:
+        return [line.split("#")[0].strip() for line in f if line.split("#")[0].strip()]
+
+
+def missing():
+    """(import name, requirement, purpose) of each optional package that cannot be imported."""
+    add_vendor_paths()
+    out = []
+    for module, (requirement, purpose) in OPTIONAL.items():
+        try:
+            importlib.import_module(module)
+        except ImportError:
+            out.append((module, requirement, purpose))
+    return out
+
+
+def install_command(target=None, requirements=None):
+    """The pip command that installs the pinned packages, without their dependencies (numpy
+    and the rest stay QGIS's own), into the plugin's folder."""
+    target = target or vendor_dirs()[-1]
+    return [python_executable(), "-m", "pip", "install", "--no-deps", "--disable-pip-version-check",
+            "--upgrade", "--target", target, *(requirements or pinned_requirements())]
+
+
+def install(target=None, requirements=None):
+    """Run install_command; returns the finished process (returncode, stdout, stderr)."""
+    import subprocess
+
+    os.makedirs(target or vendor_dirs()[-1], exist_ok=True)
+    proc = subprocess.run(install_command(target, requirements), capture_output=True, text=True,
+                          stdin=subprocess.DEVNULL)
+    add_vendor_paths()
+    importlib.invalidate_caches()
+    return proc
+
+
 class MissingDependency(ImportError):
     pass
 
@@ -40,6 +96,13 @@ OPTIONAL = {
     "pycolmap": ("pycolmap==4.2.1", "Structure from Motion (camera correction)"),
     "cv2": ("opencv-python-headless==4.10.0.84", "panorama splitting"),
 }
+
+
+def _python_or_python3():
+    try:
+        return python_executable()
+    except FileNotFoundError:
+        return "python3"
 
 
 def require(module):
@@ -53,7 +116,7 @@ def require(module):
         raise MissingDependency(
             f"The Python package '{module}' is needed for {purpose} but cannot be imported "
             f"({exc}). Install it for QGIS's Python without its dependencies, e.g.\n"
-            f"  {sys.executable if 'python' in os.path.basename(sys.executable) else 'python3'} "
-            f"-m pip install --no-deps --target '{target}' {requirement}\n"
+            f"  {_python_or_python3()} -m pip install --no-deps --target '{target}' {requirement}\n"
+            f"or, in QGIS desktop, Plugins ▸ Street Asset Geotagger ▸ Install Python dependencies…, "
             f"or run 'make deps' in the plugin's folder."
         ) from exc

@@ -31,7 +31,7 @@ from qgis.PyQt.QtCore import QVariant
 from ..core import sfm
 from ..core.geodesy import LocalFrame, ellipsoidal_distance
 from ..core.metadata import EQUIRECTANGULAR, MetadataError, read_image_metadata
-from ..dependencies import MissingDependency, require, vendor_dirs
+from ..dependencies import MissingDependency, python_executable, require, vendor_dirs
 from .base import GeotaggerAlgorithm, style_on_load
 from .layers import PointTable, from_wgs84, make_fields
 
@@ -58,21 +58,6 @@ Outputs
 
 WORKSPACE keeps the COLMAP database (features and matches) and model: a second run on the same images reuses the features and matches. pycolmap runs in a worker process, so a cancel ends it at once and leaves the workspace as it was before the interrupted stage.
 """
-
-
-def python_executable():
-    """The Python interpreter QGIS runs on (sys.executable is QGIS itself in the desktop)."""
-    name = os.path.basename(sys.executable).lower()
-    if name.startswith("python"):
-        return sys.executable
-    version = f"{sys.version_info[0]}.{sys.version_info[1]}"
-    for candidate in (os.path.join(sys.exec_prefix, "bin", f"python{version}"),
-                      os.path.join(sys.exec_prefix, "bin", "python3"),
-                      os.path.join(sys.exec_prefix, "python.exe"),
-                      os.path.join(sys.exec_prefix, "python3.exe")):
-        if os.path.isfile(candidate):
-            return candidate
-    raise QgsProcessingException(f"Cannot find the Python interpreter of this QGIS (looked in {sys.exec_prefix}).")
 
 
 def package_root():
@@ -237,7 +222,11 @@ class CorrectCamerasAlgorithm(GeotaggerAlgorithm):
         root, package = package_root()
         env = dict(os.environ)
         env["PYTHONPATH"] = os.pathsep.join([root, *vendor_dirs(), env.get("PYTHONPATH", "")])
-        proc = subprocess.Popen([python_executable(), "-m", f"{package}.core.sfm_worker", job_path],
+        try:
+            python = python_executable()
+        except FileNotFoundError as exc:
+            raise QgsProcessingException(str(exc)) from exc
+        proc = subprocess.Popen([python, "-m", f"{package}.core.sfm_worker", job_path],
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, stdin=subprocess.DEVNULL,
                                 text=True, env=env, start_new_session=True)
         lines = queue.Queue()

@@ -37,6 +37,7 @@ def test_provider_in_the_desktop_processing_toolbox(tmp_path):
                 "geotagger:refineassets", "geotagger:evaluate", "geotagger:importpanoramas",
                 "geotagger:splitpanoramas", "geotagger:simulatedetections"):
         assert alg in result.get("toolbox", []), result
+    assert "Install Python dependencies…" in result["install_items"], result
     assert result["screenshot"]
     ARTEFACTS.mkdir(parents=True, exist_ok=True)
     shutil.copyfile(out / "qgis_desktop_toolbox.png", ARTEFACTS / "qgis_desktop_toolbox.png")

@@ -98,3 +98,30 @@ def test_pinned_requirements_are_importable_beside_debian_numpy(qgis_app):
     assert cv2.__version__ == pinned["opencv-python-headless"].rsplit(".", 1)[0]
     assert numpy.__version__.startswith("1.")
     assert Path(numpy.__file__).is_relative_to("/usr/lib/python3")
+
+
+def test_dependency_installer_command_and_missing_report():
+    from street_asset_geotagger import dependencies
+
+    cmd = dependencies.install_command("/some/where")
+    assert Path(cmd[0]).name.startswith("python") and cmd[1:4] == ["-m", "pip", "install"]
+    assert "--no-deps" in cmd and cmd[cmd.index("--target") + 1] == "/some/where"
+    assert cmd[-2:] == ["pycolmap==4.2.1", "opencv-python-headless==4.10.0.84"]
+    assert dependencies.missing() == []  # make deps installed both
+    proc = _python(
+        "import sys; sys.modules['cv2'] = None\n"
+        "from street_asset_geotagger import dependencies\n"
+        "print([m for m, _, _ in dependencies.missing()])")
+    assert proc.returncode == 0 and "['cv2']" in proc.stdout, proc.stderr
+
+
+def test_dependency_installer_installs_the_pinned_packages(tmp_path):
+    """What Plugins ▸ Street Asset Geotagger ▸ Install Python dependencies… runs, for real (pip
+    takes the wheels from its cache after `make deps`)."""
+    from street_asset_geotagger import dependencies
+
+    proc = dependencies.install(str(tmp_path / "deps"))
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert (tmp_path / "deps" / "pycolmap" / "__init__.py").exists()
+    assert (tmp_path / "deps" / "cv2" / "__init__.py").exists()
+    assert not (tmp_path / "deps" / "numpy").exists()  # QGIS's numpy is left alone

@@ -41,6 +41,10 @@ def check():
         result["toolbox"] = toolbox_algorithms(toolbox)
     except Exception as exc:  # noqa: BLE001 (reported to the test)
         result["toolbox_error"] = repr(exc)
+    result["install_action"] = [a.text() for a in iface.pluginMenu().actions()
+                                if "Street Asset Geotagger" in a.text()]
+    result["install_items"] = [b.text() for a in iface.pluginMenu().actions() if a.menu()
+                               for b in a.menu().actions()]
     window = iface.mainWindow()
     window.resize(1280, 800)
     QgsApplication.processEvents()
