@@ -7,6 +7,7 @@ from qgis.PyQt.QtGui import QIcon
 
 from .algorithms.correctcameras import CorrectCamerasAlgorithm
 from .algorithms.evaluate import EvaluateAlgorithm
+from .algorithms.geotagobjects import GeotagObjectsAlgorithm
 from .algorithms.importpanoramas import ImportPanoramasAlgorithm
 from .algorithms.mapprior import MapPriorAlgorithm
 from .algorithms.refineassets import RefineAssetsAlgorithm
@@ -19,7 +20,8 @@ ICON = os.path.join(os.path.dirname(__file__), "resources", "icons", "geotagger.
 
 class GeotaggerProvider(QgsProcessingProvider):
     ALGORITHMS = (ImportPanoramasAlgorithm, SplitPanoramasAlgorithm, CorrectCamerasAlgorithm, TriangulateAlgorithm,
-                  MapPriorAlgorithm, RefineAssetsAlgorithm, EvaluateAlgorithm, SimulateDetectionsAlgorithm)
+                  MapPriorAlgorithm, RefineAssetsAlgorithm, GeotagObjectsAlgorithm, EvaluateAlgorithm,
+                  SimulateDetectionsAlgorithm)
 
     def id(self):
         return "geotagger"

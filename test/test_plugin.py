@@ -9,7 +9,7 @@ from conftest import PLUGIN_PATH, REPO
 
 ALGORITHMS = {"geotagger:triangulate", "geotagger:evaluate", "geotagger:simulatedetections",
               "geotagger:mapprior", "geotagger:refineassets", "geotagger:importpanoramas",
-              "geotagger:splitpanoramas"}
+              "geotagger:splitpanoramas", "geotagger:correctcameras", "geotagger:geotagobjects"}
 
 
 def test_metadata_is_complete():

@@ -1,0 +1,162 @@
+"""geotagger:geotagobjects: the whole method in one algorithm — camera correction, MRF
+geotagging and the OpenStreetMap refinement — as child algorithms."""
+from qgis.core import (
+    QgsProcessing,
+    QgsProcessingMultiStepFeedback,
+    QgsProcessingOutputNumber,
+    QgsProcessingParameterEnum,
+    QgsProcessingParameterFeatureSink,
+    QgsProcessingParameterFeatureSource,
+    QgsProcessingParameterFile,
+    QgsProcessingParameterFileDestination,
+    QgsProcessingParameterNumber,
+)
+
+from .base import GeotaggerAlgorithm
+
+CORRECTIONS = ("None (raw metadata)", "Position only (τ)", "Position and heading (R and τ)")
+
+HELP = """Geotags objects from street-view panoramas in one step: the chain correctcameras → triangulate → mapprior → refineassets, run as child algorithms.
+
+Inputs
+- CAMERAS: the panoramas' cameras (pano_id, image, heading), e.g. from Import panoramas.
+- DETECTIONS: a table of detections with pano_id, column (the pixel column x of the object in its W-wide equirectangular panorama; it looks at heading + ((x + 0.5)/W − 0.5)·360 degrees clockwise from north) and optionally depth (metres).
+- ROADS and BUILDINGS (optional): OpenStreetMap lines and polygons (an OSM file's lines and multipolygons layers are enough) for the map prior.
+- CORRECTION: none (the raw GPS and headings), position only (τ) or position and heading (R and τ), as in the paper's Table 1; GPS_SIGMA, HEADING_SIGMA, MAX_FEATURES and WORKSPACE as in Correct camera positions and headings; MAX_DISTANCE and SEED as in Geotag objects from detections.
+
+Outputs: CORRECTED_CAMERAS and CORRECTIONS (when a correction runs), NODES, ASSETS, and REFINED_ASSETS (when roads or buildings are given). With GEOPACKAGE, every output layer is written to that one GeoPackage (tables cameras, corrections, nodes, sites, assets, prior, refined_assets). Cancel stops the running step; the outputs of the steps already finished are kept.
+"""
+
+
+def gpkg_table(path, table):
+    return f"ogr:dbname='{path}' table=\"{table}\" (geom)"
+
+
+class GeotagObjectsAlgorithm(GeotaggerAlgorithm):
+    NAME = "geotagobjects"
+    DISPLAY_NAME = "Geotag objects from street-view panoramas"
+    HELP = HELP
+
+    CAMERAS = "CAMERAS"
+    DETECTIONS = "DETECTIONS"
+    ROADS = "ROADS"
+    BUILDINGS = "BUILDINGS"
+    CORRECTION = "CORRECTION"
+    GPS_SIGMA = "GPS_SIGMA"
+    HEADING_SIGMA = "HEADING_SIGMA"
+    MAX_FEATURES = "MAX_FEATURES"
+    WORKSPACE = "WORKSPACE"
+    MAX_DISTANCE = "MAX_DISTANCE"
+    SEED = "SEED"
+    GEOPACKAGE = "GEOPACKAGE"
+    OUTPUTS = (("CORRECTED_CAMERAS", "Corrected cameras", QgsProcessing.TypeVectorPoint, "cameras"),
+               ("CORRECTIONS", "Corrections", QgsProcessing.TypeVectorLine, "corrections"),
+               ("NODES", "MRF nodes", QgsProcessing.TypeVectorPoint, "nodes"),
+               ("ASSETS", "Assets", QgsProcessing.TypeVectorPoint, "assets"),
+               ("REFINED_ASSETS", "Assets refined by the map prior", QgsProcessing.TypeVectorPoint,
+                "refined_assets"))
+
+    def initAlgorithm(self, config=None):  # noqa: N802
+        self.addParameter(QgsProcessingParameterFeatureSource(
+            self.CAMERAS, self.tr("Cameras (pano_id, image, heading)"), [QgsProcessing.TypeVectorPoint]))
+        self.addParameter(QgsProcessingParameterFeatureSource(
+            self.DETECTIONS, self.tr("Detections (pano_id, column, depth)"), [QgsProcessing.TypeVector]))
+        self.addParameter(QgsProcessingParameterFeatureSource(
+            self.ROADS, self.tr("Roads (lines)"), [QgsProcessing.TypeVectorLine], optional=True))
+        self.addParameter(QgsProcessingParameterFeatureSource(
+            self.BUILDINGS, self.tr("Buildings (polygons)"), [QgsProcessing.TypeVectorPolygon], optional=True))
+        self.addParameter(QgsProcessingParameterEnum(
+            self.CORRECTION, self.tr("Camera correction"), list(CORRECTIONS), defaultValue=2))
+        double = QgsProcessingParameterNumber.Double
+        integer = QgsProcessingParameterNumber.Integer
+        self.addParameter(QgsProcessingParameterNumber(
+            self.GPS_SIGMA, self.tr("GPS error of the metadata (m)"), double, 2.0, minValue=0.01))
+        self.addParameter(QgsProcessingParameterNumber(
+            self.HEADING_SIGMA, self.tr("Heading error of the metadata (degrees)"), double, 5.0, minValue=0.01))
+        self.addParameter(QgsProcessingParameterNumber(
+            self.MAX_FEATURES, self.tr("Features per image"), integer, 6000, minValue=100))
+        self.addParameter(QgsProcessingParameterFile(
+            self.WORKSPACE, self.tr("SfM workspace folder [empty: a temporary one]"),
+            QgsProcessingParameterFile.Folder, optional=True))
+        self.addParameter(QgsProcessingParameterNumber(
+            self.MAX_DISTANCE, self.tr("Maximum distance from a camera to an object (m)"), double, 25.0,
+            minValue=0.01))
+        self.addParameter(QgsProcessingParameterNumber(self.SEED, self.tr("Random seed"), integer, 0, minValue=0))
+        self.addParameter(QgsProcessingParameterFileDestination(
+            self.GEOPACKAGE, self.tr("Write every layer to this GeoPackage"), "GeoPackage (*.gpkg)",
+            optional=True, createByDefault=False))
+        for name, text, kind, _ in self.OUTPUTS:
+            self.addParameter(QgsProcessingParameterFeatureSink(name, self.tr(text), kind, optional=True))
+        self.addOutput(QgsProcessingOutputNumber("ASSET_COUNT", self.tr("Assets")))
+        self.addOutput(QgsProcessingOutputNumber("REGISTERED", self.tr("Registered cameras")))
+
+    def processAlgorithm(self, parameters, context, feedback):  # noqa: N802
+        import processing
+
+        correction = self.parameterAsEnum(parameters, self.CORRECTION, context)
+        has_prior = any(self.parameterAsSource(parameters, n, context) is not None
+                        for n in (self.ROADS, self.BUILDINGS))
+        gpkg = self.parameterAsFileOutput(parameters, self.GEOPACKAGE, context) \
+            if parameters.get(self.GEOPACKAGE) else None
+        tables = {name: table for name, _, _, table in self.OUTPUTS}
+
+        def destination(name, table=None):
+            if gpkg:
+                return gpkg_table(gpkg, table or tables[name])
+            return parameters.get(name) or QgsProcessing.TEMPORARY_OUTPUT
+
+        steps = (1 if correction else 0) + 1 + (2 if has_prior else 0)
+        multi = QgsProcessingMultiStepFeedback(steps, feedback)
+        step = [0]
+
+        def child(alg, params):
+            multi.setCurrentStep(step[0])
+            step[0] += 1
+            if feedback.isCanceled():
+                return None
+            return processing.run(alg, params, context=context, feedback=multi, is_child_algorithm=True)
+
+        results = {}
+        cameras = parameters[self.CAMERAS]
+        if correction:
+            res = child("geotagger:correctcameras", {
+                "INPUT": cameras, "MODE": correction - 1,
+                "GPS_SIGMA": parameters.get(self.GPS_SIGMA, 2.0),
+                "HEADING_SIGMA": parameters.get(self.HEADING_SIGMA, 5.0),
+                "MAX_FEATURES": parameters.get(self.MAX_FEATURES, 6000),
+                "WORKSPACE": parameters.get(self.WORKSPACE), "SEED": parameters.get(self.SEED, 0),
+                "CAMERAS": destination("CORRECTED_CAMERAS"), "CORRECTIONS": destination("CORRECTIONS")})
+            if res is None:
+                return results
+            results.update(CORRECTED_CAMERAS=res["CAMERAS"], CORRECTIONS=res["CORRECTIONS"],
+                           REGISTERED=res["REGISTERED"])
+            cameras = res["CAMERAS"]
+        tri = child("geotagger:triangulate", {
+            "INPUT": parameters[self.DETECTIONS], "CAMERAS": cameras,
+            "MAX_DISTANCE": parameters.get(self.MAX_DISTANCE, 25.0), "SEED": parameters.get(self.SEED, 0),
+            "NODES": destination("NODES"), "SITES": destination("SITES", "sites") if gpkg else
+            QgsProcessing.TEMPORARY_OUTPUT, "ASSETS": destination("ASSETS")})
+        if tri is None:
+            return results
+        results.update(NODES=tri["NODES"], ASSETS=tri["ASSETS"], ASSET_COUNT=tri["ASSET_COUNT"])
+        if has_prior:
+            prior = child("geotagger:mapprior", {
+                "ROADS": parameters.get(self.ROADS), "BUILDINGS": parameters.get(self.BUILDINGS),
+                "PRIOR": gpkg_table(gpkg, "prior") if gpkg else QgsProcessing.TEMPORARY_OUTPUT})
+            if prior is None:
+                return results
+            ref = child("geotagger:refineassets", {"SITES": tri["SITES"], "PRIOR": prior["PRIOR"],
+                                                   "ASSETS": destination("REFINED_ASSETS")})
+            if ref is None:
+                return results
+            results["REFINED_ASSETS"] = ref["ASSETS"]
+        elif parameters.get("REFINED_ASSETS"):
+            feedback.reportError("No roads or buildings were given: there are no refined assets.")
+        if gpkg:
+            feedback.pushInfo(f"Every layer is in {gpkg}.")
+        return results
+
+    def checkParameterValues(self, parameters, context):  # noqa: N802
+        if not parameters.get(self.CAMERAS) or not parameters.get(self.DETECTIONS):
+            return False, self.tr("CAMERAS and DETECTIONS are needed.")
+        return super().checkParameterValues(parameters, context)
