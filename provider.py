@@ -11,6 +11,7 @@ from .algorithms.geotagobjects import GeotagObjectsAlgorithm
 from .algorithms.importpanoramas import ImportPanoramasAlgorithm
 from .algorithms.mapprior import MapPriorAlgorithm
 from .algorithms.refineassets import RefineAssetsAlgorithm
+from .algorithms.report import ReportAlgorithm
 from .algorithms.simulatedetections import SimulateDetectionsAlgorithm
 from .algorithms.splitpanoramas import SplitPanoramasAlgorithm
 from .algorithms.triangulate import TriangulateAlgorithm
@@ -21,7 +22,7 @@ ICON = os.path.join(os.path.dirname(__file__), "resources", "icons", "geotagger.
 class GeotaggerProvider(QgsProcessingProvider):
     ALGORITHMS = (ImportPanoramasAlgorithm, SplitPanoramasAlgorithm, CorrectCamerasAlgorithm, TriangulateAlgorithm,
                   MapPriorAlgorithm, RefineAssetsAlgorithm, GeotagObjectsAlgorithm, EvaluateAlgorithm,
-                  SimulateDetectionsAlgorithm)
+                  SimulateDetectionsAlgorithm, ReportAlgorithm)
 
     def id(self):
         return "geotagger"

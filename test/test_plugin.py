@@ -9,7 +9,8 @@ from conftest import PLUGIN_PATH, REPO
 
 ALGORITHMS = {"geotagger:triangulate", "geotagger:evaluate", "geotagger:simulatedetections",
               "geotagger:mapprior", "geotagger:refineassets", "geotagger:importpanoramas",
-              "geotagger:splitpanoramas", "geotagger:correctcameras", "geotagger:geotagobjects"}
+              "geotagger:splitpanoramas", "geotagger:correctcameras", "geotagger:geotagobjects",
+              "geotagger:report"}
 
 
 def test_metadata_is_complete():
