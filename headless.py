@@ -69,6 +69,28 @@ class QgisProcess:
         return self._call(["list"]).stdout
 
 
+def start_qgis():
+    """A headless QgsApplication with Processing and this plugin loaded as qgis_process loads
+    it (iface None), in this process: for scripts and tests. Returns (app, plugin); keep both."""
+    import sys
+
+    os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
+    if "/usr/share/qgis/python/plugins" not in sys.path:
+        sys.path.append("/usr/share/qgis/python/plugins")
+    from qgis.core import QgsApplication
+
+    app = QgsApplication([], False)
+    app.initQgis()
+    from processing.core.Processing import Processing
+
+    Processing.initialize()
+    from . import classFactory
+
+    plugin = classFactory(None)
+    plugin.initProcessing()
+    return app, plugin
+
+
 def gpkg_layer(path, table):
     """A Processing destination that writes `table` into the GeoPackage at `path`."""
     return f"ogr:dbname='{path}' table=\"{table}\" (geom)"

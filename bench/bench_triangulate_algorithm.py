@@ -44,19 +44,11 @@ def main():
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
     city_bench.import_package()
-    sys.path.append("/usr/share/qgis/python/plugins")
-    from qgis.core import QgsApplication, QgsProcessingContext, QgsProcessingFeedback
+    from street_asset_geotagger.headless import start_qgis
 
-    app = QgsApplication([], False)
-    app.initQgis()
-    from processing.core.Processing import Processing
-
-    Processing.initialize()
+    app, plugin = start_qgis()  # noqa: F841 (kept alive for the runs)
     import processing
-    import street_asset_geotagger
-
-    plugin = street_asset_geotagger.classFactory(None)
-    plugin.initProcessing()
+    from qgis.core import QgsProcessingContext, QgsProcessingFeedback
 
     pilot = city_bench.simulate(4, 4, args.seed)[0]
     det, n_cam, _, _, _ = city_bench.city_for(args.size, args.seed, len(pilot) / city_bench._n_segments(4, 4))

@@ -26,17 +26,9 @@ sys.path.append("/usr/share/qgis/python/plugins")
 def qgis_plugin():
     """A real QgsApplication with Processing, and the plugin loaded as qgis_process loads it
     (iface None); yields the plugin object."""
-    from qgis.core import QgsApplication
+    from street_asset_geotagger.headless import start_qgis
 
-    app = QgsApplication([], False)
-    app.initQgis()
-    from processing.core.Processing import Processing
-
-    Processing.initialize()
-    import street_asset_geotagger
-
-    plugin = street_asset_geotagger.classFactory(None)
-    plugin.initProcessing()
+    app, plugin = start_qgis()
     yield plugin
     plugin.unload()
     del app

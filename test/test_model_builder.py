@@ -1,38 +1,18 @@
 """The algorithms chained in a Processing model, as the model builder makes them."""
 import processing
+import sys
+
 from qgis.core import (
     QgsProcessingModelAlgorithm,
-    QgsProcessingModelChildAlgorithm,
     QgsProcessingModelChildParameterSource,
-    QgsProcessingModelOutput,
     QgsProcessingModelParameter,
     QgsProcessingParameterFeatureSource,
 )
 
-from conftest import SAMPLE
+from conftest import REPO, SAMPLE
 
-
-def child(model, alg_id, child_id, sources, outputs=()):
-    """A child algorithm as the model builder adds one: the given sources, and every other
-    parameter at its default value."""
-    c = QgsProcessingModelChildAlgorithm(alg_id)
-    c.setChildId(child_id)
-    for definition in c.algorithm().parameterDefinitions():
-        name = definition.name()
-        if name in sources:
-            c.addParameterSources(name, [sources[name]])
-        elif definition.defaultValue() is not None and not definition.isDestination():
-            c.addParameterSources(name, [QgsProcessingModelChildParameterSource.fromStaticValue(
-                definition.defaultValue())])
-    outs = {}
-    for name in outputs:
-        out = QgsProcessingModelOutput(f"{child_id}_{name}")
-        out.setChildOutputName(name)
-        out.setChildId(child_id)
-        outs[f"{child_id}_{name}"] = out
-    c.setModelOutputs(outs)
-    model.addChildAlgorithm(c)
-    return c
+sys.path.insert(0, str(REPO / "tools"))
+from make_model import child  # noqa: E402 (the model builder's way of adding a child)
 
 
 def test_simulate_triangulate_refine_evaluate_as_a_model(context, tmp_path):
@@ -47,9 +27,11 @@ def test_simulate_triangulate_refine_evaluate_as_a_model(context, tmp_path):
           {"OBJECTS": param("lights"), "CAMERAS": param("cameras"), "GPS_SD": value(1.0)})
     child(model, "geotagger:mapprior", "prior", {"ROADS": param("roads")})
     child(model, "geotagger:triangulate", "triangulate",
-          {"INPUT": output("simulate", "OUTPUT"), "PRIOR": output("prior", "PRIOR")}, ("ASSETS",))
+          {"INPUT": output("simulate", "OUTPUT"), "PRIOR": output("prior", "PRIOR")},
+          {"ASSETS": "triangulate_ASSETS"})
     child(model, "geotagger:evaluate", "evaluate",
-          {"PREDICTED": output("triangulate", "ASSETS"), "GROUND_TRUTH": param("lights")}, ("METRICS",))
+          {"PREDICTED": output("triangulate", "ASSETS"), "GROUND_TRUTH": param("lights")},
+          {"METRICS": "evaluate_METRICS"})
     assert model.validate()[0], model.validate()[1]
     path = tmp_path / "geotag.model3"
     assert model.toFile(str(path))

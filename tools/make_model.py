@@ -88,18 +88,9 @@ def build():
 
 def main():
     sys.path.insert(0, str(REPO / ".build" / "plugins"))
-    sys.path.append("/usr/share/qgis/python/plugins")
-    from qgis.core import QgsApplication
+    from street_asset_geotagger.headless import start_qgis
 
-    app = QgsApplication([], False)
-    app.initQgis()
-    from processing.core.Processing import Processing
-
-    Processing.initialize()
-    import street_asset_geotagger
-
-    plugin = street_asset_geotagger.classFactory(None)
-    plugin.initProcessing()
+    app, plugin = start_qgis()  # noqa: F841 (kept alive while the model is built)
     print(build())
     return 0
 
