@@ -39,7 +39,6 @@ def survey(n, width, cache):
 
 def run(n, width, features, cache):
     from street_asset_geotagger.core import sfm
-    from street_asset_geotagger.core.geodesy import LocalFrame  # noqa: F401
     from sfm_scenes import FRAME
 
     s, render_s = survey(n, width, cache)
@@ -54,28 +53,24 @@ def run(n, width, features, cache):
     marks = {}
 
     def report(stage, fraction, message=""):
-        marks.setdefault(stage, [time.perf_counter(), None])
-        marks[stage][1] = time.perf_counter()
+        marks[stage] = time.perf_counter()  # the stage's last report
 
     pipeline = sfm.Pipeline(job, report)
     t0 = time.perf_counter()
     results = pipeline.run()
     total = time.perf_counter() - t0
     order = ["split", "extract", "match", "map", "register"]
-    starts = {k: v[0] for k, v in marks.items()}
-    ends = {k: v[1] for k, v in marks.items()}
     # a stage runs from the end of the one before it to its own last report
     times, prev = {}, t0
     for k in order:
-        times[k] = ends.get(k, prev) - prev
-        prev = ends.get(k, prev)
+        times[k] = marks.get(k, prev) - prev
+        prev = marks.get(k, prev)
     n_pairs = len(pipeline.pair_list())
     reg = sum(r.registered for r in results)
     true = s.true_xy
     xy = np.array([[r.x, r.y] for r in results])
     rmse = float(np.sqrt(np.mean(np.sum((xy - true) ** 2, axis=1))))
     floor = sfm.registration_floor(true, s.gps_xy)
-    del starts
     return dict(n=n, render=render_s, times=times, total=total, pairs=n_pairs, registered=reg, rmse=rmse,
                 floor=floor, ws=ws, n_views=len(cams) * job.options.n_views)
 

@@ -625,8 +625,6 @@ class Pipeline:
         return yaw
 
     def results(self, rec):
-        import pycolmap  # noqa: F401
-
         by_name = {}
         if rec is not None:
             for image_id in rec.reg_image_ids():
