@@ -685,7 +685,12 @@ class Pipeline:
         rec = self.map(work)
         registered = rec is not None and self.register(rec)
         if registered:
-            self.prior_bundle_adjust(rec, work)
+            if self.prior_bundle_adjust(rec, work):
+                # COLMAP's adjuster first re-aligns the model to the priors with a 3-D
+                # similarity; for cameras near a line (a street) its RANSAC may pick the model
+                # turned 180° about that line (lateral offsets mirrored, still within the
+                # error bound): level and register the adjusted model again
+                self.register(rec)
             self.fuse_headings(rec)
         work.unlink(missing_ok=True)
         self.report("register", 1.0)

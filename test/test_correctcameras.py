@@ -6,7 +6,9 @@ from qgis.core import QgsFeatureRequest, QgsProcessingException, QgsProcessingFe
 
 from helpers import layer_points_wgs84
 from sfm_scenes import FRAME, render_survey
-from street_asset_geotagger.core.sfm import angle_difference, registration_floor
+from street_asset_geotagger.core import render
+from street_asset_geotagger.core import survey as surveys
+from street_asset_geotagger.core.sfm import angle_difference, fit_similarity, registration_floor
 
 
 @pytest.fixture(scope="module")
@@ -79,6 +81,28 @@ def test_all_register_heading_and_position_errors(survey, first_run):
     shifts = sorted(f["shift_m"] for f in corrections.getFeatures())
     assert shifts == pytest.approx(sorted(a["shift_m"] for a in attrs))
     assert np.mean(shifts) > 0.5  # 2 m GPS noise was corrected
+
+
+def test_cameras_off_a_line_keep_their_layout(tmp_path, context):
+    """A real street's track: cameras up to 2 m either side of the centre line, some driving
+    the other way. Nearly collinear cameras let a 3-D alignment turn the model about the
+    street (mirroring the lateral offsets); the corrected layout must match the true one."""
+    scene = render.default_scene(seed=0, length_m=50.0)
+    pos, heading = render.street_cameras(scene, spacing_m=5.0)
+    pos, heading = pos[:8, :2].copy(), heading[:8].copy()
+    pos[:, 0] += np.array([0.0, -2.0, 1.0, -0.5, 1.8, -1.5, 0.5, 2.0])
+    heading[1::3] = (heading[1::3] + 180.0) % 360.0
+    survey = surveys.render_survey(tmp_path / "panoramas", scene, FRAME, pos, heading, width=1024, seed=4)
+    res = correct(context, import_cameras(context, survey.folder), tmp_path / "ws")
+    assert res["REGISTERED"] == 8
+    xy, _ = corrected_xy_heading(res["CAMERAS"])
+    truth = survey.true_xy[np.argsort(survey.pano_ids)]
+    s, r, t = fit_similarity(xy, truth)
+    layout_rms = np.sqrt(np.mean(np.sum(((s * (r @ xy.T)).T + t - truth) ** 2, axis=1)))
+    assert layout_rms < 0.15  # a mirrored model is off by metres here
+    rmse_pos = np.sqrt(np.mean(np.sum((xy - truth) ** 2, axis=1)))
+    floor = registration_floor(survey.true_xy, survey.gps_xy)
+    assert rmse_pos <= 1.25 * floor + 0.1
 
 
 def test_second_run_reuses_features_and_matches(first_run):

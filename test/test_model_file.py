@@ -9,7 +9,7 @@ import pytest
 from conftest import REPO
 from sfm_scenes import FRAME, render_survey
 from street_asset_geotagger.core import render
-from street_asset_geotagger.core.panorama import bearing_to_column
+from street_asset_geotagger.core.survey import detected_columns
 from street_asset_geotagger.headless import QgisProcess
 
 MODEL = REPO / "resources" / "models" / "geotag_from_panoramas.model3"
@@ -20,15 +20,7 @@ def detections_and_roads(tmp_path, survey):
     """What a detector would report: the poles' pixel columns in each panorama (from the true
     poses), and the street's centre line as the road layer."""
     scene = render.default_scene(seed=0, length_m=5.0 * (len(survey.images) + 1))
-    lon, lat = FRAME.to_lonlat(survey.true_xy[:, 0], survey.true_xy[:, 1])
-    north = np.degrees(FRAME.north_angle(lon, lat))
-    rows = []
-    for i, ((cx, cy), heading) in enumerate(zip(survey.true_xy, survey.true_heading)):
-        for px, py in scene.objects:
-            d = np.hypot(px - cx, py - cy)
-            if 2 < d < 25:
-                bearing = (np.degrees(np.arctan2(px - cx, py - cy)) + north[i]) % 360
-                rows.append((f"pano_{i:03d}", float(bearing_to_column(bearing, WIDTH, heading)), d))
+    rows = [row[:3] for row in detected_columns(survey, FRAME, scene.objects)]
     path = tmp_path / "detections.csv"
     with open(path, "w", newline="") as f:
         w = csv.writer(f)
