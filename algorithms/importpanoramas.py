@@ -22,7 +22,7 @@ from qgis.core import (
 from qgis.PyQt.QtCore import QUrl, QVariant
 
 from ..core.metadata import EQUIRECTANGULAR, EXIF_HEADING, MetadataError, read_image_metadata, scan_folder
-from .base import GeotaggerAlgorithm, progress_bridge, run_core
+from .base import GeotaggerAlgorithm, progress_bridge, run_core, style_on_load
 from .layers import WGS84, from_wgs84, make_fields, single_point, to_float, write_points
 
 CAMERA_FIELDS = (("pano_id", QVariant.String), ("image", QVariant.String),
@@ -162,6 +162,7 @@ class ImportPanoramasAlgorithm(GeotaggerAlgorithm):
         feedback.pushInfo(f"Imported {len(records)} camera(s) ({panoramas} equirectangular "
                           f"panorama(s), {len(records) - panoramas} perspective) from {what}; "
                           f"skipped {len(skipped)} file(s).")
+        style_on_load(context, dest, "cameras_raw")
         return {self.CAMERAS: dest, "IMPORTED": len(records), "SKIPPED": len(skipped)}
 
     def _from_folder(self, parameters, context, feedback, folder):

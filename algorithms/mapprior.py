@@ -27,7 +27,7 @@ from qgis.core import (
 
 from ..core.geodesy import LocalFrame
 from ..core.map_prior import DEFAULT_CUTOFF, Grid, MapPrior, dedupe_nodes, heat_grid
-from .base import STYLES, GeotaggerAlgorithm, progress_bridge, run_core
+from .base import STYLES, GeotaggerAlgorithm, progress_bridge, run_core, style_on_load
 from .schemas import PRIOR_FIELDS
 from .layers import WGS84, from_wgs84, make_fields, transform_arrays, write_points
 
@@ -253,6 +253,7 @@ class MapPriorAlgorithm(GeotaggerAlgorithm):
         if not write_points(sink, fields, lon, lat, zip(kind.tolist(), node_sigma.tolist()),
                             from_wgs84(target, context), multi):
             return {}
+        style_on_load(context, prior_id, "prior")
         outputs = {self.PRIOR: prior_id, "ROAD_NODES": counts["road"], "BUILDING_NODES": counts["building"]}
         feedback.pushInfo(f"{counts['road']} road node(s), {counts['building']} building node(s).")
 

@@ -36,6 +36,15 @@ def main():
         QgsRendererCategory(False, marker("#e53e3e", 2.6, "triangle"), "raw metadata (not registered)")]))
     save(cams, "cameras")
 
+    # raw cameras (the metadata as imported): hollow grey arrows pointing along the heading
+    raw = QgsVectorLayer("Point?field=heading:double", "cameras_raw", "memory")
+    sym = QgsMarkerSymbol.createSimple({"name": "arrowhead", "color": "0,0,0,0", "outline_color": "#4a5568",
+                                        "outline_width": "0.4", "size": "3.2"})
+    sym.symbolLayer(0).setDataDefinedProperty(
+        QgsSymbolLayer.PropertyAngle, QgsProperty.fromExpression('coalesce("heading", 0)'))
+    raw.setRenderer(QgsSingleSymbolRenderer(sym))
+    save(raw, "cameras_raw")
+
     # corrections: an arrow from the raw to the corrected position
     lines = QgsVectorLayer("LineString?field=shift_m:double", "corrections", "memory")
     arrow = QgsArrowSymbolLayer()
@@ -71,6 +80,21 @@ def main():
         {"name": "circle", "color": "0,0,0,0", "outline_color": "#000000", "outline_width": "0.5",
          "size": "4"})))
     save(truth, "ground_truth")
+    # OpenStreetMap context: roads as grey lines, buildings as a light fill
+    roads = QgsVectorLayer("LineString", "osm_roads", "memory")
+    roads.setRenderer(QgsSingleSymbolRenderer(QgsLineSymbol.createSimple(
+        {"line_color": "#718096", "line_width": "0.5"})))
+    save(roads, "osm_roads")
+    buildings = QgsVectorLayer("Polygon", "osm_buildings", "memory")
+    buildings.setRenderer(QgsSingleSymbolRenderer(QgsFillSymbol.createSimple(
+        {"color": "#e2e8f0", "outline_color": "#a0aec0", "outline_width": "0.2"})))
+    save(buildings, "osm_buildings")
+    # map-prior nodes: small dots, roads and buildings apart
+    prior = QgsVectorLayer("Point?field=kind:string", "osm_prior", "memory")
+    prior.setRenderer(QgsCategorizedSymbolRenderer("kind", [
+        QgsRendererCategory("road", marker("#805ad5", 0.9, outline="#805ad5"), "road node (5 m)"),
+        QgsRendererCategory("building", marker("#d69e2e", 0.9, outline="#d69e2e"), "building node (5 m)")]))
+    save(prior, "prior")
     print("\n".join(sorted(p.name for p in STYLES.glob("*.qml"))))
     return 0
 
