@@ -1,51 +1,67 @@
-"""The demo: traffic lights of central Dublin geotagged from simulated detections, through
-the real qgis_process, into one GeoPackage.
+"""The demo: traffic lights of Moss Street, Dublin, geotagged from street-view panoramas with
+noisy metadata, through the real qgis_process, and the paper's Table 1 for them.
 
-Real geometry (DublinTL: 1307 panorama positions, 192 lights; resources/sample/dublin_tl) and
-real OpenStreetMap roads and buildings (resources/sample/osm), simulated detector output with
-GPS, bearing and depth noise, then geotagger:mapprior, triangulate, refineassets and evaluate.
-Prints the metrics with and without the OSM prior, like the paper's Table 1.
+Real geometry from DublinTL (the Street View panorama positions along the street and the
+traffic lights beside it; demo/dublin_street.py), panoramas rendered there by the project's
+renderer and saved with GPS and heading noise in their EXIF/XMP, detections (pixel column and
+a noisy depth) of the lights in each panorama, the real OpenStreetMap clip. Then, through
+qgis_process: importpanoramas, mapprior (with the heat map), geotagobjects with no correction,
+position only (τ) and position and heading (R and τ) — the structure from motion runs once,
+the second correction reuses its features and matches — and evaluate, with and without the OSM
+prior. Leaves demo/out/: moss_street.gpkg (every layer), moss_street.qgz (a QGIS project with
+every layer styled), report.html, table1.md and table1.json.
 """
 import argparse
+import csv
 import json
+import shutil
+import subprocess
 import sys
 import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO.parent))
-try:
-    from street_asset_geotagger.headless import QgisProcess, gpkg_layer
-except ImportError:  # the repository folder is not named like the package
-    import importlib.util
+sys.path.insert(0, str(REPO / ".build" / "plugins"))  # the package, as test/conftest.py links it
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-    spec = importlib.util.spec_from_file_location("headless", REPO / "headless.py")
-    headless = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(headless)
-    QgisProcess, gpkg_layer = headless.QgisProcess, headless.gpkg_layer
+import dublin_street  # noqa: E402
 
-SAMPLE = REPO / "resources" / "sample" / "dublin_tl"
 OSM = REPO / "resources" / "sample" / "osm" / "dublin_tl_osm.gpkg"
-#: (GPS noise m, bearing noise °) of the rows printed; the first one's layers go to the GeoPackage.
-NOISE_LEVELS = ((1.0, 1.0), (2.0, 2.0))
+CORRECTIONS = (("none", "No correction"), ("tau", "τ only"), ("rtau", "R and τ"))
 
 
-def study_extent(margin_deg=0.0005):
-    """The DublinTL boundary's bounding box (+ ~50 m), as a Processing extent string."""
-    ring = json.loads((SAMPLE / "boundary.geojson").read_text())["features"][0]["geometry"]["coordinates"][0]
-    lon = [p[0] for p in ring]
-    lat = [p[1] for p in ring]
-    return (f"{min(lon) - margin_deg},{max(lon) + margin_deg},{min(lat) - margin_deg},"
-            f"{max(lat) + margin_deg} [EPSG:4326]")
+def link_package():
+    """The repository as the importable package street_asset_geotagger (whatever its folder
+    is called), as the tests do."""
+    link = REPO / ".build" / "plugins" / "street_asset_geotagger"
+    if not link.exists():
+        link.parent.mkdir(parents=True, exist_ok=True)
+        link.symlink_to(REPO, target_is_directory=True)
 
 
-def add_raster_to_geopackage(raster, gpkg, table):
-    """The float heat map as a tiled gridded coverage of the GeoPackage, beside the layers."""
-    from osgeo import gdal
+def write_detections(rows, path):
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["pano_id", "column", "depth"])
+        w.writerows(row[:3] for row in rows)
+    return path
 
-    gdal.UseExceptions()
-    gdal.Translate(str(gpkg), str(raster), format="GPKG",
-                   creationOptions=["APPEND_SUBDATASET=YES", f"RASTER_TABLE={table}", "TILE_FORMAT=TIFF"])
+
+def extent(street, margin_m=60.0):
+    """The street's bounding box + margin, as a Processing extent string (WGS84)."""
+    xy = street.scene.centreline
+    lon, lat = street.frame.to_lonlat([xy[:, 0].min() - margin_m, xy[:, 0].max() + margin_m],
+                                      [xy[:, 1].min() - margin_m, xy[:, 1].max() + margin_m])
+    return f"{lon[0]},{lon[1]},{lat[0]},{lat[1]} [EPSG:4326]"
+
+
+def table1(rows):
+    head = ("| Correction | OSM prior | #actual | #detected | TP | precision | recall | F-measure "
+            "| error (m) |\n|---|---|---|---|---|---|---|---|---|\n")
+    return head + "".join(
+        f"| {r['correction']} | {'yes' if r['osm'] else 'no'} | {r['n_actual']} | {r['n_detected']} | {r['tp']} "
+        f"| {r['precision']:.2f} | {r['recall']:.2f} | {r['f_measure']:.2f} | {r['mean_error_m']:.2f} |\n"
+        for r in rows)
 
 
 def main():
@@ -53,62 +69,91 @@ def main():
     parser.add_argument("--qgis-process", default=None, help="qgis_process executable")
     parser.add_argument("--out", default=str(REPO / "demo" / "out"), help="output folder")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--panoramas", type=int, default=None, help="only the first N panoramas")
+    parser.add_argument("--width", type=int, default=1536, help="panorama width (pixels)")
+    parser.add_argument("--gps-sd", type=float, default=2.0, help="GPS noise of the metadata (m)")
+    parser.add_argument("--heading-sd", type=float, default=4.0, help="heading noise of the metadata (°)")
+    parser.add_argument("--max-features", type=int, default=3000, help="SIFT features per view")
     args = parser.parse_args()
 
+    link_package()
+    from street_asset_geotagger.core.survey import detected_columns, render_survey
+    from street_asset_geotagger.headless import QgisProcess, gpkg_layer
+
+    started = time.time()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    gpkg = out / "dublin_demo.gpkg"
-    scratch = out / "scratch.gpkg"
-    for old in (gpkg, scratch):
-        if old.exists():
+    gpkg = out / "moss_street.gpkg"
+    for old in (gpkg, out / "panoramas", out / "sfm_workspace"):
+        if old.is_dir():
+            shutil.rmtree(old)
+        elif old.exists():
             old.unlink()
+
+    street = dublin_street.load(args.panoramas)
+    print(f"Moss Street, Dublin: {len(street.pano_ids)} DublinTL panorama positions, "
+          f"{len(street.light_ids)} traffic lights; rendering {args.width}×{args.width // 2} panoramas "
+          f"(GPS noise {args.gps_sd:g} m, heading noise {args.heading_sd:g}°) …", flush=True)
+    survey = render_survey(out / "panoramas", street.scene, street.frame, street.camera_xy,
+                           street.camera_grid_heading, width=args.width, gps_sd=args.gps_sd,
+                           heading_sd=args.heading_sd, seed=args.seed, names=street.pano_ids)
+    detections = write_detections(detected_columns(
+        survey, street.frame, street.light_xy, column_sd_deg=0.3, depth_sd_fraction=0.15, seed=args.seed),
+        out / "detections.csv")
+    truth = dublin_street.lights_geojson(street, out / "ground_truth.geojson")
+
     qp = QgisProcess(REPO / ".build" / "demo-qgis", args.qgis_process)
-    lights = SAMPLE / "traffic_lights_2015.geojson"
-    cameras = SAMPLE / "panoramas_2015.geojson"
-    started = time.time()
-
-    for name, source in (("ground_truth", lights), ("cameras", cameras)):
-        qp.run("native:reprojectlayer", INPUT=source, TARGET_CRS="EPSG:4326",
-               OUTPUT=gpkg_layer(gpkg, name))
-    prior = qp.run("geotagger:mapprior", ROADS=f"{OSM}|layername=lines",
-                   BUILDINGS=f"{OSM}|layername=multipolygons", EXTENT=study_extent(),
-                   PRIOR=gpkg_layer(gpkg, "osm_prior"), HEATMAP=out / "osm_prior_heatmap.tif")["results"]
-
-    rows = []
-    for i, (gps_sd, bearing_sd) in enumerate(NOISE_LEVELS):
-        db = gpkg if i == 0 else scratch
-        suffix = "" if i == 0 else f"_{i}"
-        layer = lambda name: gpkg_layer(db, name + suffix)  # noqa: E731
-        sim = qp.run("geotagger:simulatedetections", OBJECTS=lights, CAMERAS=cameras,
-                     GPS_SD=gps_sd, BEARING_SD=bearing_sd, SEED=args.seed,
-                     OUTPUT=layer("detections"))["results"]
-        tri = qp.run("geotagger:triangulate", INPUT=sim["OUTPUT"], SEED=args.seed,
-                     NODES=layer("nodes"), SITES=layer("sites"), ASSETS=layer("assets"))["results"]
-        ref = qp.run("geotagger:refineassets", SITES=tri["SITES"], PRIOR=prior["PRIOR"],
-                     ASSETS=layer("assets_osm"))["results"]
-        ev = qp.run("geotagger:evaluate", PREDICTED=tri["ASSETS"], GROUND_TRUTH=lights, THRESHOLD=6,
-                    METRICS=layer("metrics"), MATCHES=layer("matches"))["results"]
-        ev_osm = qp.run("geotagger:evaluate", PREDICTED=ref["ASSETS"], GROUND_TRUTH=lights, THRESHOLD=6,
-                        METRICS=layer("metrics_osm"))["results"]
-        rows.append((gps_sd, bearing_sd, sim, tri, ev, ev_osm, ref))
-    if scratch.exists():
-        scratch.unlink()
+    layer = lambda name: gpkg_layer(gpkg, name)  # noqa: E731  (a destination)
+    table = lambda name: f"{gpkg}|layername={name}"  # noqa: E731  (a source)
+    qp.run("native:reprojectlayer", INPUT=truth, TARGET_CRS="EPSG:4326", OUTPUT=layer("ground_truth"))
+    box = extent(street)
+    for osm_layer, name in (("lines", "osm_roads"), ("multipolygons", "osm_buildings")):
+        qp.run("native:extractbyextent", INPUT=f"{OSM}|layername={osm_layer}", EXTENT=box, CLIP="true",
+               OUTPUT=layer(name))
+    roads, buildings = table("osm_roads"), table("osm_buildings")
+    cameras = qp.run("geotagger:importpanoramas", FOLDER=survey.folder, CAMERAS=layer("cameras_raw"))["results"]
     heatmap = out / "osm_prior_heatmap.tif"
-    add_raster_to_geopackage(heatmap, gpkg, "osm_prior_heatmap")
+    qp.run("geotagger:mapprior", ROADS=roads, BUILDINGS=buildings, EXTENT=box, PRIOR=layer("osm_prior"),
+           HEATMAP=heatmap)
 
-    print(f"\nDublinTL: 192 real traffic lights, 1307 real panorama positions, simulated detections "
-          f"(seed {args.seed});\nOSM prior: {prior['ROAD_NODES']} road and {prior['BUILDING_NODES']} "
-          "building nodes every 5 m\n")
-    print("| GPS noise | bearing noise | #actual | #detected | TP | precision | recall | F-measure "
-          "| error (m) | error with OSM (m) | OSM shift (m) |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|")
-    for gps_sd, bearing_sd, sim, tri, ev, ev_osm, ref in rows:
-        print(f"| {gps_sd:g} m | {bearing_sd:g}° | {ev['N_ACTUAL']} | {ev['N_DETECTED']} | {ev['TP']} "
-              f"| {ev['PRECISION']:.2f} | {ev['RECALL']:.2f} | {ev['F_MEASURE']:.2f} "
-              f"| {ev['MEAN_ERROR_M']:.2f} | {ev_osm['MEAN_ERROR_M']:.2f} | {ref['MEAN_SHIFT_M']:.3f} |")
-    print(f"\n{gpkg}: ground_truth, cameras, osm_prior, osm_prior_heatmap (raster) and, for the first "
-          f"row, detections, nodes, sites, assets, assets_osm, matches, metrics, metrics_osm\n"
-          f"{heatmap}: the prior's heat map W(x), styled ({time.time() - started:.0f} s)")
+    rows, timings = [], {}
+    for mode, (key, label) in enumerate(CORRECTIONS):
+        t0 = time.time()
+        outputs = {"NODES": layer(f"nodes_{key}"), "ASSETS": layer(f"assets_{key}"),
+                   "REFINED_ASSETS": layer(f"assets_osm_{key}")}
+        if mode:
+            outputs.update(CORRECTED_CAMERAS=layer(f"cameras_{key}"), CORRECTIONS=layer(f"corrections_{key}"))
+        res = qp.run("geotagger:geotagobjects", CAMERAS=cameras["CAMERAS"], DETECTIONS=detections,
+                     ROADS=roads, BUILDINGS=buildings, CORRECTION=mode, GPS_SIGMA=args.gps_sd,
+                     HEADING_SIGMA=args.heading_sd, MAX_FEATURES=args.max_features,
+                     WORKSPACE=out / "sfm_workspace", SEED=args.seed, **outputs)["results"]
+        timings[key] = time.time() - t0
+        print(f"  {label}: {res['ASSET_COUNT']:.0f} assets"
+              + (f", {res['REGISTERED']:.0f}/{len(survey.pano_ids)} cameras registered" if mode else "")
+              + f" ({timings[key]:.0f} s)", flush=True)
+        for osm, assets in ((False, res["ASSETS"]), (True, res["REFINED_ASSETS"])):
+            ev = qp.run("geotagger:evaluate", PREDICTED=assets, GROUND_TRUTH=table("ground_truth"), THRESHOLD=6,
+                        METRICS=layer(f"metrics_{'osm_' if osm else ''}{key}"))["results"]
+            rows.append({"correction": label, "osm": osm, "n_actual": int(ev["N_ACTUAL"]),
+                         "n_detected": int(ev["N_DETECTED"]), "tp": int(ev["TP"]),
+                         "precision": ev["PRECISION"], "recall": ev["RECALL"], "f_measure": ev["F_MEASURE"],
+                         "mean_error_m": ev["MEAN_ERROR_M"]})
+    qp.run("geotagger:report", ASSETS=table("assets_osm_rtau"), RAW_CAMERAS=table("cameras_raw"),
+           CAMERAS=table("cameras_rtau"), GROUND_TRUTH=table("ground_truth"),
+           HEATMAP=heatmap, OUTPUT=out / "report.html")
+    subprocess.run([sys.executable, str(Path(__file__).with_name("make_project.py")), str(gpkg), str(heatmap),
+                    str(out / "moss_street.qgz")], check=True)
+
+    text = table1(rows)
+    (out / "table1.md").write_text(text)
+    (out / "table1.json").write_text(json.dumps({
+        "panoramas": len(survey.pano_ids), "lights": len(street.light_ids), "width": args.width,
+        "gps_sd_m": args.gps_sd, "heading_sd_deg": args.heading_sd, "seed": args.seed,
+        "seconds": timings, "rows": rows}, indent=1))
+    print(f"\nTable 1 (threshold 6 m), Moss Street, {len(survey.pano_ids)} panoramas, seed {args.seed}:\n")
+    print(text)
+    print(f"{out}: moss_street.gpkg, moss_street.qgz, report.html, table1.md "
+          f"({time.time() - started:.0f} s)")
 
 
 if __name__ == "__main__":

@@ -1,0 +1,121 @@
+"""`make demo`'s script on a shorter stretch of Moss Street: Table 1, the GeoPackage, the
+QGIS project (every layer styled, paths relative) and the HTML report."""
+import json
+import re
+import subprocess
+import sys
+
+import pytest
+
+from conftest import REPO
+
+sys.path.insert(0, str(REPO / "demo"))
+import dublin_street  # noqa: E402
+import make_project  # noqa: E402
+
+ARTEFACTS = REPO / ".build" / "artefacts"
+
+
+@pytest.fixture(scope="module")
+def demo(tmp_path_factory):
+    out = tmp_path_factory.mktemp("demo")
+    proc = subprocess.run([sys.executable, str(REPO / "demo" / "run_demo.py"), "--out", str(out), "--seed", "0",
+                           "--panoramas", "10", "--width", "1024", "--max-features", "2000"],
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    return out, proc.stdout
+
+
+def test_the_street_is_real_dublintl_data():
+    street = dublin_street.load()
+    assert 24 <= len(street.pano_ids) <= 40 and len(street.light_ids) >= 10
+    # cameras in driving order, 2 to 15 m apart, as the Street View car took them
+    gaps = [float(((a - b) ** 2).sum() ** 0.5) for a, b in zip(street.camera_xy[1:], street.camera_xy[:-1])]
+    assert min(gaps) > 1.0 and max(gaps) < 16.0
+    # every light stands inside the rendered street
+    from shapely.geometry import LineString, Point
+
+    centre = LineString(street.scene.centreline)
+    assert all(centre.distance(Point(p)) < street.scene.half_width_m - 1.0 for p in street.light_xy)
+
+
+def test_table_1(demo):
+    out, stdout = demo
+    table = json.loads((out / "table1.json").read_text())
+    rows = table["rows"]
+    assert [(r["correction"], r["osm"]) for r in rows] == [
+        (c, osm) for c in ("No correction", "τ only", "R and τ") for osm in (False, True)]
+    assert all(r["n_actual"] == rows[0]["n_actual"] > 0 for r in rows)
+    assert all(0 <= r["precision"] <= 1 and 0 <= r["recall"] <= 1 for r in rows)
+    raw, corrected = rows[0], rows[4]
+    # correcting R and τ moves the assets closer to the real lights and drops duplicates
+    assert corrected["mean_error_m"] < 0.8 * raw["mean_error_m"]
+    assert corrected["f_measure"] >= raw["f_measure"] and corrected["recall"] >= 0.8
+    assert "| R and τ | yes |" in stdout and (out / "table1.md").read_text() in stdout
+
+
+def test_geopackage_holds_every_layer(demo):
+    from osgeo import ogr
+
+    out, _ = demo
+    tables = set(make_project.gpkg_tables(out / "moss_street.gpkg"))
+    for key in ("none", "tau", "rtau"):
+        assert {f"nodes_{key}", f"assets_{key}", f"assets_osm_{key}", f"metrics_{key}",
+                f"metrics_osm_{key}"} <= tables
+    assert {"cameras_tau", "corrections_tau", "cameras_rtau", "corrections_rtau", "cameras_raw",
+            "ground_truth", "osm_roads", "osm_buildings", "osm_prior"} <= tables
+    ds = ogr.Open(str(out / "moss_street.gpkg"))
+    assert all(f["registered"] for f in ds.GetLayerByName("cameras_rtau"))
+
+
+def test_project_opens_with_every_layer_styled(demo, qgis_app, tmp_path):
+    from qgis.core import (QgsMapRendererParallelJob, QgsMapSettings, QgsProject, QgsVectorLayer)
+    from qgis.PyQt.QtCore import QSize
+
+    out, _ = demo
+    moved = tmp_path / "moved"  # relative paths: the folder can move
+    moved.mkdir()
+    for name in ("moss_street.gpkg", "moss_street.qgz", "osm_prior_heatmap.tif", "osm_prior_heatmap.qml"):
+        if (out / name).exists():
+            (moved / name).write_bytes((out / name).read_bytes())
+    project = QgsProject()
+    assert project.read(str(moved / "moss_street.qgz"))
+    layers = list(project.mapLayers().values())
+    assert len(layers) >= 20
+    styled = 0
+    for layer in layers:
+        assert layer.isValid(), layer.name()
+        assert str(moved) in layer.source()
+        if isinstance(layer, QgsVectorLayer) and layer.isSpatial():
+            style = make_project.style_for(layer.name())
+            assert style is not None, layer.name()
+            reference = QgsVectorLayer(layer.source(), "reference", "ogr")
+            reference.loadNamedStyle(str(style))
+            assert layer.renderer().dump() == reference.renderer().dump(), layer.name()
+            styled += 1
+    assert styled >= 17
+    heat = project.mapLayersByName("osm_prior_heatmap")[0]
+    assert heat.renderer().type() == "singlebandpseudocolor"
+    visible = [g.name() for g in project.layerTreeRoot().children() if g.isVisible()]
+    assert visible == ["R and τ corrected", "Inputs and OpenStreetMap"]
+
+    settings = QgsMapSettings()
+    settings.setDestinationCrs(project.crs())
+    settings.setLayers([n.layer() for n in project.layerTreeRoot().findLayers() if n.isVisible()])
+    settings.setExtent(project.viewSettings().defaultViewExtent())
+    settings.setOutputSize(QSize(600, 900))
+    job = QgsMapRendererParallelJob(settings)
+    job.start()
+    job.waitForFinished()
+    image = job.renderedImage()
+    ARTEFACTS.mkdir(parents=True, exist_ok=True)
+    image.save(str(ARTEFACTS / "demo_project.png"))
+    colours = {image.pixel(x, y) for x in range(0, 600, 20) for y in range(0, 900, 20)}
+    assert len(colours) > 5  # heat map, roads, cameras, assets drawn
+
+
+def test_report(demo):
+    out, _ = demo
+    html = (out / "report.html").read_text()
+    assert len(re.findall(r"<img [^>]*src=\"data:image/png;base64,", html)) == 3
+    assert "precision" in html and "http" not in html  # self-contained: nothing to fetch
