@@ -561,6 +561,7 @@ class Pipeline:
         solver.max_num_iterations = 30
         prior_options = pycolmap.PosePriorBundleAdjustmentOptions()
         prior_options.alignment_ransac.max_error = 3.0 * self.options.gps_sigma_m
+        prior_options.alignment_ransac.random_seed = self.options.seed  # -1 (the default) draws a new seed
         adjuster = pycolmap.create_pose_prior_bundle_adjuster(ba, prior_options, config, priors, rec)
         summary = adjuster.solve()
         ok = summary is not None and bool(summary.is_solution_usable())
