@@ -8,6 +8,7 @@ from qgis.PyQt.QtGui import QIcon
 from .algorithms.correctcameras import CorrectCamerasAlgorithm
 from .algorithms.evaluate import EvaluateAlgorithm
 from .algorithms.geotagobjects import GeotagObjectsAlgorithm
+from .algorithms.importdetections import ImportDetectionsAlgorithm
 from .algorithms.importpanoramas import ImportPanoramasAlgorithm
 from .algorithms.mapprior import MapPriorAlgorithm
 from .algorithms.refineassets import RefineAssetsAlgorithm
@@ -20,8 +21,8 @@ ICON = os.path.join(os.path.dirname(__file__), "resources", "icons", "geotagger.
 
 
 class GeotaggerProvider(QgsProcessingProvider):
-    ALGORITHMS = (ImportPanoramasAlgorithm, SplitPanoramasAlgorithm, CorrectCamerasAlgorithm, TriangulateAlgorithm,
-                  MapPriorAlgorithm, RefineAssetsAlgorithm, GeotagObjectsAlgorithm, EvaluateAlgorithm,
+    ALGORITHMS = (ImportPanoramasAlgorithm, SplitPanoramasAlgorithm, ImportDetectionsAlgorithm,
+                  CorrectCamerasAlgorithm, TriangulateAlgorithm, MapPriorAlgorithm, RefineAssetsAlgorithm, GeotagObjectsAlgorithm, EvaluateAlgorithm,
                   SimulateDetectionsAlgorithm, ReportAlgorithm)
 
     def id(self):

@@ -10,6 +10,12 @@ NODE_FIELDS = (("node_id", QVariant.LongLong), ("ray_a", QVariant.LongLong),
 SITE_FIELDS = (("site_id", QVariant.LongLong), ("ray", QVariant.LongLong),
                ("camera", QVariant.String), ("n_nodes", QVariant.Int),
                ("cluster_id", QVariant.LongLong), ("weight", QVariant.Double))
+DETECTION_FIELDS = (("pano_id", QVariant.String), ("view", QVariant.Int), ("image", QVariant.String),
+                    ("column", QVariant.Double), ("bearing", QVariant.Double), ("class", QVariant.String),
+                    ("label", QVariant.String), ("score", QVariant.Double), ("depth", QVariant.Double),
+                    ("depth_source", QVariant.String), ("x_min", QVariant.Double), ("y_min", QVariant.Double),
+                    ("x_max", QVariant.Double), ("y_max", QVariant.Double), ("edge_cut", QVariant.Bool),
+                    ("merged", QVariant.Int))
 ASSET_FIELDS = (("asset_id", QVariant.LongLong), ("n_views", QVariant.Int),
                 ("n_sites", QVariant.Int), ("spread_m", QVariant.Double),
                 ("shift_m", QVariant.Double), ("weight_sum", QVariant.Double),

@@ -36,7 +36,7 @@ View size: 0 (the default) makes views of width panorama width × fov/360 (round
 
 Output files: <output folder>/<pano_id>_v<i>.jpg (characters other than letters, digits, '.', '-' and '_' in the id become '_'); each is written under a temporary name and renamed, so a cancel never leaves a half-written view.
 
-Output layer Views: one point per view at the camera position, in the input CRS: pano_id, view_index, yaw (degrees relative to the heading), bearing (heading + yaw, compass degrees; NULL when the heading is NULL), fov_deg, focal_px, width, height, image (absolute path of the view).
+Output layer Views: one point per view at the camera position, in the input CRS: pano_id, view_index, yaw (degrees relative to the heading), bearing (heading + yaw, compass degrees; NULL when the heading is NULL), fov_deg, focal_px, width, height, image (absolute path of the view), pano_width (the panorama's width in pixels, for pixel columns).
 
 A panorama whose image is missing or unreadable, or not twice as wide as high (a perspective photo), or whose id is empty or repeated, is skipped with an error message naming it, and counted (SKIPPED). Needs OpenCV (opencv-python-headless) in the plugin's dependency folder.
 """
@@ -51,6 +51,7 @@ VIEW_FIELDS = (
     ("width", QVariant.Int),
     ("height", QVariant.Int),
     ("image", QVariant.String),
+    ("pano_width", QVariant.Int),
 )
 
 _UNSAFE = re.compile(r"[^A-Za-z0-9._-]")
@@ -224,7 +225,7 @@ class SplitPanoramasAlgorithm(GeotaggerAlgorithm):
                 f = QgsFeature(fields)
                 f.setGeometry(geometry)
                 f.setAttributes([pano_id, view.index, view.yaw_deg, bearing, view.fov_deg,
-                                 view.focal_px, view.width, view.height, target])
+                                 view.focal_px, view.width, view.height, target, width])
                 features.append(f)
             sink.addFeatures(features, QgsFeatureSink.FastInsert)
             n_written += len(features)

@@ -1,0 +1,273 @@
+"""geotagger:importdetections: a detector's boxes (YOLO, COCO, CSV) → the detections layer
+triangulate takes."""
+import os
+
+import numpy as np
+from qgis.core import (
+    QgsProcessing,
+    QgsProcessingException,
+    QgsProcessingOutputNumber,
+    QgsProcessingParameterEnum,
+    QgsProcessingParameterFeatureSink,
+    QgsProcessingParameterFeatureSource,
+    QgsProcessingParameterFile,
+    QgsProcessingParameterMatrix,
+    QgsProcessingParameterNumber,
+    QgsProcessingParameterString,
+    QgsWkbTypes,
+)
+
+from ..core.detections import (DEFAULT_CLASS_HEIGHTS, DEFAULT_CLASS_MAP, FORMATS, DetectionFileError,
+                               ImageGeometry, box_depth_median, image_key, import_boxes,
+                               parse_class_heights, read_boxes)
+from ..core.metadata import EQUIRECTANGULAR
+from .base import GeotaggerAlgorithm
+from .layers import PointTable, from_wgs84, is_null, make_fields, to_float, write_points
+from .schemas import DETECTION_FIELDS
+
+HELP = """Turns the boxes an object detector found in the panoramas (or in their views from Split panoramas into views) into the detections layer that Geotag objects from detections (triangulate) takes.
+
+Inputs
+- DETECTIONS: a COCO JSON results file (a list of {image_id or file_name, category_id, bbox [x, y, width, height] in pixels, score}, or a dataset with images, annotations and categories) or a CSV of boxes (header: image, x_min, y_min, x_max, y_max, class, and optionally score, depth in metres); or YOLO_FOLDER: a folder of YOLO .txt files, one per image and named like it, lines 'class cx cy w h [score]' normalised to the image size. FORMAT: automatic (by extension) or as chosen.
+- IMAGES: the images the detector ran on — the Views layer of Split panoramas into views (pano_id, view_index, yaw, bearing, focal_px, width, height, image, pano_width), or a cameras layer of equirectangular panoramas from Import panoramas or Correct camera positions and headings (pano_id, image, heading, width, height). Boxes are joined to it by image file name (without folder and extension).
+- CLASS_MAP: detector label → asset class, as 'label=class' pairs separated by ';' (e.g. '9=traffic_light;stop sign=traffic_sign'); COCO's 'traffic light' and 'stop sign' are mapped by default; other labels become lower-case with '_' for spaces.
+- CLASS_HEIGHTS: real height (metres) of each asset class, for depth from box height (default: traffic_light 0.9, traffic_sign 0.75, pole 4).
+- MIN_SCORE: boxes with a lower score are dropped. MERGE_ANGLE: boxes of one class in two views of the same panorama whose bearings differ by at most this (degrees) are one object seen through the views' overlap: one detection is kept (the box nearer its view's centre, uncut by an edge if there is one).
+- DEPTH_FOLDER (optional): depth maps, one raster per image named like it (any GDAL format, same size as the image), values the distance from the camera in metres.
+
+Depth of each detection (depth_source): the CSV/COCO depth (file); else the median of the depth map over the middle of the box (raster), made horizontal; else from the box height and the class's real height (box_height): d = H / (tan p_top − tan p_bottom) with the pitches of the box's top and bottom edges through the view's focal length (or the panorama's rows) — prior knowledge of object size, as MonoLoco (Bertoni et al.) uses it; else NULL (triangulate then uses no depth term for it). A box cut by the top or bottom edge gets no depth from its height.
+
+Output: one point per detection at its camera's position, in the IMAGES layer's CRS: pano_id, view (view_index, NULL for a panorama), image, column (the pixel column of the box centre in the W-wide equirectangular panorama: bearing = heading + ((column + 0.5)/W − 0.5)·360), bearing (compass degrees), class, label (the detector's), score, depth (metres, horizontal), depth_source, x_min, y_min, x_max, y_max (the box in the image's pixels), edge_cut (the box touches an image edge: its centre may be biased), merged (boxes merged into it). Give it to triangulate as INPUT with CAMERAS (pano_id + column: corrected headings turn the rays) or alone (bearing mode).
+
+Boxes that cannot be used are counted (SKIPPED) and reported: an unknown image name, a box outside its image or empty, a score below MIN_SCORE.
+"""
+
+
+def parse_class_map(text):
+    """'a=b;c=d' → {a: b, c: d}, on top of the COCO defaults."""
+    out = dict(DEFAULT_CLASS_MAP)
+    for part in (text or "").split(";"):
+        if not part.strip():
+            continue
+        if "=" not in part:
+            raise QgsProcessingException(f"Class map entry '{part.strip()}' is not 'label=class'.")
+        label, cls = (p.strip() for p in part.split("=", 1))
+        if not label or not cls:
+            raise QgsProcessingException(f"Class map entry '{part.strip()}' is not 'label=class'.")
+        out[label] = cls
+    return out
+
+
+class ImportDetectionsAlgorithm(GeotaggerAlgorithm):
+    NAME = "importdetections"
+    DISPLAY_NAME = "Import detections from a detector's output"
+    HELP = HELP
+
+    DETECTIONS = "DETECTIONS"
+    YOLO_FOLDER = "YOLO_FOLDER"
+    FORMAT = "FORMAT"
+    IMAGES = "IMAGES"
+    CLASS_MAP = "CLASS_MAP"
+    CLASS_HEIGHTS = "CLASS_HEIGHTS"
+    MIN_SCORE = "MIN_SCORE"
+    MERGE_ANGLE = "MERGE_ANGLE"
+    DEPTH_FOLDER = "DEPTH_FOLDER"
+    OUTPUT = "OUTPUT"
+    FORMAT_CHOICES = ("Automatic (by extension)", "YOLO txt", "COCO JSON", "CSV of boxes")
+
+    def initAlgorithm(self, config=None):  # noqa: N802
+        self.addParameter(QgsProcessingParameterFile(
+            self.DETECTIONS, self.tr("Detections file (COCO .json or .csv)"), optional=True,
+            fileFilter="Detections (*.json *.csv *.tsv *.txt)"))
+        self.addParameter(QgsProcessingParameterFile(
+            self.YOLO_FOLDER, self.tr("or a folder of YOLO .txt files"), QgsProcessingParameterFile.Folder,
+            optional=True))
+        self.addParameter(QgsProcessingParameterEnum(
+            self.FORMAT, self.tr("Format"), list(self.FORMAT_CHOICES), defaultValue=0))
+        self.addParameter(QgsProcessingParameterFeatureSource(
+            self.IMAGES, self.tr("Images the detector ran on (views of Split panoramas, or panorama cameras)"),
+            [QgsProcessing.TypeVectorPoint]))
+        self.addParameter(QgsProcessingParameterString(
+            self.CLASS_MAP, self.tr("Class map (label=class;…)"), optional=True))
+        self.addParameter(QgsProcessingParameterMatrix(
+            self.CLASS_HEIGHTS, self.tr("Real height of each class (m)"), numberRows=len(DEFAULT_CLASS_HEIGHTS),
+            hasFixedNumberRows=False, headers=["class", "height_m"],
+            defaultValue=[v for kv in DEFAULT_CLASS_HEIGHTS.items() for v in kv], optional=True))
+        double = QgsProcessingParameterNumber.Double
+        self.addParameter(QgsProcessingParameterNumber(
+            self.MIN_SCORE, self.tr("Minimum score"), double, 0.0, minValue=0.0))
+        self.addParameter(QgsProcessingParameterNumber(
+            self.MERGE_ANGLE, self.tr("Merge boxes of overlapping views within (degrees)"), double, 1.5,
+            minValue=0.0, maxValue=45.0))
+        self.addParameter(QgsProcessingParameterFile(
+            self.DEPTH_FOLDER, self.tr("Depth maps folder (one raster per image, metres)"),
+            QgsProcessingParameterFile.Folder, optional=True))
+        self.addParameter(QgsProcessingParameterFeatureSink(
+            self.OUTPUT, self.tr("Detections"), QgsProcessing.TypeVectorPoint))
+        for name, text in (("DETECTION_COUNT", "Detections"), ("BOXES", "Boxes read"),
+                           ("SKIPPED", "Boxes skipped"), ("MERGED", "Boxes merged into another")):
+            self.addOutput(QgsProcessingOutputNumber(name, self.tr(text)))
+
+    def checkParameterValues(self, parameters, context):  # noqa: N802
+        given = [bool(parameters.get(n)) for n in (self.DETECTIONS, self.YOLO_FOLDER)]
+        if sum(given) != 1:
+            return False, self.tr("Give either a detections file or a YOLO folder (one of them).")
+        return super().checkParameterValues(parameters, context)
+
+    def processAlgorithm(self, parameters, context, feedback):  # noqa: N802
+        path = self.parameterAsFile(parameters, self.DETECTIONS, context) or \
+            self.parameterAsFile(parameters, self.YOLO_FOLDER, context)
+        choice = self.parameterAsEnum(parameters, self.FORMAT, context)
+        fmt = None if choice == 0 else FORMATS[choice - 1]
+        try:
+            boxes = read_boxes(path, fmt)
+            heights = parse_class_heights(self._matrix_rows(parameters, context))
+        except (DetectionFileError, ValueError, OSError) as exc:
+            raise QgsProcessingException(str(exc)) from exc
+        class_map = parse_class_map(self.parameterAsString(parameters, self.CLASS_MAP, context))
+        source = self.source_or_raise(parameters, self.IMAGES, context)
+        geometries, positions = self._images(source, context, feedback)
+        if geometries is None:
+            return {}
+        feedback.pushInfo(f"{len(boxes)} box(es) read from {path}; {len(geometries)} image(s) in the images layer.")
+        feedback.setProgress(20)
+
+        depth_folder = self.parameterAsFile(parameters, self.DEPTH_FOLDER, context)
+        depth_maps = DepthMaps(depth_folder) if depth_folder else None
+        dets, skipped = import_boxes(
+            boxes, geometries, class_map, heights, self.parameterAsDouble(parameters, self.MIN_SCORE, context),
+            self.parameterAsDouble(parameters, self.MERGE_ANGLE, context), depth_maps)
+        if feedback.isCanceled():
+            return {}
+        self._report_skipped(skipped, feedback)
+        no_depth = sorted({d.asset_class for d in dets if d.depth is None})
+        if no_depth:
+            feedback.pushWarning(
+                f"{sum(d.depth is None for d in dets)} detection(s) have no depth (class(es) "
+                f"{', '.join(no_depth)}: no depth given, no depth map, no CLASS_HEIGHTS entry, or a box cut "
+                "by the top or bottom edge); triangulate uses no depth term for them.")
+
+        fields = make_fields(DETECTION_FIELDS)
+        sink, dest = self.parameterAsSink(parameters, self.OUTPUT, context, fields, QgsWkbTypes.Point,
+                                          source.sourceCrs())
+        if sink is None:
+            raise QgsProcessingException(self.invalidSinkError(parameters, self.OUTPUT))
+        lon = np.array([positions[d.image][0] for d in dets], float)
+        lat = np.array([positions[d.image][1] for d in dets], float)
+        rows = ([d.pano_id, d.view, d.image, d.column, d.bearing, d.asset_class, d.label, d.score, d.depth,
+                 d.depth_source, *d.box, d.edge_cut, d.merged] for d in dets)
+        if not write_points(sink, fields, lon, lat, rows, from_wgs84(source.sourceCrs(), context), feedback,
+                            (30.0, 100.0)):
+            return {}
+        merged = sum(d.merged - 1 for d in dets)
+        feedback.pushInfo(f"{len(dets)} detection(s) written; {merged} box(es) merged into another of the "
+                          f"same panorama; {len(skipped)} skipped.")
+        return {self.OUTPUT: dest, "DETECTION_COUNT": len(dets), "BOXES": len(boxes),
+                "SKIPPED": len(skipped), "MERGED": merged}
+
+    def _matrix_rows(self, parameters, context):
+        flat = self.parameterAsMatrix(parameters, self.CLASS_HEIGHTS, context)
+        if not flat:  # an optional matrix left out: the defaults
+            return list(DEFAULT_CLASS_HEIGHTS.items())
+        if len(flat) % 2:
+            raise ValueError("CLASS_HEIGHTS needs class, height pairs")
+        return list(zip(flat[0::2], flat[1::2]))
+
+    @staticmethod
+    def _report_skipped(skipped, feedback):
+        by_reason = {}
+        for _, image, reason in skipped:
+            by_reason.setdefault(reason, []).append(image)
+        for reason, images in by_reason.items():
+            names = sorted(set(images))
+            shown = ", ".join(names[:5]) + (f" and {len(names) - 5} more" if len(names) > 5 else "")
+            feedback.reportError(f"Skipped {len(images)} box(es): {reason} ({shown}).")
+
+    @staticmethod
+    def _images(source, context, feedback):
+        """{image key: ImageGeometry} and {image key: (lon, lat)} of a views or cameras layer."""
+        names = source.fields().names()
+        index = {n: source.fields().lookupField(n) for n in
+                 ("pano_id", "image", "heading", "width", "height", "view_index", "yaw", "bearing",
+                  "focal_px", "pano_width", "fov_deg", "projection")}
+        is_views = all(index[n] >= 0 for n in ("view_index", "yaw", "bearing", "focal_px"))
+        needed = ("pano_id", "image", "width", "height") + (() if is_views else ("heading",))
+        missing = [n for n in needed if index[n] < 0]
+        if missing:
+            raise QgsProcessingException(
+                f"The images layer lacks field(s) {', '.join(missing)} (its fields: {', '.join(names)}): give the "
+                "Views layer of Split panoramas into views or a cameras layer from Import panoramas.")
+        table = PointTable(source, context, feedback, tuple(i for i in index.values() if i >= 0), (0.0, 15.0))
+        if table.cancelled:
+            return None, None
+        col = lambda n: table.values(index[n]) if index[n] >= 0 else [None] * len(table)  # noqa: E731
+        num = lambda n: table.numbers(index[n])  # noqa: E731
+        geometries, positions, problems = {}, {}, []
+        width, height = num("width"), num("height")
+        if is_views:
+            yaw, bearing, focal, pano_w, fov = num("yaw"), num("bearing"), num("focal_px"), num("pano_width"), num("fov_deg")
+            views = col("view_index")
+        else:
+            heading = num("heading")
+            projection = col("projection")
+        for k, (pano, image) in enumerate(zip(col("pano_id"), col("image"))):
+            if is_null(pano) or is_null(image):
+                problems.append(f"feature {table.fid[k]} has no pano_id or image")
+                continue
+            key = image_key(image)
+            if not (width[k] > 0 and height[k] > 0):
+                problems.append(f"{key} has no width or height")
+                continue
+            if is_views:
+                if not np.isfinite(bearing[k]):
+                    problems.append(f"{key} has no bearing (its panorama has no heading)")
+                    continue
+                pw = pano_w[k] if np.isfinite(pano_w[k]) else round(width[k] * 360.0 / fov[k])
+                geom = ImageGeometry(str(pano), int(width[k]), int(height[k]), float(bearing[k] - yaw[k]) % 360.0,
+                                     int(pw), int(to_float(views[k])), float(yaw[k]), float(focal[k]))
+            else:
+                if not np.isfinite(heading[k]):
+                    problems.append(f"{key} has no heading")
+                    continue
+                if (projection[k] not in (None, EQUIRECTANGULAR) and not is_null(projection[k])) \
+                        or width[k] != 2 * height[k]:
+                    problems.append(f"{key} is not an equirectangular panorama")
+                    continue
+                geom = ImageGeometry(str(pano), int(width[k]), int(height[k]), float(heading[k]), int(width[k]))
+            if key in geometries:
+                problems.append(f"{key} appears twice (the first is used)")
+                continue
+            geometries[key] = geom
+            positions[key] = (table.lon[k], table.lat[k])
+        if problems:
+            feedback.reportError(f"{len(problems)} image(s) of the images layer cannot be used: "
+                                 + "; ".join(problems[:5]) + ("; …" if len(problems) > 5 else ""))
+        if not geometries:
+            raise QgsProcessingException("The images layer has no usable image.")
+        return geometries, positions
+
+
+class DepthMaps:
+    """Depth rasters of a folder, one per image stem, read with GDAL when first needed."""
+
+    def __init__(self, folder):
+        self.files = {}
+        for name in sorted(os.listdir(folder)):
+            stem, ext = os.path.splitext(name)
+            if ext.lower() not in (".aux", ".xml", ".qml") and stem not in self.files:
+                self.files[stem] = os.path.join(folder, name)
+        self.cache = {}
+
+    def __call__(self, image):
+        path = self.files.get(image)
+        if path is None:
+            return None
+        if path not in self.cache:
+            from osgeo import gdal
+
+            ds = gdal.Open(path)
+            self.cache = {path: None if ds is None else ds.GetRasterBand(1).ReadAsArray().astype(float)}
+        depth = self.cache[path]
+        if depth is None:
+            return None
+        return lambda x0, y0, x1, y1: box_depth_median(depth, x0, y0, x1, y1)
