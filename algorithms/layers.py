@@ -127,13 +127,14 @@ class PointTable:
 
 
 def read_prior(source, context, feedback):
-    """(lon, lat, sigma_m) of the nodes of a map-prior layer (from geotagger:mapprior), or None
-    when cancelled."""
+    """(lon, lat, sigma_m, kind) of the nodes of a map-prior layer (from geotagger:mapprior),
+    or None when cancelled; kind is None for every node when the layer has no kind field."""
     index = source.fields().lookupField("sigma_m")
     if index < 0:
         raise QgsProcessingException(
             "The prior layer has no sigma_m field: make it with 'Build a map prior' (geotagger:mapprior).")
-    table = PointTable(source, context, feedback, (index,))
+    i_kind = source.fields().lookupField("kind")
+    table = PointTable(source, context, feedback, (index, i_kind))
     if table.cancelled:
         return None
     sigma = table.numbers(index)
@@ -142,7 +143,76 @@ def read_prior(source, context, feedback):
         raise QgsProcessingException("The prior layer has no node with a positive sigma_m.")
     if not ok.all():
         feedback.reportError(f"Skipped {int((~ok).sum())} prior node(s) without a positive sigma_m.")
-    return table.lon[ok], table.lat[ok], sigma[ok]
+    kind = np.array([None if is_null(v) else str(v) for v in table.values(i_kind)] if i_kind >= 0
+                    else [None] * len(table), dtype=object)
+    return table.lon[ok], table.lat[ok], sigma[ok], kind[ok]
+
+
+def class_priors(prior, spec, classes):
+    """{class: (lon, lat, sigma) of the prior nodes acting on it} from a CLASS_PRIOR text
+    'class=kind,kind;…' (classes not named get every node); classes None: one unnamed class
+    ''. None for every class without a prior."""
+    classes = [""] if classes is None else list(classes)
+    kinds = {}
+    for part in (spec or "").split(";"):
+        if not part.strip():
+            continue
+        if "=" not in part:
+            raise QgsProcessingException(f"CLASS_PRIOR entry '{part.strip()}' is not 'class=kind,kind'.")
+        cls, names = part.split("=", 1)
+        kinds[cls.strip()] = {k.strip() for k in names.split(",") if k.strip()}
+    if prior is None:
+        return {c: None for c in classes}
+    lon, lat, sigma, kind = prior
+    known = {k for k in kind.tolist() if k is not None}
+    unknown = sorted(set().union(*kinds.values()) - known) if kinds else []
+    if unknown:
+        raise QgsProcessingException(
+            f"CLASS_PRIOR names node kind(s) {', '.join(unknown)} that the prior layer does not have "
+            f"(it has: {', '.join(sorted(known)) or 'no kind field'}).")
+    out = {}
+    for c in classes:
+        if c in kinds:
+            use = np.isin(kind, list(kinds[c]))
+            out[c] = (lon[use], lat[use], sigma[use]) if use.any() else None
+        else:
+            out[c] = (lon, lat, sigma)
+    return out
+
+
+def compass_from_grid(frame, lon, lat, grid_deg):
+    """Grid bearings of a core LocalFrame (from its +y) → compass bearings at (lon, lat)."""
+    return np.mod(np.asarray(grid_deg, float) + np.degrees(frame.north_angle(lon, lat)), 360.0)
+
+
+def write_ellipses(sink, fields, frame, x, y, uncertainty, asset_ids, asset_class, orientation_deg, transform,
+                   feedback, probability=0.95):
+    """The error ellipses of assets at local (x, y) as polygons (those with a finite size);
+    False when cancelled."""
+    from ..core.uncertainty import ellipse_ring
+
+    radius = math.sqrt(-2.0 * math.log(1.0 - probability))  # χ²(2) quantile, square-rooted
+    batch = []
+    classes = [asset_class] * len(x) if asset_class is None or isinstance(asset_class, str) else list(asset_class)
+    for k in range(len(x)):
+        major, minor = uncertainty.sd_major_m[k], uncertainty.sd_minor_m[k]
+        if not (np.isfinite(major) and np.isfinite(minor)):
+            continue
+        ring = ellipse_ring(x[k], y[k], major, minor, uncertainty.orientation_deg[k], radius)
+        lon, lat = frame.to_lonlat(ring[:, 0], ring[:, 1])
+        points = [transform.transform(QgsPointXY(a, b)) for a, b in zip(lon.tolist(), lat.tolist())]
+        f = QgsFeature(fields)
+        f.setGeometry(QgsGeometry.fromPolygonXY([points]))
+        f.setAttributes([int(asset_ids[k]), classes[k], float(major), float(minor), float(orientation_deg[k]),
+                         probability])
+        batch.append(f)
+        if len(batch) == CHECK_EVERY:
+            if feedback.isCanceled():
+                return False
+            sink.addFeatures(batch, QgsFeatureSink.FastInsert)
+            batch = []
+    sink.addFeatures(batch, QgsFeatureSink.FastInsert)
+    return True
 
 
 def single_point(geometry):

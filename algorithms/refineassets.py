@@ -7,15 +7,18 @@ from qgis.core import (
     QgsProcessingParameterFeatureSink,
     QgsProcessingParameterFeatureSource,
     QgsProcessingParameterNumber,
+    QgsProcessingParameterString,
     QgsWkbTypes,
 )
 
 from ..core.clustering import cluster_summary
 from ..core.geodesy import LocalFrame
-from ..core.map_prior import DEFAULT_CUTOFF, MapPrior, refine_objects
+from ..core.map_prior import DEFAULT_CUTOFF, MapPrior, Refinement, refine_objects
+from ..core.uncertainty import UncertaintyOptions, object_uncertainty
 from .base import GeotaggerAlgorithm, run_core, style_on_load
-from .layers import PointTable, from_wgs84, make_fields, read_prior, write_points
-from .schemas import ASSET_FIELDS, ASSETS_HELP, asset_rows
+from .layers import (PointTable, class_priors, compass_from_grid, from_wgs84, is_null, make_fields, read_prior,
+                     write_ellipses, write_points)
+from .schemas import ASSET_FIELDS, ASSETS_HELP, ELLIPSE_FIELDS, asset_rows
 
 HELP = """Moves geotagged objects away from improbable places (a road's centre line, a building's wall) with a map prior, as in the paper's context-aware refinement.
 
@@ -25,6 +28,10 @@ Inputs
 - KERNEL_CUTOFF (4): prior nodes farther than this many σ from a site are ignored.
 
 Each site x gets the weight W(x) = 1 − min(1, Σ exp(−|x − μ|²/2σ²)) over the nearby prior nodes μ, and each asset is placed at the W-weighted mean of its sites. An asset whose sites all have W = 0 is neither lost nor moved: it keeps the plain mean and zero_weight is true.
+
+With a class field in the sites (triangulate writes one), each class is refined with its own prior: CLASS_PRIOR ('class=kind,kind;…', e.g. 'pole=building') chooses the kinds of prior nodes acting on a class; classes not named use every node.
+
+Uncertainty: with the sites' bearing, range_m and depth fields (triangulate writes them), each refined asset gets its error ellipse at its new position from the geometry of its rays under the noise model BEARING_SD, CAMERA_SD, DEPTH_SD (as in triangulate); ELLIPSES (optional) draws the 95 % ellipses.
 
 Output ASSETS, in the sites' CRS: """ + ASSETS_HELP + """. The same as triangulate with a PRIOR gives in one step.
 """
@@ -39,7 +46,12 @@ class RefineAssetsAlgorithm(GeotaggerAlgorithm):
     SITES = "SITES"
     PRIOR = "PRIOR"
     KERNEL_CUTOFF = "KERNEL_CUTOFF"
+    CLASS_PRIOR = "CLASS_PRIOR"
+    BEARING_SD = "BEARING_SD"
+    CAMERA_SD = "CAMERA_SD"
+    DEPTH_SD = "DEPTH_SD"
     ASSETS = "ASSETS"
+    ELLIPSES = "ELLIPSES"
 
     def initAlgorithm(self, config=None):  # noqa: N802
         self.addParameter(QgsProcessingParameterFeatureSource(
@@ -50,8 +62,18 @@ class RefineAssetsAlgorithm(GeotaggerAlgorithm):
         self.addParameter(QgsProcessingParameterNumber(
             self.KERNEL_CUTOFF, self.tr("Kernel cut-off (σ)"), QgsProcessingParameterNumber.Double,
             DEFAULT_CUTOFF, minValue=0.5))
+        self.addParameter(QgsProcessingParameterString(
+            self.CLASS_PRIOR, self.tr("Map-prior node kinds per class (class=kind,kind;…)"), optional=True))
+        for name, text, default in ((self.BEARING_SD, "Bearing noise of the detections (degrees)", 1.0),
+                                    (self.CAMERA_SD, "Camera position noise (m)", 1.0),
+                                    (self.DEPTH_SD, "Depth noise (fraction of the depth)", 0.2)):
+            self.addParameter(QgsProcessingParameterNumber(
+                name, self.tr(text), QgsProcessingParameterNumber.Double, default, minValue=0.0))
         self.addParameter(QgsProcessingParameterFeatureSink(
             self.ASSETS, self.tr("Refined assets"), QgsProcessing.TypeVectorPoint))
+        self.addParameter(QgsProcessingParameterFeatureSink(
+            self.ELLIPSES, self.tr("Error ellipses (95 %)"), QgsProcessing.TypeVectorPolygon, optional=True,
+            createByDefault=False))
         for name, text in (("ASSET_COUNT", "Assets"), ("MEAN_SHIFT_M", "Mean shift (m)"),
                            ("ZERO_WEIGHT_COUNT", "Assets whose sites all had weight 0")):
             self.addOutput(QgsProcessingOutputNumber(name, self.tr(text)))
@@ -64,21 +86,31 @@ class RefineAssetsAlgorithm(GeotaggerAlgorithm):
             raise QgsProcessingException(
                 f"The sites layer has no {' or '.join(missing)} field: use the Sites output of "
                 "geotagger:triangulate.")
-        i_cluster, i_camera = fields.lookupField("cluster_id"), fields.lookupField("camera")
-        sites = PointTable(source, context, feedback, (i_cluster, i_camera), (0.0, 30.0))
+        idx = {n: fields.lookupField(n) for n in ("cluster_id", "camera", "class", "bearing", "range_m", "depth")}
+        sites = PointTable(source, context, feedback, tuple(i for i in idx.values() if i >= 0), (0.0, 30.0))
         if sites.cancelled:
             return {}
         prior = read_prior(self.source_or_raise(parameters, self.PRIOR, context), context, feedback)
         if prior is None:
             return {}
         cutoff = self.parameterAsDouble(parameters, self.KERNEL_CUTOFF, context)
+        noise = UncertaintyOptions(
+            bearing_sd_deg=self.parameterAsDouble(parameters, self.BEARING_SD, context),
+            camera_sd_m=self.parameterAsDouble(parameters, self.CAMERA_SD, context),
+            depth_sd_fraction=self.parameterAsDouble(parameters, self.DEPTH_SD, context))
+        try:
+            noise.validate()
+        except ValueError as exc:
+            raise QgsProcessingException(str(exc)) from exc
 
-        cluster = sites.numbers(i_cluster)
+        cluster = sites.numbers(idx["cluster_id"])
         keep = np.isfinite(cluster)
         if not keep.any():
             feedback.reportError("No site belongs to an asset (every cluster_id is NULL): no assets.")
         ids, obj = np.unique(cluster[keep].astype(np.int64), return_inverse=True)
-        camera = np.array([str(v) for v in sites.values(i_camera)], dtype=object)[keep]
+        camera = np.array([str(v) for v in sites.values(idx["camera"])], dtype=object)[keep]
+        site_class = (np.array([None if is_null(v) else str(v) for v in sites.values(idx["class"])], dtype=object)
+                      if idx["class"] >= 0 else np.full(len(sites), None, dtype=object))[keep]
         lon, lat = sites.lon[keep], sites.lat[keep]
 
         out_fields = make_fields(ASSET_FIELDS)
@@ -86,22 +118,76 @@ class RefineAssetsAlgorithm(GeotaggerAlgorithm):
                                           QgsWkbTypes.Point, sites.crs)
         if sink is None:
             raise QgsProcessingException(self.invalidSinkError(parameters, self.ASSETS))
+        ellipses = None
+        if parameters.get(self.ELLIPSES):
+            e_fields = make_fields(ELLIPSE_FIELDS)
+            e_sink, e_dest = self.parameterAsSink(parameters, self.ELLIPSES, context, e_fields,
+                                                  QgsWkbTypes.Polygon, sites.crs)
+            if e_sink is None:
+                raise QgsProcessingException(self.invalidSinkError(parameters, self.ELLIPSES))
+            ellipses = (e_sink, e_dest, e_fields)
         outputs = {self.ASSETS: dest, "ASSET_COUNT": len(ids), "MEAN_SHIFT_M": None, "ZERO_WEIGHT_COUNT": 0}
+        if ellipses:
+            outputs[self.ELLIPSES] = ellipses[1]
         if not len(ids):
             return outputs
 
         frame = LocalFrame.around(lon, lat)
         x, y = frame.to_local(lon, lat)
         _, _, n_sites, n_views, spread = cluster_summary(x, y, obj, camera, len(ids))
-        map_prior = MapPrior(*frame.to_local(prior[0], prior[1]), prior[2])
-        refinement = run_core(feedback, refine_objects, map_prior, x, y, obj, len(ids), cutoff)
-        rows = asset_rows(ids, n_views, n_sites, spread, refinement)
-        if not write_points(sink, out_fields, *frame.to_lonlat(refinement.x, refinement.y), rows,
-                            from_wgs84(sites.crs, context), feedback, (60.0, 100.0)):
+        # the class of an asset: that of its sites (triangulate never mixes them)
+        asset_class = np.full(len(ids), None, dtype=object)
+        asset_class[obj] = site_class
+        names = sorted({c for c in asset_class.tolist() if c is not None})
+        priors = class_priors(prior, self.parameterAsString(parameters, self.CLASS_PRIOR, context),
+                              names + ([None] if any(c is None for c in asset_class.tolist()) else []))
+        rx, ry = np.empty(len(ids)), np.empty(len(ids))
+        shift, wsum, zero = np.zeros(len(ids)), np.zeros(len(ids)), np.zeros(len(ids), bool)
+        for name, node_set in priors.items():
+            members = np.flatnonzero(np.array([c == name for c in asset_class.tolist()], bool))
+            if not len(members):
+                continue
+            local = np.full(len(ids), -1)
+            local[members] = np.arange(len(members))
+            in_class = local[obj] >= 0
+            if node_set is None:
+                mx = np.bincount(local[obj][in_class], weights=x[in_class], minlength=len(members))
+                my = np.bincount(local[obj][in_class], weights=y[in_class], minlength=len(members))
+                rx[members], ry[members] = mx / n_sites[members], my / n_sites[members]
+                zero[members] = True
+                feedback.pushWarning(f"Class {name}: no prior node acts on it (CLASS_PRIOR): its assets keep "
+                                     "the plain mean of their sites.")
+                continue
+            map_prior = MapPrior(*frame.to_local(node_set[0], node_set[1]), node_set[2])
+            ref = run_core(feedback, refine_objects, map_prior, x[in_class], y[in_class], local[obj][in_class],
+                           len(members), cutoff)
+            if ref is None:
+                return {}
+            rx[members], ry[members] = ref.x, ref.y
+            shift[members], wsum[members], zero[members] = ref.shift_m, ref.weight_sum, ref.zero_weight
+        refinement = Refinement(x=rx, y=ry, unweighted_x=rx, unweighted_y=ry, weight_sum=wsum,  # unweighted: unused
+                                zero_weight=zero, shift_m=shift, site_weight=np.full(len(x), np.nan))
+        out_lon, out_lat = frame.to_lonlat(rx, ry)
+        unc = orientation = None
+        if all(idx[n] >= 0 for n in ("bearing", "range_m")):
+            bearing = sites.numbers(idx["bearing"])[keep]
+            grid = np.radians(bearing - np.degrees(frame.north_angle(lon, lat)))
+            unc = object_uncertainty(rx, ry, x, y, np.sin(grid), np.cos(grid), sites.numbers(idx["range_m"])[keep],
+                                     sites.numbers(idx["depth"])[keep], obj, n_views, noise)
+            orientation = compass_from_grid(frame, out_lon, out_lat, unc.orientation_deg) % 180.0
+        elif ellipses:
+            feedback.reportError("The sites have no bearing and range_m fields (older triangulate output): "
+                                 "no uncertainty, no ellipses.")
+        rows = asset_rows(ids, n_views, n_sites, spread, refinement, asset_class.tolist(), unc, orientation)
+        transform = from_wgs84(sites.crs, context)
+        if not write_points(sink, out_fields, out_lon, out_lat, rows, transform, feedback, (60.0, 95.0)):
             return {}
+        if ellipses and unc is not None:
+            if not write_ellipses(ellipses[0], ellipses[2], frame, rx, ry, unc, ids, asset_class.tolist(),
+                                  orientation, transform, feedback):
+                return {}
         style_on_load(context, dest, "assets")
-        outputs.update(MEAN_SHIFT_M=float(refinement.shift_m.mean()),
-                       ZERO_WEIGHT_COUNT=int(refinement.zero_weight.sum()))
+        outputs.update(MEAN_SHIFT_M=float(shift.mean()), ZERO_WEIGHT_COUNT=int(zero.sum()))
         feedback.pushInfo(f"{len(ids)} asset(s) refined: mean shift {outputs['MEAN_SHIFT_M']:.2f} m, "
                           f"{outputs['ZERO_WEIGHT_COUNT']} with all site weights 0.")
         return outputs

@@ -9,6 +9,7 @@ from qgis.core import (
     QgsProcessingParameterFeatureSource,
     QgsProcessingParameterField,
     QgsProcessingParameterNumber,
+    QgsProcessingParameterString,
     QgsWkbTypes,
 )
 
@@ -16,10 +17,12 @@ from ..core.mrf import MRFOptions
 from ..core.map_prior import DEFAULT_CUTOFF
 from ..core.metadata import MetadataError, read_image_metadata
 from ..core.panorama import column_to_bearing
-from ..core.triangulation import triangulate
+from ..core.triangulation import triangulate_by_class
+from ..core.uncertainty import UncertaintyOptions
 from .base import GeotaggerAlgorithm, progress_bridge, run_core, style_on_load
-from .layers import PointTable, from_wgs84, is_null, make_fields, read_prior, write_points
-from .schemas import ASSET_FIELDS, ASSETS_HELP, NODE_FIELDS, SITE_FIELDS, asset_rows
+from .layers import (PointTable, class_priors, compass_from_grid, from_wgs84, is_null, make_fields, read_prior,
+                     write_ellipses, write_points)
+from .schemas import ASSET_FIELDS, ASSETS_HELP, ELLIPSE_FIELDS, NODE_FIELDS, SITE_FIELDS, asset_rows
 
 HELP = """Finds where objects stand from detections seen by several cameras.
 
@@ -32,11 +35,16 @@ Or, with a CAMERAS layer (pano_id, heading and width fields — or an image fiel
 
 Method (Krylov et al. 2018): every pair of rays from two cameras between the minimum and maximum camera separation that cross in front of both cameras within the maximum distance gives an MRF node. Iterated conditional modes labels the nodes (1 = object) by minimising, over rays, α·Σ|distance − depth| + β·(spread of a ray's active distances), or 1 − α − β for a ray left unexplained. Each ray with active nodes gives a site (their mean); sites closer than the cluster distance are merged by single linkage, and clusters seen from at least the minimum number of cameras become assets.
 
+Classes (optional CLASS_FIELD, default 'class' when the input has it, as Import detections writes it): rays of different classes never intersect; each class gets its own MRF, clusters and assets, and each asset carries its class. CLASS_PRIOR chooses, per class, which kinds of map-prior nodes (road, building) act on it, as 'class=kind,kind;…' (e.g. 'pole=building' lets poles stand on carriageway edges, 'traffic_light=road,building'); classes not named use every node.
+
+Uncertainty: every asset gets sd_major_m, sd_minor_m, orientation_deg and a confidence from the geometry of its rays under the noise model BEARING_SD (degrees), CAMERA_SD (metres, per axis) and DEPTH_SD (fraction of the depth), scaled up when its sites spread more than that model says; ELLIPSES (optional) draws the 95 % ellipses as polygons. Nearly parallel rays give long ellipses along them.
+
 All geometry is computed in a local metric frame (azimuthal equidistant, centred on the data); outputs are in the input CRS. The same input and seed give the same output.
 
 Outputs
 - Nodes: every admissible intersection: node_id, ray_a and ray_b (feature ids of the two detections), dist_a and dist_b (metres along each ray), label (0/1), cluster_id (the asset_id it belongs to; NULL when the label is 0 or its cluster was not kept).
-- Sites (optional): one point per ray with active nodes (the mean of them): site_id, ray (the detection's feature id), camera, n_nodes, cluster_id (NULL when its cluster was not kept), weight (W of the map prior, NULL without one). Refine assets (geotagger:refineassets) takes this layer.
+- Sites (optional): one point per ray with active nodes (the mean of them): site_id, ray (the detection's feature id), camera, n_nodes, cluster_id (NULL when its cluster was not kept), weight (W of the map prior, NULL without one), class, bearing (of the ray, compass degrees), range_m (distance from the camera along the ray), depth (the ray's, metres; NULL when unknown). Refine assets (geotagger:refineassets) takes this layer.
+- Ellipses (optional): the 95 % error ellipse of each asset (polygons): asset_id, class, sd_major_m, sd_minor_m, orientation_deg, probability (0.95).
 - Assets: """ + ASSETS_HELP + """.
 
 Map prior (optional): with a PRIOR layer from "Build a map prior" (geotagger:mapprior), each asset is placed at the W-weighted mean of its sites, W(x) = 1 − min(1, Σ exp(−|x − μ|²/2σ²)) over the prior nodes μ within the kernel cut-off (4 σ): in one step what refineassets does on its own.
@@ -67,12 +75,18 @@ class TriangulateAlgorithm(GeotaggerAlgorithm):
     COLUMN_FIELD = "COLUMN_FIELD"
     PRIOR = "PRIOR"
     KERNEL_CUTOFF = "KERNEL_CUTOFF"
+    CLASS_FIELD = "CLASS_FIELD"
+    CLASS_PRIOR = "CLASS_PRIOR"
+    BEARING_SD = "BEARING_SD"
+    CAMERA_SD = "CAMERA_SD"
+    DEPTH_SD = "DEPTH_SD"
     NODES = "NODES"
     SITES = "SITES"
     ASSETS = "ASSETS"
+    ELLIPSES = "ELLIPSES"
 
     DEFAULT_FIELDS = {BEARING_FIELD: "bearing", DEPTH_FIELD: "depth", CAMERA_FIELD: "camera_id",
-                      PANO_ID_FIELD: "pano_id", COLUMN_FIELD: "column"}
+                      PANO_ID_FIELD: "pano_id", COLUMN_FIELD: "column", CLASS_FIELD: "class"}
 
     def initAlgorithm(self, config=None):  # noqa: N802
         self.addParameter(QgsProcessingParameterFeatureSource(
@@ -129,6 +143,15 @@ class TriangulateAlgorithm(GeotaggerAlgorithm):
         self.addParameter(QgsProcessingParameterNumber(
             self.KERNEL_CUTOFF, self.tr("Map-prior kernel cut-off (σ)"), double, DEFAULT_CUTOFF,
             minValue=0.5))
+        self.addParameter(QgsProcessingParameterField(
+            self.CLASS_FIELD, self.tr("Class field [empty: class, when there is one]"), "class", self.INPUT,
+            QgsProcessingParameterField.Any, optional=True))
+        self.addParameter(QgsProcessingParameterString(
+            self.CLASS_PRIOR, self.tr("Map-prior node kinds per class (class=kind,kind;…)"), optional=True))
+        for name, text, default in ((self.BEARING_SD, "Bearing noise of the detections (degrees)", 1.0),
+                                    (self.CAMERA_SD, "Camera position noise (m)", 1.0),
+                                    (self.DEPTH_SD, "Depth noise (fraction of the depth)", 0.2)):
+            self.addParameter(QgsProcessingParameterNumber(name, self.tr(text), double, default, minValue=0.0))
         self.addParameter(QgsProcessingParameterFeatureSink(
             self.NODES, self.tr("MRF nodes"), QgsProcessing.TypeVectorPoint))
         self.addParameter(QgsProcessingParameterFeatureSink(
@@ -136,6 +159,9 @@ class TriangulateAlgorithm(GeotaggerAlgorithm):
             createByDefault=False))
         self.addParameter(QgsProcessingParameterFeatureSink(
             self.ASSETS, self.tr("Assets"), QgsProcessing.TypeVectorPoint))
+        self.addParameter(QgsProcessingParameterFeatureSink(
+            self.ELLIPSES, self.tr("Error ellipses (95 %)"), QgsProcessing.TypeVectorPolygon, optional=True,
+            createByDefault=False))
         for name, text in (("DETECTIONS", "Detections used"), ("SKIPPED", "Detections skipped"),
                            ("NODE_COUNT", "Admissible nodes"), ("POSITIVE_NODES", "Positive nodes"),
                            ("ASSET_COUNT", "Assets")):
@@ -145,6 +171,7 @@ class TriangulateAlgorithm(GeotaggerAlgorithm):
         source = self.source_or_raise(parameters, self.INPUT, context)
         cameras_source = self.parameterAsSource(parameters, self.CAMERAS, context)
         i_depth = self.field_index(parameters, context, source, self.DEPTH_FIELD, "depth", False)
+        i_class = self.field_index(parameters, context, source, self.CLASS_FIELD, "class", False)
         max_sep = parameters.get(self.MAX_CAMERA_SEPARATION)
         options = MRFOptions(
             max_distance=self.parameterAsDouble(parameters, self.MAX_DISTANCE, context),
@@ -156,11 +183,16 @@ class TriangulateAlgorithm(GeotaggerAlgorithm):
             icm_iterations=self.parameterAsInt(parameters, self.ICM_ITERATIONS, context),
             seed=self.parameterAsInt(parameters, self.SEED, context),
         )
+        noise = UncertaintyOptions(
+            bearing_sd_deg=self.parameterAsDouble(parameters, self.BEARING_SD, context),
+            camera_sd_m=self.parameterAsDouble(parameters, self.CAMERA_SD, context),
+            depth_sd_fraction=self.parameterAsDouble(parameters, self.DEPTH_SD, context))
         depth_scale = self.parameterAsDouble(parameters, self.DEPTH_SCALE, context)
         cluster_distance = self.parameterAsDouble(parameters, self.CLUSTER_DISTANCE, context)
         min_views = self.parameterAsInt(parameters, self.MIN_VIEWS, context)
         try:
             options.validate()
+            noise.validate()
         except ValueError as exc:
             raise QgsProcessingException(str(exc)) from exc
 
@@ -174,32 +206,49 @@ class TriangulateAlgorithm(GeotaggerAlgorithm):
 
         feedback.pushInfo("Reading detections…")
         if cameras_source is None:
-            det = self._detections_with_bearings(parameters, context, source, i_depth, feedback)
+            det = self._detections_with_bearings(parameters, context, source, i_depth, i_class, feedback)
         else:
-            det = self._detections_in_panoramas(parameters, context, source, cameras_source, i_depth, feedback)
+            det = self._detections_in_panoramas(parameters, context, source, cameras_source, i_depth, i_class,
+                                                feedback)
         if det is None:
             return {}
         keys, fid, sel, depth = det["keys"], det["fid"], det["sel"], det["depth"] * depth_scale
+        classes = det["classes"]
+        if classes is not None:
+            missing = np.array([is_null(c) for c in classes], bool)
+            if missing[sel].any():
+                feedback.reportError(f"Skipped {int(missing[sel].sum())} detection(s) whose class is NULL.")
+                keep = ~missing[sel]
+                sel, fid = sel[keep], fid[keep]
         n_used = len(sel)
         skipped = det["total"] - n_used
-        result = None
+        per_class = class_priors(prior, self.parameterAsString(parameters, self.CLASS_PRIOR, context),
+                                 None if classes is None else sorted({str(c) for c in classes[sel]}))
+        results = None
         if n_used:
-            result = run_core(
-                feedback, triangulate, det["lon"][sel], det["lat"][sel], det["bearing"][sel], depth[sel],
-                keys[sel], options, cluster_distance, min_views, progress_bridge(feedback, 10.0, 80.0),
-                prior, cutoff)
-            if result is None:
+            labels = np.full(n_used, "") if classes is None else np.array([str(c) for c in classes[sel]], object)
+            results = run_core(
+                feedback, triangulate_by_class, det["lon"][sel], det["lat"][sel], det["bearing"][sel], depth[sel],
+                keys[sel], labels, per_class, progress_bridge(feedback, 10.0, 80.0), options=options,
+                cluster_distance=cluster_distance, min_views=min_views, kernel_cutoff=cutoff, uncertainty=noise)
+            if results is None:
                 return {}
-            feedback.pushInfo(f"{n_used} detection(s) from {result.rays.n_cameras} camera(s).")
+            n_cameras = len(set(np.asarray(keys[sel]).astype(str).tolist())) if keys.ndim == 1 else \
+                sum(r.rays.n_cameras for _, _, r in results)
+            feedback.pushInfo(f"{n_used} detection(s) from {n_cameras} camera(s)"
+                              + (f", {len(results)} class(es): " + ", ".join(c for c, _, _ in results)
+                                 if classes is not None else "") + ".")
         else:
             feedback.reportError("There are no usable detections: the outputs are empty.")
 
         crs = det["crs"]
         sinks = {}
-        for name, schema, optional in ((self.NODES, NODE_FIELDS, False), (self.SITES, SITE_FIELDS, True),
-                                       (self.ASSETS, ASSET_FIELDS, False)):
+        for name, schema, optional, kind in (
+                (self.NODES, NODE_FIELDS, False, QgsWkbTypes.Point), (self.SITES, SITE_FIELDS, True, QgsWkbTypes.Point),
+                (self.ASSETS, ASSET_FIELDS, False, QgsWkbTypes.Point),
+                (self.ELLIPSES, ELLIPSE_FIELDS, True, QgsWkbTypes.Polygon)):
             fields = make_fields(schema)
-            sink, dest = self.parameterAsSink(parameters, name, context, fields, QgsWkbTypes.Point, crs)
+            sink, dest = self.parameterAsSink(parameters, name, context, fields, kind, crs)
             if sink is None and not (optional and not parameters.get(name)):
                 raise QgsProcessingException(self.invalidSinkError(parameters, name))
             if sink is not None:
@@ -207,22 +256,29 @@ class TriangulateAlgorithm(GeotaggerAlgorithm):
 
         counts = {"DETECTIONS": n_used, "SKIPPED": skipped, "NODE_COUNT": 0,
                   "POSITIVE_NODES": 0, "ASSET_COUNT": 0}
-        if result is not None:
-            if not self._write(result, fid, keys[sel] if det["camera_ids"] else None, sinks,
-                               from_wgs84(crs, context), feedback):
-                return {}
-            counts.update(NODE_COUNT=len(result.nodes), POSITIVE_NODES=int(result.labels.sum()),
-                          ASSET_COUNT=len(result.objects))
+        if results:
+            offsets = [0, 0, 0]
+            transform = from_wgs84(crs, context)
+            for cls, idx, result in results:
+                ids = keys[sel][idx] if det["camera_ids"] else None
+                if not self._write(result, fid[idx], ids, None if classes is None else cls, sinks, offsets,
+                                   transform, feedback):
+                    return {}
+                counts["NODE_COUNT"] += len(result.nodes)
+                counts["POSITIVE_NODES"] += int(result.labels.sum())
+                counts["ASSET_COUNT"] += len(result.objects)
         style_on_load(context, sinks[self.NODES][1], "nodes")
         style_on_load(context, sinks[self.ASSETS][1], "assets")
+        if self.ELLIPSES in sinks:
+            style_on_load(context, sinks[self.ELLIPSES][1], "ellipses")
         feedback.setProgress(100)
         return {**{name: dest for name, (_, dest, _) in sinks.items()}, **counts}
 
-    def _detections_with_bearings(self, parameters, context, source, i_depth, feedback):
+    def _detections_with_bearings(self, parameters, context, source, i_depth, i_class, feedback):
         """Detections as points at their cameras with a bearing field."""
         i_bearing = self.field_index(parameters, context, source, self.BEARING_FIELD, "bearing", True)
         i_camera = self.field_index(parameters, context, source, self.CAMERA_FIELD, "camera id", False)
-        table = PointTable(source, context, feedback, (i_bearing, i_depth, i_camera), (0.0, 10.0))
+        table = PointTable(source, context, feedback, (i_bearing, i_depth, i_camera, i_class), (0.0, 10.0))
         if table.cancelled:
             return None
         bearing = table.numbers(i_bearing)
@@ -245,9 +301,10 @@ class TriangulateAlgorithm(GeotaggerAlgorithm):
         sel = np.flatnonzero(usable)
         return {"lon": table.lon, "lat": table.lat, "bearing": bearing, "depth": table.numbers(i_depth),
                 "keys": keys, "fid": table.fid[sel], "sel": sel, "camera_ids": i_camera >= 0,
+                "classes": self._classes(table, i_class),
                 "total": len(table) + table.skipped_geometry, "crs": source.sourceCrs()}
 
-    def _detections_in_panoramas(self, parameters, context, source, cameras_source, i_depth, feedback):
+    def _detections_in_panoramas(self, parameters, context, source, cameras_source, i_depth, i_class, feedback):
         """Detections that name a panorama and a pixel column: the ray starts at the camera of
         the CAMERAS layer and its bearing comes from that camera's (corrected) heading, so a
         heading correction turns the rays."""
@@ -271,7 +328,8 @@ class TriangulateAlgorithm(GeotaggerAlgorithm):
             except (MetadataError, OSError, TypeError):
                 pass
         camera = {str(p): k for k, p in enumerate(cams.values(c_pano))}
-        table = PointTable(source, context, feedback, (i_pano, i_column, i_depth), (3.0, 10.0), geometry=False)
+        table = PointTable(source, context, feedback, (i_pano, i_column, i_depth, i_class), (3.0, 10.0),
+                           geometry=False)
         if table.cancelled:
             return None
         index = np.array([camera.get(str(v), -1) for v in table.values(i_pano)], np.int64)
@@ -291,35 +349,59 @@ class TriangulateAlgorithm(GeotaggerAlgorithm):
         sel = np.flatnonzero(usable)
         return {"lon": cams.lon[k], "lat": cams.lat[k], "bearing": bearing, "depth": table.numbers(i_depth),
                 "keys": keys, "fid": table.fid[sel], "sel": sel, "camera_ids": True,
-                "total": len(table), "crs": cameras_source.sourceCrs()}
+                "classes": self._classes(table, i_class), "total": len(table), "crs": cameras_source.sourceCrs()}
 
     @staticmethod
-    def _write(result, fid, camera_ids, sinks, transform, feedback):
-        """Write nodes, sites and assets; False when cancelled."""
+    def _classes(table, i_class):
+        return None if i_class < 0 else np.array(table.values(i_class), dtype=object)
+
+    @staticmethod
+    def _write(result, fid, camera_ids, asset_class, sinks, offsets, transform, feedback):
+        """Write one class's nodes, sites, assets (and ellipses) after those already written
+        (offsets: nodes, sites, assets so far; updated); False when cancelled."""
         nodes, sites, objects, refinement = result.nodes, result.sites, result.objects, result.refinement
-        feedback.pushInfo(f"{len(nodes)} admissible node(s), {int(result.labels.sum())} positive, "
+        label = f"{asset_class}: " if asset_class is not None else ""
+        feedback.pushInfo(f"{label}{len(nodes)} admissible node(s), {int(result.labels.sum())} positive, "
                           f"{len(objects)} asset(s); energy {result.energy_history[0]:.2f} → "
                           f"{result.energy_history[-1]:.2f}.")
         if refinement is not None and len(objects):
-            feedback.pushInfo(f"Map prior: mean shift {refinement.shift_m.mean():.2f} m, "
+            feedback.pushInfo(f"{label}map prior: mean shift {refinement.shift_m.mean():.2f} m, "
                               f"{int(refinement.zero_weight.sum())} asset(s) with all site weights 0.")
-        asset_id = lambda k: None if k < 0 else k + 1  # noqa: E731
+        n0, s0, a0 = offsets
+        asset_id = lambda k: None if k < 0 else a0 + k + 1  # noqa: E731
         sink, _, fields = sinks[TriangulateAlgorithm.NODES]
-        rows = zip(range(1, len(nodes) + 1), fid[nodes.ray_a].tolist(), fid[nodes.ray_b].tolist(),
+        rows = zip(range(n0 + 1, n0 + len(nodes) + 1), fid[nodes.ray_a].tolist(), fid[nodes.ray_b].tolist(),
                    nodes.dist_a.tolist(), nodes.dist_b.tolist(), result.labels.tolist(),
                    [asset_id(c) for c in result.node_object.tolist()])
         if not write_points(sink, fields, *result.nodes_lonlat(), rows, transform, feedback, (80.0, 97.0)):
             return False
+        frame, rays = result.frame, result.rays
         if TriangulateAlgorithm.SITES in sinks:
             sink, _, fields = sinks[TriangulateAlgorithm.SITES]
             cameras = (camera_ids[sites.ray] if camera_ids is not None else sites.camera).tolist()
             weights = [None] * len(sites) if refinement is None else \
                 [None if w != w else w for w in refinement.site_weight.tolist()]
-            rows = zip(range(1, len(sites) + 1), fid[sites.ray].tolist(), [str(c) for c in cameras],
-                       sites.n_nodes.tolist(), [asset_id(c) for c in objects.site_object.tolist()], weights)
-            if not write_points(sink, fields, *result.sites_lonlat(), rows, transform, feedback, (97.0, 99.0)):
+            lon, lat = result.sites_lonlat()
+            bearing = compass_from_grid(frame, lon, lat, np.degrees(np.arctan2(rays.dx[sites.ray], rays.dy[sites.ray])))
+            depth = [None if not d > 0 else d for d in rays.depth[sites.ray].tolist()]
+            rows = zip(range(s0 + 1, s0 + len(sites) + 1), fid[sites.ray].tolist(), [str(c) for c in cameras],
+                       sites.n_nodes.tolist(), [asset_id(c) for c in objects.site_object.tolist()], weights,
+                       [asset_class] * len(sites), bearing.tolist(), result.site_ranges().tolist(), depth)
+            if not write_points(sink, fields, lon, lat, rows, transform, feedback, (97.0, 99.0)):
                 return False
         sink, _, fields = sinks[TriangulateAlgorithm.ASSETS]
-        rows = asset_rows(np.arange(1, len(objects) + 1), objects.n_views, objects.n_sites,
-                          objects.spread_m, refinement)
-        return write_points(sink, fields, *result.objects_lonlat(), rows, transform, feedback, (99.0, 100.0))
+        lon, lat = result.objects_lonlat()
+        unc = result.uncertainty
+        orientation = compass_from_grid(frame, lon, lat, unc.orientation_deg) % 180.0
+        ids = np.arange(a0 + 1, a0 + len(objects) + 1)
+        rows = asset_rows(ids, objects.n_views, objects.n_sites, objects.spread_m, refinement, asset_class, unc,
+                          orientation)
+        if not write_points(sink, fields, lon, lat, rows, transform, feedback, (99.0, 100.0)):
+            return False
+        if TriangulateAlgorithm.ELLIPSES in sinks:
+            sink, _, fields = sinks[TriangulateAlgorithm.ELLIPSES]
+            if not write_ellipses(sink, fields, frame, *result.objects_xy(), unc, ids, asset_class, orientation,
+                                  transform, feedback):
+                return False
+        offsets[:] = [n0 + len(nodes), s0 + len(sites), a0 + len(objects)]
+        return True

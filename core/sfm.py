@@ -599,6 +599,12 @@ class Pipeline:
         rec.transform(sim)
         return True
 
+    @staticmethod
+    def tilt_deg(rec):
+        """Angle between the model's up direction (from its cameras) and +z."""
+        up = up_in_model([rec.image(i).cam_from_world().rotation.matrix() for i in rec.reg_image_ids()])
+        return float(np.degrees(np.arccos(np.clip(up[2], -1.0, 1.0))))
+
     def fuse_headings(self, rec):
         """Turn the registered model about the cameras' centroid by the yaw on which the GPS
         positions and the metadata's headings agree best (fused_yaw_correction)."""
@@ -686,11 +692,11 @@ class Pipeline:
         rec = self.map(work)
         registered = rec is not None and self.register(rec)
         if registered:
-            if self.prior_bundle_adjust(rec, work):
+            if self.prior_bundle_adjust(rec, work) and self.tilt_deg(rec) > 1.0:
                 # COLMAP's adjuster first re-aligns the model to the priors with a 3-D
                 # similarity; for cameras near a line (a street) its RANSAC may pick the model
-                # turned 180° about that line (lateral offsets mirrored, still within the
-                # error bound): level and register the adjusted model again
+                # turned about that line (by 180°: lateral offsets mirrored, still within the
+                # error bound). The registered model was level: level and register it again
                 self.register(rec)
             self.fuse_headings(rec)
         work.unlink(missing_ok=True)

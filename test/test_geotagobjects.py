@@ -14,7 +14,7 @@ def scene(tmp_path_factory, qgis_plugin):
     from qgis.core import QgsProcessingContext
 
     tmp = tmp_path_factory.mktemp("geotag")
-    survey = render_survey(tmp / "panoramas", n=8, width=WIDTH, heading_sd=5.0, seed=3)
+    survey = render_survey(tmp / "panoramas", n=8, width=WIDTH, gps_sd=1.0, heading_sd=5.0, seed=3)
     detections, roads, street = detections_and_roads(tmp, survey)
     cameras = processing.run("geotagger:importpanoramas", {"FOLDER": str(survey.folder), "CAMERAS": "memory:"},
                              context=QgsProcessingContext())["CAMERAS"]
@@ -34,7 +34,7 @@ def test_one_geopackage_and_the_correction_helps(scene, context):
     gpkg = tmp / "all.gpkg"
     res = processing.run("geotagger:geotagobjects", {
         "CAMERAS": cameras, "DETECTIONS": detections, "ROADS": str(roads), "CORRECTION": 2,
-        "MAX_FEATURES": 2000, "WORKSPACE": str(tmp / "ws"), "GEOPACKAGE": str(gpkg)}, context=context)
+        "GPS_SIGMA": 1.0, "MAX_FEATURES": 2000, "WORKSPACE": str(tmp / "ws"), "GEOPACKAGE": str(gpkg)}, context=context)
     assert res["REGISTERED"] == 8 and res["ASSET_COUNT"] > 0
     for table in ("cameras", "corrections", "nodes", "sites", "assets", "prior", "refined_assets"):
         layer = QgsVectorLayer(f"{gpkg}|layername={table}", table, "ogr")
@@ -49,7 +49,8 @@ def test_one_geopackage_and_the_correction_helps(scene, context):
     assert "CORRECTED_CAMERAS" not in raw and "REFINED_ASSETS" not in raw
     uncorrected = median_error(context.getMapLayer(raw["ASSETS"]) if isinstance(raw["ASSETS"], str)
                                else raw["ASSETS"], survey, street)
-    # rays from 2 m-off GPS and 5°-off headings land far off; from corrected cameras closer (what
-    # is left is mostly the common offset no registration to noisy GPS can remove)
+    # rays from 1 m-off GPS and 5°-off headings land far off; from corrected cameras closer (what
+    # is left is mostly the offset, rotation and scale that registering 8 cameras over 35 m to
+    # noisy GPS leaves: core.sfm.registration_floor)
     assert corrected < 1.5 and corrected < 0.8 * uncorrected
     print(f"\nmedian asset error: raw metadata {uncorrected:.2f} m, R and τ corrected {corrected:.2f} m")

@@ -97,7 +97,7 @@ def test_split_writes_views_and_skips_bad_panoramas(context, scene):
     assert views.featureCount() == 16
     assert views.crs().authid() == "EPSG:2157"
     assert views.fields().names() == ["pano_id", "view_index", "yaw", "bearing", "fov_deg",
-                                      "focal_px", "width", "height", "image"]
+                                      "focal_px", "width", "height", "image", "pano_width"]
     by_key = views_by_key(views)
     to_wgs = QgsCoordinateTransform(views.crs(), QgsCoordinateReferenceSystem("EPSG:4326"),
                                     QgsProject.instance())

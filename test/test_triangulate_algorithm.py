@@ -33,7 +33,8 @@ def test_scene_gives_both_objects_with_documented_fields(context):
     nodes, assets = res["NODES"], res["ASSETS"]
     assert nodes.fields().names() == ["node_id", "ray_a", "ray_b", "dist_a", "dist_b", "label", "cluster_id"]
     assert assets.fields().names() == ["asset_id", "n_views", "n_sites", "spread_m", "shift_m",
-                                       "weight_sum", "zero_weight"]
+                                       "weight_sum", "zero_weight", "class", "sd_major_m", "sd_minor_m",
+                                       "orientation_deg", "confidence"]
     assert assets.wkbType() == QgsWkbTypes.Point and nodes.crs().authid() == "EPSG:4326"
     assert res["DETECTIONS"] == 8 and res["SKIPPED"] == 0
     assert res["ASSET_COUNT"] == assets.featureCount() == 2

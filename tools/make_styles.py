@@ -95,6 +95,11 @@ def main():
         QgsRendererCategory("road", marker("#805ad5", 0.9, outline="#805ad5"), "road node (5 m)"),
         QgsRendererCategory("building", marker("#d69e2e", 0.9, outline="#d69e2e"), "building node (5 m)")]))
     save(prior, "prior")
+    # 95 % error ellipses: outline only
+    ellipses = QgsVectorLayer("Polygon", "ellipses", "memory")
+    ellipses.setRenderer(QgsSingleSymbolRenderer(QgsFillSymbol.createSimple(
+        {"color": "56,161,105,40", "outline_color": "#2f855a", "outline_width": "0.3"})))
+    save(ellipses, "ellipses")
     print("\n".join(sorted(p.name for p in STYLES.glob("*.qml"))))
     return 0
 
