@@ -1,6 +1,7 @@
 """Layers ↔ numpy arrays. Geometry goes to WGS84 longitude/latitude for core/ (which builds
 its own metric frame) and comes back into the layer's CRS."""
 import math
+import re
 
 import numpy as np
 from qgis.core import (
@@ -148,19 +149,24 @@ def read_prior(source, context, feedback):
     return table.lon[ok], table.lat[ok], sigma[ok], kind[ok]
 
 
-def class_priors(prior, spec, classes):
-    """{class: (lon, lat, sigma) of the prior nodes acting on it} from a CLASS_PRIOR text
-    'class=kind,kind;…' (classes not named get every node); classes None: one unnamed class
-    ''. None for every class without a prior."""
+def class_priors(prior, table, classes):
+    """{class: (lon, lat, sigma) of the prior nodes acting on it} from a CLASS_PRIOR table,
+    a flat [class, kinds, class, kinds, …] list as Processing gives a matrix (kinds: node
+    kinds separated by spaces or '+', e.g. 'road building'); classes not named get every node.
+    classes None: one unnamed class ''. None for every class without a prior."""
     classes = [""] if classes is None else list(classes)
+    table = list(table or [])
+    if all(str(v or "").strip() == "" for v in table):  # an optional matrix left out comes as ['']
+        table = []
+    if len(table) % 2:
+        raise QgsProcessingException("CLASS_PRIOR needs pairs of class and node kinds (e.g. pole, building).")
     kinds = {}
-    for part in (spec or "").split(";"):
-        if not part.strip():
-            continue
-        if "=" not in part:
-            raise QgsProcessingException(f"CLASS_PRIOR entry '{part.strip()}' is not 'class=kind,kind'.")
-        cls, names = part.split("=", 1)
-        kinds[cls.strip()] = {k.strip() for k in names.split(",") if k.strip()}
+    for cls, names in zip(table[0::2], table[1::2]):
+        cls, names = str(cls).strip(), [k for k in re.split(r"[\s+|]+", str(names or "")) if k]
+        if not cls or not names:
+            raise QgsProcessingException(f"CLASS_PRIOR row '{cls}', '{' '.join(names)}': give a class and at "
+                                         "least one node kind (road, building).")
+        kinds[cls] = set(names)
     if prior is None:
         return {c: None for c in classes}
     lon, lat, sigma, kind = prior

@@ -7,7 +7,7 @@ from qgis.core import (
     QgsProcessingParameterFeatureSink,
     QgsProcessingParameterFeatureSource,
     QgsProcessingParameterNumber,
-    QgsProcessingParameterString,
+    QgsProcessingParameterMatrix,
     QgsWkbTypes,
 )
 
@@ -29,7 +29,7 @@ Inputs
 
 Each site x gets the weight W(x) = 1 − min(1, Σ exp(−|x − μ|²/2σ²)) over the nearby prior nodes μ, and each asset is placed at the W-weighted mean of its sites. An asset whose sites all have W = 0 is neither lost nor moved: it keeps the plain mean and zero_weight is true.
 
-With a class field in the sites (triangulate writes one), each class is refined with its own prior: CLASS_PRIOR ('class=kind,kind;…', e.g. 'pole=building') chooses the kinds of prior nodes acting on a class; classes not named use every node.
+With a class field in the sites (triangulate writes one), each class is refined with its own prior: CLASS_PRIOR (a table of class and node kinds, as in triangulate, e.g. pole | building) chooses the kinds of prior nodes acting on a class; classes not in it use every node.
 
 Uncertainty: with the sites' bearing, range_m and depth fields (triangulate writes them), each refined asset gets its error ellipse at its new position from the geometry of its rays under the noise model BEARING_SD, CAMERA_SD, DEPTH_SD (as in triangulate); ELLIPSES (optional) draws the 95 % ellipses.
 
@@ -62,8 +62,9 @@ class RefineAssetsAlgorithm(GeotaggerAlgorithm):
         self.addParameter(QgsProcessingParameterNumber(
             self.KERNEL_CUTOFF, self.tr("Kernel cut-off (σ)"), QgsProcessingParameterNumber.Double,
             DEFAULT_CUTOFF, minValue=0.5))
-        self.addParameter(QgsProcessingParameterString(
-            self.CLASS_PRIOR, self.tr("Map-prior node kinds per class (class=kind,kind;…)"), optional=True))
+        self.addParameter(QgsProcessingParameterMatrix(
+            self.CLASS_PRIOR, self.tr("Map-prior node kinds per class"), numberRows=0, hasFixedNumberRows=False,
+            headers=["class", "node kinds (road building)"], optional=True))
         for name, text, default in ((self.BEARING_SD, "Bearing noise of the detections (degrees)", 1.0),
                                     (self.CAMERA_SD, "Camera position noise (m)", 1.0),
                                     (self.DEPTH_SD, "Depth noise (fraction of the depth)", 0.2)):
@@ -139,7 +140,7 @@ class RefineAssetsAlgorithm(GeotaggerAlgorithm):
         asset_class = np.full(len(ids), None, dtype=object)
         asset_class[obj] = site_class
         names = sorted({c for c in asset_class.tolist() if c is not None})
-        priors = class_priors(prior, self.parameterAsString(parameters, self.CLASS_PRIOR, context),
+        priors = class_priors(prior, self.parameterAsMatrix(parameters, self.CLASS_PRIOR, context),
                               names + ([None] if any(c is None for c in asset_class.tolist()) else []))
         rx, ry = np.empty(len(ids)), np.empty(len(ids))
         shift, wsum, zero = np.zeros(len(ids)), np.zeros(len(ids)), np.zeros(len(ids), bool)

@@ -9,7 +9,7 @@ from qgis.core import (
     QgsProcessingParameterFeatureSource,
     QgsProcessingParameterField,
     QgsProcessingParameterNumber,
-    QgsProcessingParameterString,
+    QgsProcessingParameterMatrix,
     QgsWkbTypes,
 )
 
@@ -35,7 +35,7 @@ Or, with a CAMERAS layer (pano_id, heading and width fields — or an image fiel
 
 Method (Krylov et al. 2018): every pair of rays from two cameras between the minimum and maximum camera separation that cross in front of both cameras within the maximum distance gives an MRF node. Iterated conditional modes labels the nodes (1 = object) by minimising, over rays, α·Σ|distance − depth| + β·(spread of a ray's active distances), or 1 − α − β for a ray left unexplained. Each ray with active nodes gives a site (their mean); sites closer than the cluster distance are merged by single linkage, and clusters seen from at least the minimum number of cameras become assets.
 
-Classes (optional CLASS_FIELD, default 'class' when the input has it, as Import detections writes it): rays of different classes never intersect; each class gets its own MRF, clusters and assets, and each asset carries its class. CLASS_PRIOR chooses, per class, which kinds of map-prior nodes (road, building) act on it, as 'class=kind,kind;…' (e.g. 'pole=building' lets poles stand on carriageway edges, 'traffic_light=road,building'); classes not named use every node.
+Classes (optional CLASS_FIELD, default 'class' when the input has it, as Import detections writes it): rays of different classes never intersect; each class gets its own MRF, clusters and assets, and each asset carries its class. CLASS_PRIOR, a table of class and node kinds, chooses per class which kinds of map-prior nodes (road, building; several separated by spaces) act on it (e.g. pole | building lets poles stand on carriageway edges, traffic_light | road building); classes not in the table use every node. With qgis_process: CLASS_PRIOR="pole,building,traffic_light,road building".
 
 Uncertainty: every asset gets sd_major_m, sd_minor_m, orientation_deg and a confidence from the geometry of its rays under the noise model BEARING_SD (degrees), CAMERA_SD (metres, per axis) and DEPTH_SD (fraction of the depth), scaled up when its sites spread more than that model says; ELLIPSES (optional) draws the 95 % ellipses as polygons. Nearly parallel rays give long ellipses along them.
 
@@ -146,8 +146,9 @@ class TriangulateAlgorithm(GeotaggerAlgorithm):
         self.addParameter(QgsProcessingParameterField(
             self.CLASS_FIELD, self.tr("Class field [empty: class, when there is one]"), "class", self.INPUT,
             QgsProcessingParameterField.Any, optional=True))
-        self.addParameter(QgsProcessingParameterString(
-            self.CLASS_PRIOR, self.tr("Map-prior node kinds per class (class=kind,kind;…)"), optional=True))
+        self.addParameter(QgsProcessingParameterMatrix(
+            self.CLASS_PRIOR, self.tr("Map-prior node kinds per class"), numberRows=0, hasFixedNumberRows=False,
+            headers=["class", "node kinds (road building)"], optional=True))
         for name, text, default in ((self.BEARING_SD, "Bearing noise of the detections (degrees)", 1.0),
                                     (self.CAMERA_SD, "Camera position noise (m)", 1.0),
                                     (self.DEPTH_SD, "Depth noise (fraction of the depth)", 0.2)):
@@ -222,7 +223,7 @@ class TriangulateAlgorithm(GeotaggerAlgorithm):
                 sel, fid = sel[keep], fid[keep]
         n_used = len(sel)
         skipped = det["total"] - n_used
-        per_class = class_priors(prior, self.parameterAsString(parameters, self.CLASS_PRIOR, context),
+        per_class = class_priors(prior, self.parameterAsMatrix(parameters, self.CLASS_PRIOR, context),
                                  None if classes is None else sorted({str(c) for c in classes[sel]}))
         results = None
         if n_used:

@@ -165,7 +165,7 @@ def test_the_map_prior_can_differ_per_class(two_classes, context):
         "INPUT": detections_layer(rows), "NODES": "memory:", "ASSETS": "memory:", "SITES": "memory:"},
         context=context)
     res = processing.run("geotagger:refineassets", {
-        "SITES": tri["SITES"], "PRIOR": prior, "CLASS_PRIOR": "pole=building", "ASSETS": "memory:",
+        "SITES": tri["SITES"], "PRIOR": prior, "CLASS_PRIOR": ["pole", "building"], "ASSETS": "memory:",
         "ELLIPSES": "memory:"}, context=context)
     _, _, attrs = assets_by_class(res["ASSETS"])
     by = {a["class"]: a for a in attrs}
@@ -175,9 +175,17 @@ def test_the_map_prior_can_differ_per_class(two_classes, context):
     assert all(a["sd_major_m"] > 0 for a in attrs) and res["ELLIPSES"].featureCount() == 2
     with pytest.raises(QgsProcessingException, match="footway"):
         processing.run("geotagger:refineassets", {
-            "SITES": tri["SITES"], "PRIOR": prior, "CLASS_PRIOR": "pole=footway", "ASSETS": "memory:"},
+            "SITES": tri["SITES"], "PRIOR": prior, "CLASS_PRIOR": ["pole", "footway"], "ASSETS": "memory:"},
             context=context)
-    with pytest.raises(QgsProcessingException, match="class=kind"):
+    with pytest.raises(QgsProcessingException, match="at least one node kind"):
         processing.run("geotagger:triangulate", {
-            "INPUT": detections_layer(rows), "PRIOR": prior, "CLASS_PRIOR": "pole", "NODES": "memory:",
+            "INPUT": detections_layer(rows), "PRIOR": prior, "CLASS_PRIOR": ["pole", ""], "NODES": "memory:",
             "ASSETS": "memory:"}, context=context)
+    # in one step, with the prior given to triangulate: the same per-class behaviour
+    res = processing.run("geotagger:triangulate", {
+        "INPUT": detections_layer(rows), "PRIOR": prior, "CLASS_PRIOR": ["pole", "building", "traffic_sign",
+                                                                         "road building"],
+        "NODES": "memory:", "ASSETS": "memory:"}, context=context)
+    by = {a["class"]: a for a in assets_by_class(res["ASSETS"])[2]}
+    assert by["pole"]["shift_m"] == pytest.approx(0.0, abs=1e-9) and by["traffic_sign"]["weight_sum"] < \
+        by["traffic_sign"]["n_sites"]
