@@ -7,6 +7,8 @@ PYTHON ?= /usr/bin/python3
 PLUGIN := street_asset_geotagger
 PYTAG := $(shell $(PYTHON) -c 'import sys; print("python%d.%d" % sys.version_info[:2])' 2>/dev/null || echo python3)
 DEPS_DIR := .deps/$(PYTAG)
+# what only the tests use (requirements-test.txt); test/conftest.py puts it on GEOTAGGER_DEPS
+TEST_DEPS_DIR := .deps/test-$(PYTAG)
 BUILD := .build
 # Debian 12's /usr/bin/qgis_process wrapper passes --noversioncheck, which 3.22 rejects: use the binary.
 QGIS_PROCESS ?= $(shell command -v qgis_process.bin 2>/dev/null || command -v qgis_process 2>/dev/null || echo qgis_process.bin)
@@ -18,7 +20,7 @@ PYTEST_ARGS ?=
 
 export QT_QPA_PLATFORM ?= offscreen
 
-.PHONY: all system deps test demo bench package install-plugin uninstall-plugin clean
+.PHONY: all system deps test-deps test demo bench package install-plugin uninstall-plugin clean
 
 all: test
 
@@ -43,7 +45,14 @@ $(DEPS_DIR)/.installed: requirements.txt $(BUILD)/system.stamp
 	  --target $(DEPS_DIR) -r requirements.txt
 	@touch $@
 
-test: system deps
+# Optional packages the tests need (onnxruntime for detectobjects, onnx to build a test model).
+test-deps: $(TEST_DEPS_DIR)/.installed
+$(TEST_DEPS_DIR)/.installed: requirements-test.txt $(BUILD)/system.stamp
+	$(PYTHON) -m pip install --quiet --disable-pip-version-check --no-deps --upgrade \
+	  --target $(TEST_DEPS_DIR) -r requirements-test.txt
+	@touch $@
+
+test: system deps test-deps
 	@$(PYTHON) -m pytest -q -p no:cacheprovider test $(PYTEST_ARGS); rc=$$?; \
 	if [ $$rc -eq 5 ]; then echo "pytest collected no tests"; exit 0; fi; exit $$rc
 

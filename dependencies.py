@@ -95,6 +95,7 @@ class MissingDependency(ImportError):
 OPTIONAL = {
     "pycolmap": ("pycolmap==4.2.1", "Structure from Motion (camera correction)"),
     "cv2": ("opencv-python-headless==4.10.0.84", "panorama splitting"),
+    "onnxruntime": ("onnxruntime==1.19.2", "running an ONNX detection model (Detect objects)"),
 }
 
 

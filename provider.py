@@ -6,6 +6,7 @@ from qgis.core import QgsProcessingProvider
 from qgis.PyQt.QtGui import QIcon
 
 from .algorithms.correctcameras import CorrectCamerasAlgorithm
+from .algorithms.detectobjects import DetectObjectsAlgorithm
 from .algorithms.evaluate import EvaluateAlgorithm
 from .algorithms.geotagobjects import GeotagObjectsAlgorithm
 from .algorithms.importdetections import ImportDetectionsAlgorithm
@@ -21,7 +22,7 @@ ICON = os.path.join(os.path.dirname(__file__), "resources", "icons", "geotagger.
 
 
 class GeotaggerProvider(QgsProcessingProvider):
-    ALGORITHMS = (ImportPanoramasAlgorithm, SplitPanoramasAlgorithm, ImportDetectionsAlgorithm,
+    ALGORITHMS = (ImportPanoramasAlgorithm, SplitPanoramasAlgorithm, ImportDetectionsAlgorithm, DetectObjectsAlgorithm,
                   CorrectCamerasAlgorithm, TriangulateAlgorithm, MapPriorAlgorithm, RefineAssetsAlgorithm, GeotagObjectsAlgorithm, EvaluateAlgorithm,
                   SimulateDetectionsAlgorithm, ReportAlgorithm)
 

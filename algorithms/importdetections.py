@@ -84,6 +84,10 @@ class ImportDetectionsAlgorithm(GeotaggerAlgorithm):
             optional=True))
         self.addParameter(QgsProcessingParameterEnum(
             self.FORMAT, self.tr("Format"), list(self.FORMAT_CHOICES), defaultValue=0))
+        self.add_common_parameters(min_score=0.0)
+
+    def add_common_parameters(self, min_score):
+        """The images, classes, depth and output parameters importdetections and detectobjects share."""
         self.addParameter(QgsProcessingParameterFeatureSource(
             self.IMAGES, self.tr("Images the detector ran on (views of Split panoramas, or panorama cameras)"),
             [QgsProcessing.TypeVectorPoint]))
@@ -95,7 +99,7 @@ class ImportDetectionsAlgorithm(GeotaggerAlgorithm):
             defaultValue=[v for kv in DEFAULT_CLASS_HEIGHTS.items() for v in kv], optional=True))
         double = QgsProcessingParameterNumber.Double
         self.addParameter(QgsProcessingParameterNumber(
-            self.MIN_SCORE, self.tr("Minimum score"), double, 0.0, minValue=0.0))
+            self.MIN_SCORE, self.tr("Minimum score"), double, min_score, minValue=0.0))
         self.addParameter(QgsProcessingParameterNumber(
             self.MERGE_ANGLE, self.tr("Merge boxes of overlapping views within (degrees)"), double, 1.5,
             minValue=0.0, maxValue=45.0))
@@ -115,22 +119,20 @@ class ImportDetectionsAlgorithm(GeotaggerAlgorithm):
         return super().checkParameterValues(parameters, context)
 
     def processAlgorithm(self, parameters, context, feedback):  # noqa: N802
-        path = self.parameterAsFile(parameters, self.DETECTIONS, context) or \
-            self.parameterAsFile(parameters, self.YOLO_FOLDER, context)
-        choice = self.parameterAsEnum(parameters, self.FORMAT, context)
-        fmt = None if choice == 0 else FORMATS[choice - 1]
         try:
-            boxes = read_boxes(path, fmt)
             heights = parse_class_heights(self._matrix_rows(parameters, context))
-        except (DetectionFileError, ValueError, OSError) as exc:
+        except ValueError as exc:
             raise QgsProcessingException(str(exc)) from exc
         class_map = parse_class_map(self.parameterAsString(parameters, self.CLASS_MAP, context))
         source = self.source_or_raise(parameters, self.IMAGES, context)
-        geometries, positions = self._images(source, context, feedback)
+        geometries, positions, paths = self._images(source, context, feedback)
         if geometries is None:
             return {}
-        feedback.pushInfo(f"{len(boxes)} box(es) read from {path}; {len(geometries)} image(s) in the images layer.")
-        feedback.setProgress(20)
+        boxes = self.read_boxes(parameters, context, feedback, paths)
+        if boxes is None:
+            return {}
+        feedback.pushInfo(f"{len(boxes)} box(es); {len(geometries)} image(s) in the images layer.")
+        feedback.setProgress(max(feedback.progress(), 20))
 
         depth_folder = self.parameterAsFile(parameters, self.DEPTH_FOLDER, context)
         depth_maps = DepthMaps(depth_folder) if depth_folder else None
@@ -165,6 +167,18 @@ class ImportDetectionsAlgorithm(GeotaggerAlgorithm):
         return {self.OUTPUT: dest, "DETECTION_COUNT": len(dets), "BOXES": len(boxes),
                 "SKIPPED": len(skipped), "MERGED": merged}
 
+    def read_boxes(self, parameters, context, feedback, paths):
+        """The detector's boxes (core.detections.Box), from the file or YOLO folder."""
+        path = self.parameterAsFile(parameters, self.DETECTIONS, context) or \
+            self.parameterAsFile(parameters, self.YOLO_FOLDER, context)
+        choice = self.parameterAsEnum(parameters, self.FORMAT, context)
+        try:
+            boxes = read_boxes(path, None if choice == 0 else FORMATS[choice - 1])
+        except (DetectionFileError, OSError) as exc:
+            raise QgsProcessingException(str(exc)) from exc
+        feedback.pushInfo(f"Read {path}.")
+        return boxes
+
     def _matrix_rows(self, parameters, context):
         flat = self.parameterAsMatrix(parameters, self.CLASS_HEIGHTS, context)
         if not flat:  # an optional matrix left out: the defaults
@@ -185,7 +199,8 @@ class ImportDetectionsAlgorithm(GeotaggerAlgorithm):
 
     @staticmethod
     def _images(source, context, feedback):
-        """{image key: ImageGeometry} and {image key: (lon, lat)} of a views or cameras layer."""
+        """{image key: ImageGeometry}, {image key: (lon, lat)} and {image key: image path} of a
+        views or cameras layer."""
         names = source.fields().names()
         index = {n: source.fields().lookupField(n) for n in
                  ("pano_id", "image", "heading", "width", "height", "view_index", "yaw", "bearing",
@@ -199,10 +214,10 @@ class ImportDetectionsAlgorithm(GeotaggerAlgorithm):
                 "Views layer of Split panoramas into views or a cameras layer from Import panoramas.")
         table = PointTable(source, context, feedback, tuple(i for i in index.values() if i >= 0), (0.0, 15.0))
         if table.cancelled:
-            return None, None
+            return None, None, None
         col = lambda n: table.values(index[n]) if index[n] >= 0 else [None] * len(table)  # noqa: E731
         num = lambda n: table.numbers(index[n])  # noqa: E731
-        geometries, positions, problems = {}, {}, []
+        geometries, positions, paths, problems = {}, {}, {}, []
         width, height = num("width"), num("height")
         if is_views:
             yaw, bearing, focal, pano_w, fov = num("yaw"), num("bearing"), num("focal_px"), num("pano_width"), num("fov_deg")
@@ -239,12 +254,13 @@ class ImportDetectionsAlgorithm(GeotaggerAlgorithm):
                 continue
             geometries[key] = geom
             positions[key] = (table.lon[k], table.lat[k])
+            paths[key] = str(image)
         if problems:
             feedback.reportError(f"{len(problems)} image(s) of the images layer cannot be used: "
                                  + "; ".join(problems[:5]) + ("; …" if len(problems) > 5 else ""))
         if not geometries:
             raise QgsProcessingException("The images layer has no usable image.")
-        return geometries, positions
+        return geometries, positions, paths
 
 
 class DepthMaps:

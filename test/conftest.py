@@ -14,6 +14,10 @@ TEST_DATA = REPO / "test" / "data"
 SAMPLE = REPO / "resources" / "sample"
 
 os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
+#: Packages only the tests use (requirements-test.txt, installed there by `make test-deps`).
+TEST_DEPS = REPO / ".deps" / f"test-python{sys.version_info[0]}.{sys.version_info[1]}"
+if TEST_DEPS.is_dir():
+    os.environ.setdefault("GEOTAGGER_DEPS", str(TEST_DEPS))
 PLUGIN_PATH.mkdir(parents=True, exist_ok=True)
 _link = PLUGIN_PATH / PACKAGE
 if not _link.exists():
