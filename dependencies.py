@@ -56,10 +56,15 @@ def pinned_requirements(path=REQUIREMENTS):
 
 
 def missing():
-    """(import name, requirement, purpose) of each optional package that cannot be imported."""
+    """(import name, requirement, purpose) of each pinned package (requirements.txt) that
+    cannot be imported. onnxruntime, for detectobjects only, is not one: users add it if they
+    want that algorithm."""
     add_vendor_paths()
     out = []
+    pinned = set(pinned_requirements())
     for module, (requirement, purpose) in OPTIONAL.items():
+        if requirement not in pinned:
+            continue
         try:
             importlib.import_module(module)
         except ImportError:

@@ -208,3 +208,60 @@ def test_algorithm_bad_input(tmp_path, context):
     with pytest.raises(QgsProcessingException, match="lacks field"):
         processing.run("geotagger:importdetections", {"DETECTIONS": str(ok), "IMAGES": plain, "OUTPUT": "memory:"},
                        context=context)
+
+
+def test_from_rendered_panoramas_through_views_to_assets(tmp_path, context):
+    """The whole user path: panoramas → splitpanoramas → a detector's boxes on the views (here
+    the renderer's true masks) → importdetections → triangulate with the cameras → assets
+    where the poles stand; and depth maps (the renderer's distances) as DEPTH_FOLDER."""
+    from osgeo import gdal
+
+    from sfm_scenes import FRAME, render_survey
+
+    survey = render_survey(tmp_path / "panoramas", n=4, width=1024, gps_sd=0.0, heading_sd=0.0)
+    scene = render.default_scene(seed=0, length_m=5.0 * 5)
+    cameras = processing.run("geotagger:importpanoramas", {"FOLDER": str(survey.folder), "CAMERAS": "memory:"},
+                             context=context)["CAMERAS"]
+    views = processing.run("geotagger:splitpanoramas", {"INPUT": cameras, "OUTPUT_FOLDER": str(tmp_path / "views"),
+                                                        "VIEWS": "memory:"}, context=context)["VIEWS"]
+    rows = [("image", "x_min", "y_min", "x_max", "y_max", "class", "score")]
+    (tmp_path / "depth").mkdir()
+    grid_heading = 0.0  # the default street runs north
+    for f in views.getFeatures():
+        pano = survey.pano_ids.index(f["pano_id"])
+        pos = (*survey.true_xy[pano], 2.5)
+        labels = render.object_panorama(scene, pos, grid_heading, width=1024)
+        v = views_of_width(f["width"], f["view_index"])
+        mx, my = remap_table(v, 1024, 512)
+        lab = labels[np.clip(np.floor(my + 0.5).astype(int), 0, 511), np.floor(mx + 0.5).astype(int) % 1024]
+        name = f["image"].rsplit("/", 1)[-1]
+        for _, box in boxes_of_labels(lab, name):
+            rows.append((name, box.x_min, box.y_min, box.x_max, box.y_max, "pole", 0.9))
+        if f["view_index"] == 0:  # a depth map for the first view of each panorama
+            depth = render.depth_panorama(scene, pos, grid_heading, width=1024)
+            view_depth = depth[np.clip(np.floor(my + 0.5).astype(int), 0, 511), np.floor(mx + 0.5).astype(int) % 1024]
+            drv = gdal.GetDriverByName("GTiff").Create(str(tmp_path / "depth" / name.replace(".jpg", ".tif")),
+                                                       v.width, v.height, 1, gdal.GDT_Float32)
+            drv.GetRasterBand(1).WriteArray(np.where(np.isfinite(view_depth), view_depth, 0))
+            drv = None
+    with open(tmp_path / "boxes.csv", "w", newline="") as fh:
+        csv.writer(fh).writerows(rows)
+    det = processing.run("geotagger:importdetections", {
+        "DETECTIONS": str(tmp_path / "boxes.csv"), "IMAGES": views, "DEPTH_FOLDER": str(tmp_path / "depth"),
+        "CLASS_HEIGHTS": ["pole", scene.pole_height_m], "OUTPUT": "memory:"}, context=context)
+    assert det["MERGED"] > 0 and det["SKIPPED"] == 0
+    feats = list(det["OUTPUT"].getFeatures())
+    assert {f["depth_source"] for f in feats} >= {"raster", "box_height"}
+    res = processing.run("geotagger:triangulate", {
+        "INPUT": det["OUTPUT"], "CAMERAS": cameras, "NODES": "memory:", "ASSETS": "memory:"}, context=context)
+    from helpers import layer_points_wgs84
+
+    lon, lat, attrs = layer_points_wgs84(res["ASSETS"])
+    x, y = FRAME.to_local(lon, lat)
+    seen = [p for p in scene.objects if np.min(np.hypot(*(survey.true_xy - p).T)) < 12]
+    errors = [np.min(np.hypot(x - px, y - py)) for px, py in seen]
+    assert len(seen) >= 4 and np.median(errors) < 0.3 and {a["class"] for a in attrs} == {"pole"}
+
+
+def views_of_width(width, index):
+    return views(8, 90.0, width=width)[index]
