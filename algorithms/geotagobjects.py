@@ -24,7 +24,7 @@ Inputs
 - ROADS and BUILDINGS (optional): OpenStreetMap lines and polygons (an OSM file's lines and multipolygons layers are enough) for the map prior.
 - CORRECTION: none (the raw GPS and headings), position only (τ) or position and heading (R and τ), as in the paper's Table 1; GPS_SIGMA, HEADING_SIGMA, MAX_FEATURES and WORKSPACE as in Correct camera positions and headings; MAX_DISTANCE and SEED as in Geotag objects from detections.
 
-Outputs: CORRECTED_CAMERAS and CORRECTIONS (when a correction runs), NODES, ASSETS, and REFINED_ASSETS (when roads or buildings are given). With GEOPACKAGE, every output layer is written to that one GeoPackage (tables cameras, corrections, nodes, sites, assets, prior, refined_assets). Cancel stops the running step; the outputs of the steps already finished are kept.
+Outputs: CORRECTED_CAMERAS and CORRECTIONS (when a correction runs), NODES, ASSETS, REFINED_ASSETS (when roads or buildings are given) and ELLIPSES (the 95 % error ellipses of the final assets: the refined ones when there is a prior). Assets carry their class (with a class field in the detections) and their uncertainty (sd_major_m, sd_minor_m, orientation_deg, confidence). With GEOPACKAGE, every output layer is written to that one GeoPackage (tables cameras, corrections, nodes, sites, assets, prior, refined_assets, ellipses). Cancel stops the running step; the outputs of the steps already finished are kept.
 """
 
 
@@ -54,7 +54,9 @@ class GeotagObjectsAlgorithm(GeotaggerAlgorithm):
                ("NODES", "MRF nodes", QgsProcessing.TypeVectorPoint, "nodes"),
                ("ASSETS", "Assets", QgsProcessing.TypeVectorPoint, "assets"),
                ("REFINED_ASSETS", "Assets refined by the map prior", QgsProcessing.TypeVectorPoint,
-                "refined_assets"))
+                "refined_assets"),
+               ("ELLIPSES", "Error ellipses (95 %) of the final assets", QgsProcessing.TypeVectorPolygon,
+                "ellipses"))
 
     def initAlgorithm(self, config=None):  # noqa: N802
         self.addParameter(QgsProcessingParameterFeatureSource(
@@ -131,25 +133,35 @@ class GeotagObjectsAlgorithm(GeotaggerAlgorithm):
             results.update(CORRECTED_CAMERAS=res["CAMERAS"], CORRECTIONS=res["CORRECTIONS"],
                            REGISTERED=res["REGISTERED"])
             cameras = res["CAMERAS"]
-        tri = child("geotagger:triangulate", {
+        wants_ellipses = bool(gpkg or parameters.get("ELLIPSES"))
+        tri_params = {
             "INPUT": parameters[self.DETECTIONS], "CAMERAS": cameras,
             "MAX_DISTANCE": parameters.get(self.MAX_DISTANCE, 25.0), "SEED": parameters.get(self.SEED, 0),
             "NODES": destination("NODES"), "SITES": destination("SITES", "sites") if gpkg else
-            QgsProcessing.TEMPORARY_OUTPUT, "ASSETS": destination("ASSETS")})
+            QgsProcessing.TEMPORARY_OUTPUT, "ASSETS": destination("ASSETS")}
+        if wants_ellipses and not has_prior:
+            tri_params["ELLIPSES"] = destination("ELLIPSES")
+        tri = child("geotagger:triangulate", tri_params)
         if tri is None:
             return results
         results.update(NODES=tri["NODES"], ASSETS=tri["ASSETS"], ASSET_COUNT=tri["ASSET_COUNT"])
+        if "ELLIPSES" in tri:
+            results["ELLIPSES"] = tri["ELLIPSES"]
         if has_prior:
             prior = child("geotagger:mapprior", {
                 "ROADS": parameters.get(self.ROADS), "BUILDINGS": parameters.get(self.BUILDINGS),
                 "PRIOR": gpkg_table(gpkg, "prior") if gpkg else QgsProcessing.TEMPORARY_OUTPUT})
             if prior is None:
                 return results
-            ref = child("geotagger:refineassets", {"SITES": tri["SITES"], "PRIOR": prior["PRIOR"],
-                                                   "ASSETS": destination("REFINED_ASSETS")})
+            ref_params = {"SITES": tri["SITES"], "PRIOR": prior["PRIOR"], "ASSETS": destination("REFINED_ASSETS")}
+            if wants_ellipses:
+                ref_params["ELLIPSES"] = destination("ELLIPSES")
+            ref = child("geotagger:refineassets", ref_params)
             if ref is None:
                 return results
             results["REFINED_ASSETS"] = ref["ASSETS"]
+            if "ELLIPSES" in ref:
+                results["ELLIPSES"] = ref["ELLIPSES"]
         elif parameters.get("REFINED_ASSETS"):
             feedback.reportError("No roads or buildings were given: there are no refined assets.")
         if gpkg:

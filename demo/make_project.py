@@ -13,7 +13,7 @@ from pathlib import Path
 STYLES = Path(__file__).resolve().parents[1] / "resources" / "styles"
 #: Table-name prefix → style (first match wins).
 STYLE_OF = (("cameras_raw", "cameras_raw"), ("cameras_", "cameras"), ("corrections_", "corrections"),
-            ("nodes_", "nodes"), ("assets_", "assets"), ("ground_truth", "ground_truth"),
+            ("nodes_", "nodes"), ("assets_", "assets"), ("ellipses_", "ellipses"), ("ground_truth", "ground_truth"),
             ("osm_roads", "osm_roads"), ("osm_buildings", "osm_buildings"), ("osm_prior", "prior"))
 #: Group name and table suffix, top to bottom; the first group is visible.
 GROUPS = (("R and τ corrected", "rtau"), ("τ (position) corrected", "tau"), ("No correction", "none"))
@@ -61,7 +61,7 @@ def build(gpkg, heatmap, project_path):
         group.addLayer(layer)
         return layer
 
-    order = ("assets_osm_", "assets_", "nodes_", "corrections_", "cameras_")
+    order = ("assets_osm_", "ellipses_", "assets_", "nodes_", "corrections_", "cameras_")
     for k, (name, suffix) in enumerate(GROUPS):
         group = root.addGroup(name)
         for prefix in order:

@@ -120,7 +120,7 @@ def main():
     for mode, (key, label) in enumerate(CORRECTIONS):
         t0 = time.time()
         outputs = {"NODES": layer(f"nodes_{key}"), "ASSETS": layer(f"assets_{key}"),
-                   "REFINED_ASSETS": layer(f"assets_osm_{key}")}
+                   "REFINED_ASSETS": layer(f"assets_osm_{key}"), "ELLIPSES": layer(f"ellipses_{key}")}
         if mode:
             outputs.update(CORRECTED_CAMERAS=layer(f"cameras_{key}"), CORRECTIONS=layer(f"corrections_{key}"))
         res = qp.run("geotagger:geotagobjects", CAMERAS=cameras["CAMERAS"], DETECTIONS=detections,

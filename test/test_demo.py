@@ -60,7 +60,7 @@ def test_geopackage_holds_every_layer(demo):
     out, _ = demo
     tables = set(make_project.gpkg_tables(out / "moss_street.gpkg"))
     for key in ("none", "tau", "rtau"):
-        assert {f"nodes_{key}", f"assets_{key}", f"assets_osm_{key}", f"metrics_{key}",
+        assert {f"nodes_{key}", f"assets_{key}", f"assets_osm_{key}", f"ellipses_{key}", f"metrics_{key}",
                 f"metrics_osm_{key}"} <= tables
     assert {"cameras_tau", "corrections_tau", "cameras_rtau", "corrections_rtau", "cameras_raw",
             "ground_truth", "osm_roads", "osm_buildings", "osm_prior"} <= tables
@@ -93,7 +93,7 @@ def test_project_opens_with_every_layer_styled(demo, qgis_app, tmp_path):
             reference.loadNamedStyle(str(style))
             assert layer.renderer().dump() == reference.renderer().dump(), layer.name()
             styled += 1
-    assert styled >= 17
+    assert styled >= 20
     heat = project.mapLayersByName("osm_prior_heatmap")[0]
     assert heat.renderer().type() == "singlebandpseudocolor"
     visible = [g.name() for g in project.layerTreeRoot().children() if g.isVisible()]

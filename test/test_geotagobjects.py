@@ -36,7 +36,7 @@ def test_one_geopackage_and_the_correction_helps(scene, context):
         "CAMERAS": cameras, "DETECTIONS": detections, "ROADS": str(roads), "CORRECTION": 2,
         "GPS_SIGMA": 1.0, "MAX_FEATURES": 2000, "WORKSPACE": str(tmp / "ws"), "GEOPACKAGE": str(gpkg)}, context=context)
     assert res["REGISTERED"] == 8 and res["ASSET_COUNT"] > 0
-    for table in ("cameras", "corrections", "nodes", "sites", "assets", "prior", "refined_assets"):
+    for table in ("cameras", "corrections", "nodes", "sites", "assets", "prior", "refined_assets", "ellipses"):
         layer = QgsVectorLayer(f"{gpkg}|layername={table}", table, "ogr")
         assert layer.isValid() and layer.featureCount() > 0, table
     corrected = median_error(QgsVectorLayer(f"{gpkg}|layername=assets", "a", "ogr"), survey, street)
