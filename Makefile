@@ -63,6 +63,7 @@ bench: system deps
 	$(PYTHON) bench/bench_triangulate.py
 	$(PYTHON) bench/bench_triangulate_algorithm.py
 	$(PYTHON) bench/bench_map_prior.py
+	$(PYTHON) bench/bench_importdetections.py
 
 # The ZIP for QGIS's "Install from ZIP" (dist/street_asset_geotagger-<version>.zip).
 package:
