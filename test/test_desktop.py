@@ -33,10 +33,10 @@ def test_provider_in_the_desktop_processing_toolbox(tmp_path):
     assert result_file.exists(), proc.stdout[-2000:] + proc.stderr[-2000:]
     result = json.loads(result_file.read_text())
     assert result["active"] and result["provider"], result
-    for alg in ("geotagger:triangulate", "geotagger:correctcameras", "geotagger:mapprior",
-                "geotagger:refineassets", "geotagger:evaluate", "geotagger:importpanoramas",
-                "geotagger:splitpanoramas", "geotagger:simulatedetections"):
-        assert alg in result.get("toolbox", []), result
+    from street_asset_geotagger.provider import GeotaggerProvider
+
+    for cls in GeotaggerProvider.ALGORITHMS:  # every algorithm the provider has
+        assert f"geotagger:{cls.NAME}" in result.get("toolbox", []), result
     assert "Install Python dependencies…" in result["install_items"], result
     assert result["screenshot"]
     ARTEFACTS.mkdir(parents=True, exist_ok=True)
