@@ -119,3 +119,47 @@ def run_core(feedback, function, *args, **kwargs):
         return None
     except ValueError as exc:
         raise QgsProcessingException(str(exc)) from exc
+
+
+class ClassesAndNoise:
+    """The parameters triangulate and refineassets share: the map-prior node kinds per class
+    and the noise model of the assets' uncertainty (mixed into a GeotaggerAlgorithm)."""
+
+    CLASS_PRIOR = "CLASS_PRIOR"
+    BEARING_SD = "BEARING_SD"
+    CAMERA_SD = "CAMERA_SD"
+    DEPTH_SD = "DEPTH_SD"
+    ELLIPSES = "ELLIPSES"
+
+    def add_class_prior_and_noise_parameters(self):
+        from qgis.core import QgsProcessingParameterMatrix, QgsProcessingParameterNumber
+
+        self.addParameter(QgsProcessingParameterMatrix(
+            self.CLASS_PRIOR, self.tr("Map-prior node kinds per class"), numberRows=0, hasFixedNumberRows=False,
+            headers=["class", "node kinds (road building)"], optional=True))
+        for name, text, default in ((self.BEARING_SD, "Bearing noise of the detections (degrees)", 1.0),
+                                    (self.CAMERA_SD, "Camera position noise (m)", 1.0),
+                                    (self.DEPTH_SD, "Depth noise (fraction of the depth)", 0.2)):
+            self.addParameter(QgsProcessingParameterNumber(
+                name, self.tr(text), QgsProcessingParameterNumber.Double, default, minValue=0.0))
+
+    def add_ellipses_sink(self):
+        from qgis.core import QgsProcessing, QgsProcessingParameterFeatureSink
+
+        self.addParameter(QgsProcessingParameterFeatureSink(
+            self.ELLIPSES, self.tr("Error ellipses (95 %)"), QgsProcessing.TypeVectorPolygon, optional=True,
+            createByDefault=False))
+
+    def noise_options(self, parameters, context):
+        """The core.uncertainty.UncertaintyOptions the parameters give (checked)."""
+        from ..core.uncertainty import UncertaintyOptions
+
+        noise = UncertaintyOptions(
+            bearing_sd_deg=self.parameterAsDouble(parameters, self.BEARING_SD, context),
+            camera_sd_m=self.parameterAsDouble(parameters, self.CAMERA_SD, context),
+            depth_sd_fraction=self.parameterAsDouble(parameters, self.DEPTH_SD, context))
+        try:
+            noise.validate()
+        except ValueError as exc:
+            raise QgsProcessingException(str(exc)) from exc
+        return noise

@@ -198,27 +198,23 @@ def write_ellipses(sink, fields, frame, x, y, uncertainty, asset_ids, asset_clas
     from ..core.uncertainty import ellipse_ring
 
     radius = math.sqrt(-2.0 * math.log(1.0 - probability))  # χ²(2) quantile, square-rooted
-    batch = []
     classes = [asset_class] * len(x) if asset_class is None or isinstance(asset_class, str) else list(asset_class)
-    for k in range(len(x)):
-        major, minor = uncertainty.sd_major_m[k], uncertainty.sd_minor_m[k]
-        if not (np.isfinite(major) and np.isfinite(minor)):
-            continue
-        ring = ellipse_ring(x[k], y[k], major, minor, uncertainty.orientation_deg[k], radius)
-        lon, lat = frame.to_lonlat(ring[:, 0], ring[:, 1])
-        points = [transform.transform(QgsPointXY(a, b)) for a, b in zip(lon.tolist(), lat.tolist())]
-        f = QgsFeature(fields)
-        f.setGeometry(QgsGeometry.fromPolygonXY([points]))
-        f.setAttributes([int(asset_ids[k]), classes[k], float(major), float(minor), float(orientation_deg[k]),
-                         probability])
-        batch.append(f)
-        if len(batch) == CHECK_EVERY:
-            if feedback.isCanceled():
-                return False
-            sink.addFeatures(batch, QgsFeatureSink.FastInsert)
-            batch = []
-    sink.addFeatures(batch, QgsFeatureSink.FastInsert)
-    return True
+
+    def features():
+        for k in range(len(x)):
+            major, minor = uncertainty.sd_major_m[k], uncertainty.sd_minor_m[k]
+            if not (np.isfinite(major) and np.isfinite(minor)):
+                continue
+            ring = ellipse_ring(x[k], y[k], major, minor, uncertainty.orientation_deg[k], radius)
+            lon, lat = frame.to_lonlat(ring[:, 0], ring[:, 1])
+            f = QgsFeature(fields)
+            f.setGeometry(QgsGeometry.fromPolygonXY(
+                [[transform.transform(QgsPointXY(a, b)) for a, b in zip(lon.tolist(), lat.tolist())]]))
+            f.setAttributes([int(asset_ids[k]), classes[k], float(major), float(minor), float(orientation_deg[k]),
+                             probability])
+            yield f
+
+    return add_in_batches(sink, features(), len(x), feedback)
 
 
 def single_point(geometry):
@@ -251,20 +247,30 @@ def from_wgs84(crs, context):
 def write_points(sink, fields, lon, lat, rows, transform, feedback, progress_span=(0.0, 100.0)):
     """Write point features given in WGS84, transformed into the sink's CRS as they are
     written (so cancel is checked throughout). Returns False if cancelled."""
-    total = max(len(lon), 1)
-    lo, hi = progress_span
+    def features():
+        for px, py, row in zip(lon.tolist(), lat.tolist(), rows):
+            f = QgsFeature(fields)
+            f.setGeometry(QgsGeometry.fromPointXY(transform.transform(QgsPointXY(px, py))))
+            f.setAttributes(list(row))
+            yield f
+
+    return add_in_batches(sink, features(), len(lon), feedback, progress_span)
+
+
+def add_in_batches(sink, features, total, feedback, progress_span=None):
+    """Add features to a sink CHECK_EVERY at a time, checking cancel (False) and reporting
+    progress over progress_span between batches."""
     batch = []
-    for i, (px, py, row) in enumerate(zip(lon.tolist(), lat.tolist(), rows)):
-        f = QgsFeature(fields)
-        f.setGeometry(QgsGeometry.fromPointXY(transform.transform(QgsPointXY(px, py))))
-        f.setAttributes(list(row))
+    for i, f in enumerate(features):
         batch.append(f)
         if len(batch) == CHECK_EVERY:
             if feedback.isCanceled():
                 return False
             sink.addFeatures(batch, QgsFeatureSink.FastInsert)
             batch = []
-            feedback.setProgress(lo + (hi - lo) * i / total)
+            if progress_span is not None:
+                lo, hi = progress_span
+                feedback.setProgress(lo + (hi - lo) * i / max(total, 1))
     sink.addFeatures(batch, QgsFeatureSink.FastInsert)
     return True
 

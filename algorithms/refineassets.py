@@ -7,15 +7,14 @@ from qgis.core import (
     QgsProcessingParameterFeatureSink,
     QgsProcessingParameterFeatureSource,
     QgsProcessingParameterNumber,
-    QgsProcessingParameterMatrix,
     QgsWkbTypes,
 )
 
 from ..core.clustering import cluster_summary
 from ..core.geodesy import LocalFrame
 from ..core.map_prior import DEFAULT_CUTOFF, MapPrior, Refinement, refine_objects
-from ..core.uncertainty import UncertaintyOptions, object_uncertainty
-from .base import GeotaggerAlgorithm, run_core, style_on_load
+from ..core.uncertainty import object_uncertainty
+from .base import ClassesAndNoise, GeotaggerAlgorithm, run_core, style_on_load
 from .layers import (PointTable, class_priors, compass_from_grid, from_wgs84, is_null, make_fields, read_prior,
                      write_ellipses, write_points)
 from .schemas import ASSET_FIELDS, ASSETS_HELP, ELLIPSE_FIELDS, asset_rows
@@ -37,7 +36,7 @@ Output ASSETS, in the sites' CRS: """ + ASSETS_HELP + """. The same as triangula
 """
 
 
-class RefineAssetsAlgorithm(GeotaggerAlgorithm):
+class RefineAssetsAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
     NAME = "refineassets"
     DISPLAY_NAME = "Refine object positions with a map prior"
     GROUP = "Map prior"
@@ -46,12 +45,7 @@ class RefineAssetsAlgorithm(GeotaggerAlgorithm):
     SITES = "SITES"
     PRIOR = "PRIOR"
     KERNEL_CUTOFF = "KERNEL_CUTOFF"
-    CLASS_PRIOR = "CLASS_PRIOR"
-    BEARING_SD = "BEARING_SD"
-    CAMERA_SD = "CAMERA_SD"
-    DEPTH_SD = "DEPTH_SD"
     ASSETS = "ASSETS"
-    ELLIPSES = "ELLIPSES"
 
     def initAlgorithm(self, config=None):  # noqa: N802
         self.addParameter(QgsProcessingParameterFeatureSource(
@@ -62,19 +56,10 @@ class RefineAssetsAlgorithm(GeotaggerAlgorithm):
         self.addParameter(QgsProcessingParameterNumber(
             self.KERNEL_CUTOFF, self.tr("Kernel cut-off (σ)"), QgsProcessingParameterNumber.Double,
             DEFAULT_CUTOFF, minValue=0.5))
-        self.addParameter(QgsProcessingParameterMatrix(
-            self.CLASS_PRIOR, self.tr("Map-prior node kinds per class"), numberRows=0, hasFixedNumberRows=False,
-            headers=["class", "node kinds (road building)"], optional=True))
-        for name, text, default in ((self.BEARING_SD, "Bearing noise of the detections (degrees)", 1.0),
-                                    (self.CAMERA_SD, "Camera position noise (m)", 1.0),
-                                    (self.DEPTH_SD, "Depth noise (fraction of the depth)", 0.2)):
-            self.addParameter(QgsProcessingParameterNumber(
-                name, self.tr(text), QgsProcessingParameterNumber.Double, default, minValue=0.0))
+        self.add_class_prior_and_noise_parameters()
         self.addParameter(QgsProcessingParameterFeatureSink(
             self.ASSETS, self.tr("Refined assets"), QgsProcessing.TypeVectorPoint))
-        self.addParameter(QgsProcessingParameterFeatureSink(
-            self.ELLIPSES, self.tr("Error ellipses (95 %)"), QgsProcessing.TypeVectorPolygon, optional=True,
-            createByDefault=False))
+        self.add_ellipses_sink()
         for name, text in (("ASSET_COUNT", "Assets"), ("MEAN_SHIFT_M", "Mean shift (m)"),
                            ("ZERO_WEIGHT_COUNT", "Assets whose sites all had weight 0")):
             self.addOutput(QgsProcessingOutputNumber(name, self.tr(text)))
@@ -95,14 +80,7 @@ class RefineAssetsAlgorithm(GeotaggerAlgorithm):
         if prior is None:
             return {}
         cutoff = self.parameterAsDouble(parameters, self.KERNEL_CUTOFF, context)
-        noise = UncertaintyOptions(
-            bearing_sd_deg=self.parameterAsDouble(parameters, self.BEARING_SD, context),
-            camera_sd_m=self.parameterAsDouble(parameters, self.CAMERA_SD, context),
-            depth_sd_fraction=self.parameterAsDouble(parameters, self.DEPTH_SD, context))
-        try:
-            noise.validate()
-        except ValueError as exc:
-            raise QgsProcessingException(str(exc)) from exc
+        noise = self.noise_options(parameters, context)
 
         cluster = sites.numbers(idx["cluster_id"])
         keep = np.isfinite(cluster)

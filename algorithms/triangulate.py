@@ -9,7 +9,6 @@ from qgis.core import (
     QgsProcessingParameterFeatureSource,
     QgsProcessingParameterField,
     QgsProcessingParameterNumber,
-    QgsProcessingParameterMatrix,
     QgsWkbTypes,
 )
 
@@ -18,8 +17,7 @@ from ..core.map_prior import DEFAULT_CUTOFF
 from ..core.metadata import MetadataError, read_image_metadata
 from ..core.panorama import column_to_bearing
 from ..core.triangulation import triangulate_by_class
-from ..core.uncertainty import UncertaintyOptions
-from .base import GeotaggerAlgorithm, progress_bridge, run_core, style_on_load
+from .base import ClassesAndNoise, GeotaggerAlgorithm, progress_bridge, run_core, style_on_load
 from .layers import (PointTable, class_priors, compass_from_grid, from_wgs84, is_null, make_fields, read_prior,
                      write_ellipses, write_points)
 from .schemas import ASSET_FIELDS, ASSETS_HELP, ELLIPSE_FIELDS, NODE_FIELDS, SITE_FIELDS, asset_rows
@@ -51,7 +49,7 @@ Map prior (optional): with a PRIOR layer from "Build a map prior" (geotagger:map
 """
 
 
-class TriangulateAlgorithm(GeotaggerAlgorithm):
+class TriangulateAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
     NAME = "triangulate"
     DISPLAY_NAME = "Geotag objects from detections (MRF)"
     HELP = HELP
@@ -76,14 +74,9 @@ class TriangulateAlgorithm(GeotaggerAlgorithm):
     PRIOR = "PRIOR"
     KERNEL_CUTOFF = "KERNEL_CUTOFF"
     CLASS_FIELD = "CLASS_FIELD"
-    CLASS_PRIOR = "CLASS_PRIOR"
-    BEARING_SD = "BEARING_SD"
-    CAMERA_SD = "CAMERA_SD"
-    DEPTH_SD = "DEPTH_SD"
     NODES = "NODES"
     SITES = "SITES"
     ASSETS = "ASSETS"
-    ELLIPSES = "ELLIPSES"
 
     DEFAULT_FIELDS = {BEARING_FIELD: "bearing", DEPTH_FIELD: "depth", CAMERA_FIELD: "camera_id",
                       PANO_ID_FIELD: "pano_id", COLUMN_FIELD: "column", CLASS_FIELD: "class"}
@@ -146,13 +139,7 @@ class TriangulateAlgorithm(GeotaggerAlgorithm):
         self.addParameter(QgsProcessingParameterField(
             self.CLASS_FIELD, self.tr("Class field [empty: class, when there is one]"), "class", self.INPUT,
             QgsProcessingParameterField.Any, optional=True))
-        self.addParameter(QgsProcessingParameterMatrix(
-            self.CLASS_PRIOR, self.tr("Map-prior node kinds per class"), numberRows=0, hasFixedNumberRows=False,
-            headers=["class", "node kinds (road building)"], optional=True))
-        for name, text, default in ((self.BEARING_SD, "Bearing noise of the detections (degrees)", 1.0),
-                                    (self.CAMERA_SD, "Camera position noise (m)", 1.0),
-                                    (self.DEPTH_SD, "Depth noise (fraction of the depth)", 0.2)):
-            self.addParameter(QgsProcessingParameterNumber(name, self.tr(text), double, default, minValue=0.0))
+        self.add_class_prior_and_noise_parameters()
         self.addParameter(QgsProcessingParameterFeatureSink(
             self.NODES, self.tr("MRF nodes"), QgsProcessing.TypeVectorPoint))
         self.addParameter(QgsProcessingParameterFeatureSink(
@@ -160,9 +147,7 @@ class TriangulateAlgorithm(GeotaggerAlgorithm):
             createByDefault=False))
         self.addParameter(QgsProcessingParameterFeatureSink(
             self.ASSETS, self.tr("Assets"), QgsProcessing.TypeVectorPoint))
-        self.addParameter(QgsProcessingParameterFeatureSink(
-            self.ELLIPSES, self.tr("Error ellipses (95 %)"), QgsProcessing.TypeVectorPolygon, optional=True,
-            createByDefault=False))
+        self.add_ellipses_sink()
         for name, text in (("DETECTIONS", "Detections used"), ("SKIPPED", "Detections skipped"),
                            ("NODE_COUNT", "Admissible nodes"), ("POSITIVE_NODES", "Positive nodes"),
                            ("ASSET_COUNT", "Assets")):
@@ -184,16 +169,12 @@ class TriangulateAlgorithm(GeotaggerAlgorithm):
             icm_iterations=self.parameterAsInt(parameters, self.ICM_ITERATIONS, context),
             seed=self.parameterAsInt(parameters, self.SEED, context),
         )
-        noise = UncertaintyOptions(
-            bearing_sd_deg=self.parameterAsDouble(parameters, self.BEARING_SD, context),
-            camera_sd_m=self.parameterAsDouble(parameters, self.CAMERA_SD, context),
-            depth_sd_fraction=self.parameterAsDouble(parameters, self.DEPTH_SD, context))
+        noise = self.noise_options(parameters, context)
         depth_scale = self.parameterAsDouble(parameters, self.DEPTH_SCALE, context)
         cluster_distance = self.parameterAsDouble(parameters, self.CLUSTER_DISTANCE, context)
         min_views = self.parameterAsInt(parameters, self.MIN_VIEWS, context)
         try:
             options.validate()
-            noise.validate()
         except ValueError as exc:
             raise QgsProcessingException(str(exc)) from exc
 
