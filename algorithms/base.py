@@ -163,3 +163,24 @@ class ClassesAndNoise:
         except ValueError as exc:
             raise QgsProcessingException(str(exc)) from exc
         return noise
+
+
+class CameraFields:
+    """The field parameters of a cameras layer (pano_id, image, heading) that splitpanoramas
+    and correctcameras read (mixed into a GeotaggerAlgorithm with an INPUT parameter)."""
+
+    PANO_ID_FIELD = "PANO_ID_FIELD"
+    IMAGE_FIELD = "IMAGE_FIELD"
+    HEADING_FIELD = "HEADING_FIELD"
+    DEFAULT_FIELDS = {PANO_ID_FIELD: "pano_id", IMAGE_FIELD: "image", HEADING_FIELD: "heading"}
+
+    def add_camera_field_parameters(self):
+        from qgis.core import QgsProcessingParameterField
+
+        for name, text, kind in (
+                (self.PANO_ID_FIELD, "Camera (panorama) id field [empty: pano_id]", QgsProcessingParameterField.Any),
+                (self.IMAGE_FIELD, "Image path field [empty: image]", QgsProcessingParameterField.String),
+                (self.HEADING_FIELD, "Heading field (degrees clockwise from north) [empty: heading]",
+                 QgsProcessingParameterField.Numeric)):
+            self.addParameter(QgsProcessingParameterField(
+                name, self.tr(text), self.DEFAULT_FIELDS[name], self.INPUT, kind, optional=True))

@@ -20,7 +20,6 @@ from qgis.core import (
     QgsProcessingParameterEnum,
     QgsProcessingParameterFeatureSink,
     QgsProcessingParameterFeatureSource,
-    QgsProcessingParameterField,
     QgsProcessingParameterFile,
     QgsProcessingParameterNumber,
     QgsProcessingUtils,
@@ -32,7 +31,7 @@ from ..core import sfm
 from ..core.geodesy import LocalFrame, ellipsoidal_distance
 from ..core.metadata import EQUIRECTANGULAR, MetadataError, read_image_metadata
 from ..dependencies import MissingDependency, python_executable, require, vendor_dirs
-from .base import GeotaggerAlgorithm, style_on_load
+from .base import CameraFields, GeotaggerAlgorithm, style_on_load
 from .layers import PointTable, from_wgs84, make_fields
 
 CAMERA_FIELDS = (("pano_id", QVariant.String), ("image", QVariant.String),
@@ -66,16 +65,13 @@ def package_root():
     return os.path.dirname(os.path.dirname(os.path.abspath(sys.modules[root].__file__))), root
 
 
-class CorrectCamerasAlgorithm(GeotaggerAlgorithm):
+class CorrectCamerasAlgorithm(CameraFields, GeotaggerAlgorithm):
     NAME = "correctcameras"
     DISPLAY_NAME = "Correct camera positions and headings (SfM)"
     GROUP = "Cameras"
     HELP = HELP
 
     INPUT = "INPUT"
-    PANO_ID_FIELD = "PANO_ID_FIELD"
-    IMAGE_FIELD = "IMAGE_FIELD"
-    HEADING_FIELD = "HEADING_FIELD"
     MODE = "MODE"
     GPS_SIGMA = "GPS_SIGMA"
     HEADING_SIGMA = "HEADING_SIGMA"
@@ -87,16 +83,11 @@ class CorrectCamerasAlgorithm(GeotaggerAlgorithm):
     WORKSPACE = "WORKSPACE"
     CAMERAS = "CAMERAS"
     CORRECTIONS = "CORRECTIONS"
-    DEFAULT_FIELDS = {PANO_ID_FIELD: "pano_id", IMAGE_FIELD: "image", HEADING_FIELD: "heading"}
 
     def initAlgorithm(self, config=None):  # noqa: N802
         self.addParameter(QgsProcessingParameterFeatureSource(
             self.INPUT, self.tr("Cameras"), [QgsProcessing.TypeVectorPoint]))
-        for name, text in ((self.PANO_ID_FIELD, "Camera id field [empty: pano_id]"),
-                           (self.IMAGE_FIELD, "Image path field [empty: image]"),
-                           (self.HEADING_FIELD, "Heading field [empty: heading]")):
-            self.addParameter(QgsProcessingParameterField(
-                name, self.tr(text), self.DEFAULT_FIELDS[name], self.INPUT, optional=True))
+        self.add_camera_field_parameters()
         self.addParameter(QgsProcessingParameterEnum(
             self.MODE, self.tr("Correction"), list(MODES), defaultValue=1))
         double = QgsProcessingParameterNumber.Double

@@ -14,7 +14,6 @@ from qgis.core import (
     QgsProcessingOutputNumber,
     QgsProcessingParameterFeatureSink,
     QgsProcessingParameterFeatureSource,
-    QgsProcessingParameterField,
     QgsProcessingParameterFolderDestination,
     QgsProcessingParameterNumber,
     QgsWkbTypes,
@@ -23,7 +22,7 @@ from qgis.PyQt.QtCore import QVariant
 
 from ..core import panorama
 from ..dependencies import MissingDependency, require
-from .base import GeotaggerAlgorithm
+from .base import CameraFields, GeotaggerAlgorithm
 from .layers import make_fields, single_point, to_float
 
 HELP = """Cuts each 360° panorama of a cameras layer into rectilinear (pinhole) views, for detectors and Structure from Motion that expect ordinary photos.
@@ -67,16 +66,13 @@ def is_null(value):
     return value is None or (hasattr(value, "isNull") and value.isNull()) or str(value).strip() == ""
 
 
-class SplitPanoramasAlgorithm(GeotaggerAlgorithm):
+class SplitPanoramasAlgorithm(CameraFields, GeotaggerAlgorithm):
     NAME = "splitpanoramas"
     DISPLAY_NAME = "Split panoramas into rectilinear views"
     GROUP = "Cameras"
     HELP = HELP
 
     INPUT = "INPUT"
-    PANO_ID_FIELD = "PANO_ID_FIELD"
-    IMAGE_FIELD = "IMAGE_FIELD"
-    HEADING_FIELD = "HEADING_FIELD"
     N_VIEWS = "N_VIEWS"
     FOV = "FOV"
     VIEW_SIZE = "VIEW_SIZE"
@@ -84,20 +80,11 @@ class SplitPanoramasAlgorithm(GeotaggerAlgorithm):
     JPEG_QUALITY = "JPEG_QUALITY"
     VIEWS = "VIEWS"
 
-    DEFAULT_FIELDS = {PANO_ID_FIELD: "pano_id", IMAGE_FIELD: "image", HEADING_FIELD: "heading"}
 
     def initAlgorithm(self, config=None):  # noqa: N802
         self.addParameter(QgsProcessingParameterFeatureSource(
             self.INPUT, self.tr("Cameras (one point per panorama)"), [QgsProcessing.TypeVectorPoint]))
-        self.addParameter(QgsProcessingParameterField(
-            self.PANO_ID_FIELD, self.tr("Panorama id field [empty: pano_id]"), "pano_id", self.INPUT,
-            QgsProcessingParameterField.Any, optional=True))
-        self.addParameter(QgsProcessingParameterField(
-            self.IMAGE_FIELD, self.tr("Image path field [empty: image]"), "image", self.INPUT,
-            QgsProcessingParameterField.String, optional=True))
-        self.addParameter(QgsProcessingParameterField(
-            self.HEADING_FIELD, self.tr("Heading field (degrees clockwise from north) [empty: heading]"),
-            "heading", self.INPUT, QgsProcessingParameterField.Numeric, optional=True))
+        self.add_camera_field_parameters()
         integer = QgsProcessingParameterNumber.Integer
         self.addParameter(QgsProcessingParameterNumber(
             self.N_VIEWS, self.tr("Number of views per panorama"), integer, 8, minValue=1, maxValue=360))
