@@ -162,15 +162,16 @@ def depth_panorama(scene, position_xyz, heading_deg, width=2048, height=None):
     return np.concatenate(_map_chunks(chunks, lambda c: trace_rows(*c)["dist"]))
 
 
-def object_panorama(scene, position_xyz, heading_deg, width=2048, height=None):
-    """Which object (index into scene.objects) each pixel sees, pole or traffic-light head;
-    −1 elsewhere: int32 (H, W). A perfect detector's masks, for checking boxes."""
+def object_panorama(scene, position_xyz, heading_deg, width=2048, height=None, kinds=(POLE, HEAD)):
+    """Which object (index into scene.objects) each pixel sees where it sees one of `kinds`
+    (poles and traffic-light heads by default; (HEAD,) for the heads alone); −1 elsewhere:
+    int32 (H, W). A perfect detector's masks."""
     width, height, _ = _size(width, height, 1)
     chunks, trace_rows = _traces(scene, position_xyz, heading_deg, width, height)
 
     def labels(c):
         t = trace_rows(*c)
-        return np.where((t["kind"] == POLE) | (t["kind"] == HEAD), t["index"], -1).astype(np.int32)
+        return np.where(np.isin(t["kind"], kinds), t["index"], -1).astype(np.int32)
 
     return np.concatenate(_map_chunks(chunks, labels)).reshape(height, width)
 

@@ -13,7 +13,7 @@ import numpy as np
 
 from . import render
 from .metadata import write_image_with_metadata
-from .panorama import bearing_to_column
+from .panorama import bearing_to_column, remap_table
 
 
 @dataclass
@@ -77,3 +77,25 @@ def detected_columns(survey, frame, objects_xy, min_distance_m=2.0, max_distance
             rows.append((survey.pano_ids[i], float(bearing_to_column(bearing % 360, survey.width, heading)),
                          float(depth), int(j)))
     return rows
+
+
+def view_of(labels, view):
+    """A panorama's per-pixel array (render.object_panorama's labels, or its distances) seen
+    through a rectilinear view (core.panorama.View), nearest pixel: what a detector running
+    on that view sees."""
+    h, w = labels.shape
+    mx, my = remap_table(view, w, h)
+    return labels[np.clip(np.floor(my + 0.5).astype(int), 0, h - 1), np.floor(mx + 0.5).astype(int) % w]
+
+
+def object_boxes(labels):
+    """{object index: (x_min, y_min, x_max, y_max)} of each labelled object's pixels, in
+    continuous pixel coordinates; objects split by a panorama's seam are left out."""
+    out = {}
+    for j in np.unique(labels[labels >= 0]):
+        rows, cols = np.nonzero(labels == j)
+        if cols.max() - cols.min() > labels.shape[1] / 2:
+            continue
+        out[int(j)] = (float(cols.min()), float(rows.min()), cols.max() + 1.0, rows.max() + 1.0)
+    return out
+

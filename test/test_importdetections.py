@@ -12,7 +12,8 @@ from qgis.core import QgsFeature, QgsGeometry, QgsPointXY, QgsProcessingExceptio
 from street_asset_geotagger.algorithms.layers import is_null
 from street_asset_geotagger.core import detections as det
 from street_asset_geotagger.core import render
-from street_asset_geotagger.core.panorama import column_to_bearing, remap_table, views
+from street_asset_geotagger.core.survey import object_boxes, view_of
+from street_asset_geotagger.core.panorama import column_to_bearing, views
 
 HEADING = 10.0
 VIEW = det.ImageGeometry("p1", 512, 512, HEADING, 2048, view_index=1, yaw_deg=45.0, focal_px=256.0)
@@ -71,14 +72,8 @@ def rendered():
 
 
 def boxes_of_labels(labels, image):
-    """A perfect detector: the bounding box of each object's pixels (pole only: no head)."""
-    out = []
-    for j in np.unique(labels[labels >= 0]):
-        rows, cols = np.nonzero(labels == j)
-        if cols.max() - cols.min() > labels.shape[1] / 2:
-            continue  # across a panorama's seam
-        out.append((int(j), det.Box(image, cols.min(), rows.min(), cols.max() + 1.0, rows.max() + 1.0, "pole")))
-    return out
+    """A perfect detector: the bounding box of each object's pixels."""
+    return [(j, det.Box(image, *box, "pole")) for j, box in object_boxes(labels).items()]
 
 
 def test_depth_from_box_height_matches_the_renderers_distances(rendered):
@@ -101,8 +96,7 @@ def test_depth_from_box_height_matches_the_renderers_distances(rendered):
     # the same poles in the 8 rectilinear views (the panorama's labels resampled, nearest)
     geoms, boxes, which = {}, [], []
     for v in views(8, 90.0, pano_width=2048):
-        mx, my = remap_table(v, 2048, 1024)
-        lab = labels[np.clip(np.floor(my + 0.5).astype(int), 0, 1023), np.floor(mx + 0.5).astype(int) % 2048]
+        lab = view_of(labels, v)
         name = f"p_v{v.index}"
         geoms[name] = det.ImageGeometry("p", v.width, v.height, 0.0, 2048, v.index, v.yaw_deg, v.focal_px)
         for j, box in boxes_of_labels(lab, name):
@@ -232,14 +226,13 @@ def test_from_rendered_panoramas_through_views_to_assets(tmp_path, context):
         pos = (*survey.true_xy[pano], 2.5)
         labels = render.object_panorama(scene, pos, grid_heading, width=1024)
         v = views_of_width(f["width"], f["view_index"])
-        mx, my = remap_table(v, 1024, 512)
-        lab = labels[np.clip(np.floor(my + 0.5).astype(int), 0, 511), np.floor(mx + 0.5).astype(int) % 1024]
+        lab = view_of(labels, v)
         name = f["image"].rsplit("/", 1)[-1]
         for _, box in boxes_of_labels(lab, name):
             rows.append((name, box.x_min, box.y_min, box.x_max, box.y_max, "pole", 0.9))
         if f["view_index"] == 0:  # a depth map for the first view of each panorama
             depth = render.depth_panorama(scene, pos, grid_heading, width=1024)
-            view_depth = depth[np.clip(np.floor(my + 0.5).astype(int), 0, 511), np.floor(mx + 0.5).astype(int) % 1024]
+            view_depth = view_of(depth, v)
             drv = gdal.GetDriverByName("GTiff").Create(str(tmp_path / "depth" / name.replace(".jpg", ".tif")),
                                                        v.width, v.height, 1, gdal.GDT_Float32)
             drv.GetRasterBand(1).WriteArray(np.where(np.isfinite(view_depth), view_depth, 0))
