@@ -3,16 +3,17 @@ noisy metadata, through the real qgis_process, and the paper's Table 1 for them.
 
 Real geometry from DublinTL (the Street View panorama positions along the street and the
 traffic lights beside it; demo/dublin_street.py), panoramas rendered there by the project's
-renderer and saved with GPS and heading noise in their EXIF/XMP, detections (pixel column and
-a noisy depth) of the lights in each panorama, the real OpenStreetMap clip. Then, through
-qgis_process: importpanoramas, mapprior (with the heat map), geotagobjects with no correction,
+renderer and saved with GPS and heading noise in their EXIF/XMP, a detector's boxes of the
+traffic-light heads on the panoramas' 8 views (YOLO txt files; the renderer's masks with a
+pixel of noise on each edge), the real OpenStreetMap clip. Then, through qgis_process:
+importpanoramas, splitpanoramas, importdetections (depth from the heads' box height),
+mapprior (with the heat map), geotagobjects with no correction,
 position only (τ) and position and heading (R and τ) — the structure from motion runs once,
 the second correction reuses its features and matches — and evaluate, with and without the OSM
 prior. Leaves demo/out/: moss_street.gpkg (every layer), moss_street.qgz (a QGIS project with
 every layer styled), report.html, table1.md and table1.json.
 """
 import argparse
-import csv
 import json
 import shutil
 import subprocess
@@ -39,12 +40,35 @@ def link_package():
         link.symlink_to(REPO, target_is_directory=True)
 
 
-def write_detections(rows, path):
-    with open(path, "w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(["pano_id", "column", "depth"])
-        w.writerows(row[:3] for row in rows)
-    return path
+def write_yolo(street, survey, folder, seed, box_sd_px=1.0, min_height_px=4.0):
+    """What a detector would write for each of the 8 views of each panorama (named as
+    splitpanoramas names the views): a YOLO line per traffic-light head it sees — class 0,
+    the box of the head's pixels with N(0, box_sd_px) on each edge — leaving out heads under
+    min_height_px tall. Returns the number of boxes."""
+    import numpy as np
+
+    from street_asset_geotagger.algorithms.splitpanoramas import safe_name
+    from street_asset_geotagger.core import render
+    from street_asset_geotagger.core.panorama import views
+    from street_asset_geotagger.core.survey import object_boxes, view_of
+
+    folder.mkdir(parents=True, exist_ok=True)
+    rng = np.random.default_rng(seed + 1000)
+    n = 0
+    for k, pano_id in enumerate(survey.pano_ids):
+        labels = render.object_panorama(street.scene, (*survey.true_xy[k], 2.5), street.camera_grid_heading[k],
+                                        width=survey.width, kinds=(render.HEAD,))
+        for view in views(8, 90.0, pano_width=survey.width):
+            lines = []
+            for x0, y0, x1, y1 in object_boxes(view_of(labels, view)).values():
+                x0, y0, x1, y1 = np.clip(np.array([x0, y0, x1, y1]) + rng.normal(0, box_sd_px, 4), 0, view.width)
+                if y1 - y0 < min_height_px or x1 <= x0:
+                    continue
+                lines.append(f"0 {(x0 + x1) / 2 / view.width:.6f} {(y0 + y1) / 2 / view.height:.6f} "
+                             f"{(x1 - x0) / view.width:.6f} {(y1 - y0) / view.height:.6f} 0.9")
+            (folder / f"{safe_name(pano_id)}_v{view.index}.txt").write_text("\n".join(lines) + "\n" if lines else "")
+            n += len(lines)
+    return n
 
 
 def extent(street, margin_m=60.0):
@@ -77,14 +101,14 @@ def main():
     args = parser.parse_args()
 
     link_package()
-    from street_asset_geotagger.core.survey import detected_columns, render_survey
+    from street_asset_geotagger.core.survey import render_survey
     from street_asset_geotagger.headless import QgisProcess, gpkg_layer
 
     started = time.time()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     gpkg = out / "moss_street.gpkg"
-    for old in (gpkg, out / "panoramas", out / "sfm_workspace"):
+    for old in (gpkg, out / "panoramas", out / "views", out / "yolo", out / "sfm_workspace"):
         if old.is_dir():
             shutil.rmtree(old)
         elif old.exists():
@@ -97,9 +121,7 @@ def main():
     survey = render_survey(out / "panoramas", street.scene, street.frame, street.camera_xy,
                            street.camera_grid_heading, width=args.width, gps_sd=args.gps_sd,
                            heading_sd=args.heading_sd, seed=args.seed, names=street.pano_ids)
-    detections = write_detections(detected_columns(
-        survey, street.frame, street.light_xy, column_sd_deg=0.3, depth_sd_fraction=0.15, seed=args.seed),
-        out / "detections.csv")
+    n_boxes = write_yolo(street, survey, out / "yolo", args.seed)
     truth = dublin_street.lights_geojson(street, out / "ground_truth.geojson")
 
     qp = QgisProcess(REPO / ".build" / "demo-qgis", args.qgis_process)
@@ -112,6 +134,12 @@ def main():
                OUTPUT=layer(name))
     roads, buildings = table("osm_roads"), table("osm_buildings")
     cameras = qp.run("geotagger:importpanoramas", FOLDER=survey.folder, CAMERAS=layer("cameras_raw"))["results"]
+    qp.run("geotagger:splitpanoramas", INPUT=table("cameras_raw"), OUTPUT_FOLDER=out / "views", VIEWS=layer("views"))
+    imported = qp.run("geotagger:importdetections", YOLO_FOLDER=out / "yolo", IMAGES=table("views"),
+                      CLASS_MAP="0=traffic_light", OUTPUT=layer("detections"))["results"]
+    detections = table("detections")
+    print(f"  {n_boxes} boxes on {8 * len(survey.pano_ids)} views → {imported['DETECTION_COUNT']:.0f} detections "
+          f"({imported['MERGED']:.0f} boxes merged across the views' overlap)", flush=True)
     heatmap = out / "osm_prior_heatmap.tif"
     qp.run("geotagger:mapprior", ROADS=roads, BUILDINGS=buildings, EXTENT=box, PRIOR=layer("osm_prior"),
            HEATMAP=heatmap)
@@ -148,7 +176,8 @@ def main():
     (out / "table1.md").write_text(text)
     (out / "table1.json").write_text(json.dumps({
         "panoramas": len(survey.pano_ids), "lights": len(street.light_ids), "width": args.width,
-        "gps_sd_m": args.gps_sd, "heading_sd_deg": args.heading_sd, "seed": args.seed,
+        "gps_sd_m": args.gps_sd, "heading_sd_deg": args.heading_sd, "seed": args.seed, "boxes": n_boxes,
+        "detections": int(imported["DETECTION_COUNT"]),
         "seconds": timings, "rows": rows}, indent=1))
     print(f"\nTable 1 (threshold 6 m), Moss Street, {len(survey.pano_ids)} panoramas, seed {args.seed}:\n")
     print(text)

@@ -62,10 +62,19 @@ def test_geopackage_holds_every_layer(demo):
     for key in ("none", "tau", "rtau"):
         assert {f"nodes_{key}", f"assets_{key}", f"assets_osm_{key}", f"ellipses_{key}", f"metrics_{key}",
                 f"metrics_osm_{key}"} <= tables
-    assert {"cameras_tau", "corrections_tau", "cameras_rtau", "corrections_rtau", "cameras_raw",
-            "ground_truth", "osm_roads", "osm_buildings", "osm_prior"} <= tables
+    assert {"cameras_tau", "corrections_tau", "cameras_rtau", "corrections_rtau", "cameras_raw", "views",
+            "detections", "ground_truth", "osm_roads", "osm_buildings", "osm_prior"} <= tables
     ds = ogr.Open(str(out / "moss_street.gpkg"))
     assert all(f["registered"] for f in ds.GetLayerByName("cameras_rtau"))
+    assert ds.GetLayerByName("views").GetFeatureCount() == 80  # 10 panoramas × 8 views
+    # the detector's boxes on the views became one detection per light per panorama, with a
+    # depth from the heads' box height
+    table = json.loads((out / "table1.json").read_text())
+    dets = list(ds.GetLayerByName("detections"))
+    assert len(dets) == table["detections"] < table["boxes"]
+    assert sum(d["merged"] > 1 for d in dets) > 0
+    assert sum(d["depth_source"] == "box_height" for d in dets) >= 0.9 * len(dets)
+    assert {d["class"] for d in dets} == {"traffic_light"}
 
 
 def test_project_opens_with_every_layer_styled(demo, qgis_app, tmp_path):
