@@ -113,15 +113,16 @@ class RefineAssetsAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
 
         frame = LocalFrame.around(lon, lat)
         x, y = frame.to_local(lon, lat)
-        _, _, n_sites, n_views, spread = cluster_summary(x, y, obj, camera, len(ids))
+        mean_x, mean_y, n_sites, n_views, spread = cluster_summary(x, y, obj, camera, len(ids))
         # the class of an asset: that of its sites (triangulate never mixes them)
         asset_class = np.full(len(ids), None, dtype=object)
         asset_class[obj] = site_class
         names = sorted({c for c in asset_class.tolist() if c is not None})
         priors = class_priors(prior, self.parameterAsMatrix(parameters, self.CLASS_PRIOR, context),
                               names + ([None] if any(c is None for c in asset_class.tolist()) else []))
-        rx, ry = np.empty(len(ids)), np.empty(len(ids))
+        rx, ry = mean_x.copy(), mean_y.copy()
         shift, wsum, zero = np.zeros(len(ids)), np.zeros(len(ids)), np.zeros(len(ids), bool)
+        # every class has prior nodes here: the prior is required and class_priors rejects kinds it lacks
         for name, node_set in priors.items():
             members = np.flatnonzero(np.array([c == name for c in asset_class.tolist()], bool))
             if not len(members):
@@ -129,14 +130,6 @@ class RefineAssetsAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
             local = np.full(len(ids), -1)
             local[members] = np.arange(len(members))
             in_class = local[obj] >= 0
-            if node_set is None:
-                mx = np.bincount(local[obj][in_class], weights=x[in_class], minlength=len(members))
-                my = np.bincount(local[obj][in_class], weights=y[in_class], minlength=len(members))
-                rx[members], ry[members] = mx / n_sites[members], my / n_sites[members]
-                zero[members] = True
-                feedback.pushWarning(f"Class {name}: no prior node acts on it (CLASS_PRIOR): its assets keep "
-                                     "the plain mean of their sites.")
-                continue
             map_prior = MapPrior(*frame.to_local(node_set[0], node_set[1]), node_set[2])
             ref = run_core(feedback, refine_objects, map_prior, x[in_class], y[in_class], local[obj][in_class],
                            len(members), cutoff)
@@ -144,7 +137,7 @@ class RefineAssetsAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
                 return {}
             rx[members], ry[members] = ref.x, ref.y
             shift[members], wsum[members], zero[members] = ref.shift_m, ref.weight_sum, ref.zero_weight
-        refinement = Refinement(x=rx, y=ry, unweighted_x=rx, unweighted_y=ry, weight_sum=wsum,  # unweighted: unused
+        refinement = Refinement(x=rx, y=ry, unweighted_x=mean_x, unweighted_y=mean_y, weight_sum=wsum,
                                 zero_weight=zero, shift_m=shift, site_weight=np.full(len(x), np.nan))
         out_lon, out_lat = frame.to_lonlat(rx, ry)
         unc = orientation = None

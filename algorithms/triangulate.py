@@ -16,6 +16,7 @@ from ..core.mrf import MRFOptions
 from ..core.map_prior import DEFAULT_CUTOFF
 from ..core.metadata import MetadataError, read_image_metadata
 from ..core.panorama import column_to_bearing
+from ..core.rays import camera_index
 from ..core.triangulation import triangulate_by_class
 from .base import ClassesAndNoise, GeotaggerAlgorithm, progress_bridge, run_core, style_on_load
 from .layers import (PointTable, class_priors, compass_from_grid, from_wgs84, is_null, make_fields, read_prior,
@@ -215,8 +216,7 @@ class TriangulateAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
                 cluster_distance=cluster_distance, min_views=min_views, kernel_cutoff=cutoff, uncertainty=noise)
             if results is None:
                 return {}
-            n_cameras = len(set(np.asarray(keys[sel]).astype(str).tolist())) if keys.ndim == 1 else \
-                sum(r.rays.n_cameras for _, _, r in results)
+            n_cameras = int(camera_index(keys[sel]).max()) + 1
             feedback.pushInfo(f"{n_used} detection(s) from {n_cameras} camera(s)"
                               + (f", {len(results)} class(es): " + ", ".join(c for c, _, _ in results)
                                  if classes is not None else "") + ".")
