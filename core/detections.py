@@ -23,7 +23,7 @@ from typing import Dict, List, Optional
 
 import numpy as np
 
-from .panorama import bearing_to_column
+from .panorama import bearing_to_column, column_to_bearing
 
 #: Real heights (metres) of the asset classes, for depth from box height: a three-aspect
 #: traffic-light head with its backplate, a typical traffic sign plate, a signal pole.
@@ -261,10 +261,15 @@ def box_problem(x0, y0, x1, y1, geom: ImageGeometry, tolerance=0.5):
     return None
 
 
+def cut_at_top_or_bottom(y0, y1, geom: ImageGeometry, margin=EDGE_MARGIN_PX):
+    """The box touches the top or bottom edge: its height is not the object's."""
+    return y0 <= margin or y1 >= geom.height - margin
+
+
 def edge_cut(x0, y0, x1, y1, geom: ImageGeometry, margin=EDGE_MARGIN_PX):
     """The box touches an image edge, so the object may extend beyond it (its centre is
     then biased). A panorama's left and right edges are one seam: only top and bottom."""
-    vertical = y0 <= margin or y1 >= geom.height - margin
+    vertical = cut_at_top_or_bottom(y0, y1, geom, margin)
     if not geom.is_view:
         return vertical
     return vertical or x0 <= margin or x1 >= geom.width - margin
@@ -275,7 +280,7 @@ def box_bearing(cx, geom: ImageGeometry):
     if geom.is_view:
         offset = math.degrees(math.atan((cx - geom.width / 2.0) / geom.focal_px))
         return (geom.heading_deg + geom.yaw_deg + offset) % 360.0
-    return (geom.heading_deg + (cx / geom.width - 0.5) * 360.0) % 360.0
+    return float(column_to_bearing(cx - 0.5, geom.width, geom.heading_deg))  # column x is centred at x + 0.5
 
 
 def tan_pitch(x, y, geom: ImageGeometry):
@@ -320,7 +325,7 @@ def to_detection(box: Box, geom: ImageGeometry, class_map, class_heights, index,
         value = depth_map(x0, y0, x1, y1)
         if value is not None and math.isfinite(value) and value > 0:
             depth, source = horizontal_from_range(value, cx, cy, geom), "raster"
-    if depth is None and cls in class_heights and not (y0 <= EDGE_MARGIN_PX or y1 >= geom.height - EDGE_MARGIN_PX):
+    if depth is None and cls in class_heights and not cut_at_top_or_bottom(y0, y1, geom):
         depth = depth_from_height(x0, y0, x1, y1, geom, class_heights[cls])
         source = "box_height" if depth is not None else None
     offset = abs(cx - geom.width / 2.0) / (geom.width / 2.0)
