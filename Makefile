@@ -38,26 +38,34 @@ $(BUILD)/system.stamp:
 	fi
 	@touch $@
 
-# Pinned pip packages, without dependencies, into the plugin's own folder.
+# Pinned pip packages, hash-checked and without dependencies, into the checkout's .deps, unless
+# the folders named by GEOTAGGER_DEPS already hold them (a second clone, CI caches).
 deps: $(DEPS_DIR)/.installed
 $(DEPS_DIR)/.installed: requirements.txt $(BUILD)/system.stamp
-	$(PYTHON) -m pip install --quiet --disable-pip-version-check --no-deps --upgrade \
-	  --target $(DEPS_DIR) -r requirements.txt
+	@mkdir -p $(DEPS_DIR)
+	@if [ -n "$$GEOTAGGER_DEPS" ] && $(PYTHON) -c 'import dependencies, sys; sys.exit(bool(dependencies.missing()))' 2>/dev/null; then \
+	  echo "The pinned packages are in GEOTAGGER_DEPS=$$GEOTAGGER_DEPS."; \
+	else \
+	  $(PYTHON) -m pip install --quiet --disable-pip-version-check --no-deps --upgrade --require-hashes \
+	    --target $(DEPS_DIR) -r requirements.txt; \
+	fi
 	@touch $@
 
 # Optional packages the tests need (onnxruntime for detectobjects, onnx to build a test model).
 test-deps: $(TEST_DEPS_DIR)/.installed
 $(TEST_DEPS_DIR)/.installed: requirements-test.txt $(BUILD)/system.stamp
-	$(PYTHON) -m pip install --quiet --disable-pip-version-check --no-deps --upgrade \
+	$(PYTHON) -m pip install --quiet --disable-pip-version-check --no-deps --upgrade --require-hashes \
 	  --target $(TEST_DEPS_DIR) -r requirements-test.txt
 	@touch $@
 
+# pytest exits 5 when it ran no test: that fails here as any other failure does.
 test: system deps test-deps
-	@$(PYTHON) -m pytest -q -p no:cacheprovider test $(PYTEST_ARGS); rc=$$?; \
-	if [ $$rc -eq 5 ]; then echo "pytest collected no tests"; exit 0; fi; exit $$rc
+	$(PYTHON) -m pytest -q -p no:cacheprovider test $(PYTEST_ARGS)
 
+# DEMO_ARGS: e.g. "--panoramas 6" for a shorter street (demo/run_demo.py --help).
+DEMO_ARGS ?=
 demo: system deps
-	$(PYTHON) demo/run_demo.py --qgis-process "$(QGIS_PROCESS)"
+	$(PYTHON) demo/run_demo.py --qgis-process "$(QGIS_PROCESS)" $(DEMO_ARGS)
 
 bench: system deps
 	$(PYTHON) bench/bench_triangulate.py

@@ -10,7 +10,8 @@ import subprocess
 from pathlib import Path
 
 PLUGIN = "street_asset_geotagger"
-REPO = Path(__file__).resolve().parent
+#: The folder this package was imported from (kept unresolved: it may be a link named PLUGIN).
+PACKAGE_DIR = Path(os.path.abspath(__file__)).parent
 
 
 def find_qgis_process():
@@ -25,16 +26,17 @@ def find_qgis_process():
 
 class QgisProcess:
     """qgis_process with a private profile in `workdir`, the plugin on QGIS_PLUGINPATH and
-    enabled."""
+    enabled. `plugins` is a folder holding the plugin as a folder named PLUGIN; by default the
+    one this package was imported from."""
 
-    def __init__(self, workdir, executable=None):
+    def __init__(self, workdir, executable=None, plugins=None):
         self.executable = executable or find_qgis_process()
         self.workdir = Path(workdir)
-        plugins = self.workdir / "plugins"
-        plugins.mkdir(parents=True, exist_ok=True)
-        link = plugins / PLUGIN
-        if not link.exists():
-            link.symlink_to(REPO, target_is_directory=True)
+        self.workdir.mkdir(parents=True, exist_ok=True)
+        plugins = Path(plugins) if plugins else PACKAGE_DIR.parent
+        if not (plugins / PLUGIN / "metadata.txt").is_file():
+            raise RuntimeError(f"{plugins} holds no plugin folder named {PLUGIN}: import the plugin from such a "
+                               "folder (tools/bootstrap.py makes one for a checkout) or pass `plugins`")
         self.env = dict(os.environ)
         self.env.update(
             QT_QPA_PLATFORM="offscreen",
@@ -75,12 +77,13 @@ def start_qgis():
     import sys
 
     os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
-    if "/usr/share/qgis/python/plugins" not in sys.path:
-        sys.path.append("/usr/share/qgis/python/plugins")
     from qgis.core import QgsApplication
 
     app = QgsApplication([], False)
     app.initQgis()
+    processing_plugins = os.path.join(QgsApplication.pkgDataPath(), "python", "plugins")  # QGIS's own
+    if processing_plugins not in sys.path:
+        sys.path.append(processing_plugins)
     from processing.core.Processing import Processing
 
     Processing.initialize()

@@ -1,9 +1,10 @@
 """The QGIS plugin object: registers the Processing provider; works with iface None
 (qgis_process, tests). In QGIS desktop it also offers to install the pinned Python packages
-that QGIS does not ship (pycolmap, opencv) into the plugin's own folder."""
-from qgis.core import QgsApplication
+that QGIS does not ship (pycolmap, opencv) into the QGIS profile, where a plugin upgrade leaves
+them, in a background task with progress and cancel."""
+from qgis.core import Qgis, QgsApplication, QgsMessageLog, QgsTask
 
-from .dependencies import add_vendor_paths
+from . import dependencies
 
 MENU = "Street Asset Geotagger"
 INSTALL_ACTION = "Install Python dependencies…"
@@ -14,7 +15,8 @@ class StreetAssetGeotaggerPlugin:
         self.iface = iface
         self.provider = None
         self.install_action = None
-        add_vendor_paths()
+        self.install_task = None
+        dependencies.use_profile(QgsApplication.qgisSettingsDirPath())
 
     def initProcessing(self):  # noqa: N802 (QGIS's name)
         if self.provider is None:
@@ -34,33 +36,42 @@ class StreetAssetGeotaggerPlugin:
 
     def offer_install(self):
         """Say what is missing, what would be installed and where; install on confirmation."""
-        from qgis.PyQt.QtCore import Qt
-        from qgis.PyQt.QtWidgets import QApplication, QMessageBox
-
-        from . import dependencies
+        from qgis.PyQt.QtWidgets import QMessageBox
 
         window = self.iface.mainWindow()
         missing = dependencies.missing()
         if not missing:
             QMessageBox.information(window, MENU, "All the optional Python packages are installed.")
             return
-        target = dependencies.vendor_dirs()[-1]
+        if self.install_task is not None:
+            QMessageBox.information(window, MENU, "The installation is already running (see the task bar).")
+            return
+        target = dependencies.install_target()
         command = dependencies.install_command(target)
         text = ("Missing: " + ", ".join(f"{m} (for {purpose})" for m, _, purpose in missing) +
-                f"\n\nThis will run pip to install, without their dependencies (QGIS's own numpy, scipy "
-                f"and GDAL stay in charge):\n  {', '.join(dependencies.pinned_requirements())}\n\n"
-                f"into the plugin's own folder:\n  {target}\n\nCommand:\n  {' '.join(command)}")
-        if QMessageBox.question(window, MENU, text) != QMessageBox.Yes:
+                f"\n\nThis will run pip to install, hash-checked and without their dependencies (QGIS's own "
+                f"numpy, scipy and GDAL stay in charge):\n  {', '.join(dependencies.pinned_requirements())}\n\n"
+                f"into your QGIS profile, where upgrading the plugin leaves them:\n  {target}\n\n"
+                f"Command:\n  {' '.join(command)}")
+        buttons = QMessageBox.StandardButton
+        if QMessageBox.question(window, MENU, text, buttons.Yes | buttons.No) != buttons.Yes:
             return
-        QApplication.setOverrideCursor(Qt.WaitCursor)
-        try:
-            proc = dependencies.install(target)
-        finally:
-            QApplication.restoreOverrideCursor()
-        if proc.returncode == 0 and not dependencies.missing():
-            QMessageBox.information(window, MENU, f"Installed into {target}.")
+        self.install_task = InstallTask(target, on_finished=self._installed)
+        QgsApplication.taskManager().addTask(self.install_task)
+
+    def _installed(self, task):
+        from qgis.PyQt.QtWidgets import QMessageBox
+
+        self.install_task = None
+        if self.iface is None:
+            return
+        window = self.iface.mainWindow()
+        if task.result.cancelled:
+            QMessageBox.information(window, MENU, "The installation was cancelled.")
+        elif task.result.returncode == 0 and not dependencies.missing():
+            QMessageBox.information(window, MENU, f"Installed into {task.target}.")
         else:
-            QMessageBox.warning(window, MENU, f"pip failed ({proc.returncode}):\n{proc.stderr[-2000:]}")
+            QMessageBox.warning(window, MENU, f"pip failed ({task.result.returncode}):\n{task.result.output[-2000:]}")
 
     def unload(self):
         if self.install_action is not None:
@@ -69,3 +80,33 @@ class StreetAssetGeotaggerPlugin:
         if self.provider is not None:
             QgsApplication.processingRegistry().removeProvider(self.provider)
             self.provider = None
+
+
+class InstallTask(QgsTask):
+    """pip in QGIS's task manager, off the GUI thread: progress from pip's output, cancel ends it."""
+
+    def __init__(self, target, requirements=None, on_finished=None):
+        super().__init__(INSTALL_ACTION.rstrip("…"), QgsTask.CanCancel)
+        self.target, self.requirements, self.on_finished = target, requirements, on_finished
+        self.result = None
+        self._expected = max(1, len(dependencies.pinned_requirements(requirements)))
+
+    def run(self):
+        seen = []
+
+        def on_line(line):
+            QgsMessageLog.logMessage(line, MENU, Qgis.Info)
+            if line.startswith(("Collecting", "Processing")):
+                seen.append(line)
+                self.setProgress(min(90.0, 90.0 * len(seen) / self._expected))
+
+        self.result = dependencies.install(self.target, self.requirements, on_line=on_line,
+                                           is_cancelled=self.isCanceled)
+        self.setProgress(100.0)
+        return self.result.returncode == 0 and not self.result.cancelled
+
+    def finished(self, ok):
+        if self.result is None:  # cancelled before it started
+            self.result = dependencies.InstallResult(-1, "", cancelled=True)
+        if self.on_finished:
+            self.on_finished(self)

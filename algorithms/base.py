@@ -1,8 +1,11 @@
-"""What every geotagger algorithm shares: naming, icon, help, and the bridge from core's
-progress callbacks to Processing feedback."""
+"""What every geotagger algorithm shares: naming, icon, help, the bridge from core's
+progress callbacks to Processing feedback, and the one place where a domain error becomes a
+QgsProcessingException and a cancel the partial result."""
+import functools
 import os
 
-from qgis.core import QgsProcessingAlgorithm, QgsProcessingException, QgsProcessingLayerPostProcessorInterface
+from qgis.core import (QgsCsException, QgsProcessingAlgorithm, QgsProcessingException,
+                       QgsProcessingLayerPostProcessorInterface)
 from qgis.PyQt.QtCore import QCoreApplication
 from qgis.PyQt.QtGui import QIcon
 
@@ -17,6 +20,11 @@ class GeotaggerAlgorithm(QgsProcessingAlgorithm):
     DISPLAY_NAME = ""
     GROUP = "Geotagging"
     HELP = ""
+
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        if "processAlgorithm" in cls.__dict__:
+            cls.processAlgorithm = _user_errors_as_messages(cls.__dict__["processAlgorithm"])
 
     def name(self):
         return self.NAME
@@ -70,6 +78,30 @@ class GeotaggerAlgorithm(QgsProcessingAlgorithm):
                     f"{name}: skipped {table.skipped_geometry} feature(s) without a single point.")
             tables.append(table)
         return tables
+
+
+def _user_errors_as_messages(process):
+    """processAlgorithm with what a user can cause said in a sentence, never a traceback: a bad
+    value (ValueError), an unreadable or unwritable file (OSError), a point its CRS cannot
+    transform (QgsCsException); a cancel inside core returns no result."""
+    @functools.wraps(process)
+    def guarded(self, parameters, context, feedback):
+        try:
+            return process(self, parameters, context, feedback)
+        except Cancelled:
+            feedback.reportError("Cancelled: no output was written.", fatalError=False)
+            return {}
+        except QgsCsException as exc:
+            raise QgsProcessingException(
+                f"A coordinate could not be transformed ({' '.join(str(exc).split())}): check that each input layer's CRS is the "
+                "one its coordinates are in.") from exc
+        except OSError as exc:
+            where = f" ({exc.filename})" if getattr(exc, "filename", None) else ""
+            raise QgsProcessingException(f"A file could not be read or written{where}: {exc.strerror or exc}") from exc
+        except ValueError as exc:
+            raise QgsProcessingException(str(exc)) from exc
+
+    return guarded
 
 
 STYLES = os.path.join(os.path.dirname(os.path.dirname(__file__)), "resources", "styles")

@@ -30,7 +30,7 @@ from qgis.PyQt.QtCore import QVariant
 from ..core import sfm
 from ..core.geodesy import LocalFrame, ellipsoidal_distance
 from ..core.metadata import EQUIRECTANGULAR, MetadataError, read_image_metadata
-from ..dependencies import MissingDependency, python_executable, require, vendor_dirs
+from ..dependencies import MissingDependency, module_command, no_window, require
 from .base import CameraFields, GeotaggerAlgorithm, style_on_load
 from .layers import PointTable, from_wgs84, make_fields
 
@@ -211,15 +211,12 @@ class CorrectCamerasAlgorithm(CameraFields, GeotaggerAlgorithm):
         if os.path.exists(result_path):
             os.remove(result_path)
         root, package = package_root()
-        env = dict(os.environ)
-        env["PYTHONPATH"] = os.pathsep.join([root, *vendor_dirs(), env.get("PYTHONPATH", "")])
-        try:
-            python = python_executable()
+        try:  # QGIS's own interpreter, isolated from the user's PATH python3, PYTHONPATH and site
+            command = module_command(root, f"{package}.core.sfm_worker", job_path)
         except FileNotFoundError as exc:
             raise QgsProcessingException(str(exc)) from exc
-        proc = subprocess.Popen([python, "-m", f"{package}.core.sfm_worker", job_path],
-                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, stdin=subprocess.DEVNULL,
-                                text=True, env=env, start_new_session=True)
+        proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, stdin=subprocess.DEVNULL,
+                                text=True, start_new_session=True, **no_window())
         lines = queue.Queue()
         errors = []
         threading.Thread(target=lambda: [lines.put(line) for line in proc.stdout], daemon=True).start()

@@ -116,7 +116,9 @@ class GeotagObjectsAlgorithm(GeotaggerAlgorithm):
             step[0] += 1
             if feedback.isCanceled():
                 return None
-            return processing.run(alg, params, context=context, feedback=multi, is_child_algorithm=True)
+            result = processing.run(alg, params, context=context, feedback=multi, is_child_algorithm=True)
+            # a child that was cancelled returns {} (or what it wrote so far): stop with what we have
+            return None if feedback.isCanceled() or not result else result
 
         results = {}
         cameras = parameters[self.CAMERAS]

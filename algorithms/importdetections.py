@@ -135,6 +135,9 @@ class ImportDetectionsAlgorithm(GeotaggerAlgorithm):
         feedback.setProgress(max(feedback.progress(), 20))
 
         depth_folder = self.parameterAsFile(parameters, self.DEPTH_FOLDER, context)
+        if depth_folder and not os.path.isdir(depth_folder):
+            raise QgsProcessingException(f"The depth maps folder '{depth_folder}' does not exist: choose the folder "
+                                         "that holds one depth raster per image, or leave DEPTH_FOLDER empty.")
         depth_maps = DepthMaps(depth_folder) if depth_folder else None
         dets, skipped = import_boxes(
             boxes, geometries, class_map, heights, self.parameterAsDouble(parameters, self.MIN_SCORE, context),

@@ -18,6 +18,8 @@ from qgis.core import (
     QgsWkbTypes,
 )
 
+from ..core.progress import Cancelled
+
 WGS84 = QgsCoordinateReferenceSystem("EPSG:4326")
 #: Features handled between two cancel checks.
 CHECK_EVERY = 1000
@@ -110,7 +112,11 @@ class PointTable:
         self.y = np.asarray(ys, float)
         self.attributes = attrs
         if len(xs) and geometry:
-            self.lon, self.lat = transform_arrays(transform, self.x, self.y)
+            try:
+                self.lon, self.lat = transform_arrays(transform, self.x, self.y, feedback)
+            except Cancelled:
+                self.cancelled = True
+                return
         else:
             self.lon = self.lat = np.full(len(xs), np.nan)
 
@@ -229,11 +235,14 @@ def single_point(geometry):
     return geometry.asPoint()
 
 
-def transform_arrays(transform, x, y):
-    """Transform coordinate arrays with a QgsCoordinateTransform (PROJ, QGIS's datum choices)."""
+def transform_arrays(transform, x, y, feedback=None):
+    """Transform coordinate arrays with a QgsCoordinateTransform (PROJ, QGIS's datum choices);
+    with a feedback, a cancel raises Cancelled between batches."""
     out_x = np.empty(len(x))
     out_y = np.empty(len(y))
     for i, (a, b) in enumerate(zip(x.tolist(), y.tolist())):
+        if feedback is not None and i % CHECK_EVERY == 0 and feedback.isCanceled():
+            raise Cancelled()
         p = transform.transform(QgsPointXY(a, b))
         out_x[i] = p.x()
         out_y[i] = p.y()

@@ -7,18 +7,8 @@ import sys
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-PLUGIN_PATH = REPO / ".build" / "plugins"
-PACKAGE = "street_asset_geotagger"
-
-
-def import_package():
-    """Make `street_asset_geotagger` importable (a link named like the package → the repo)."""
-    PLUGIN_PATH.mkdir(parents=True, exist_ok=True)
-    link = PLUGIN_PATH / PACKAGE
-    if not link.exists():
-        link.symlink_to(REPO, target_is_directory=True)
-    if str(PLUGIN_PATH) not in sys.path:
-        sys.path.insert(0, str(PLUGIN_PATH))
+sys.path.insert(0, str(REPO / "tools"))
+from bootstrap import import_package  # noqa: E402,F401 (the benchmarks' way in)
 
 
 def maxrss_mb():

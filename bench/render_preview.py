@@ -13,7 +13,6 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from benchlib import import_package, machine_line, maxrss_mb  # noqa: E402
 
-sys.path.append(str(Path(__file__).resolve().parents[1] / ".deps" / "python3.11"))
 
 
 def main():

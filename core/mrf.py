@@ -137,6 +137,7 @@ def admissible_intersections(rays: Rays, options: MRFOptions, progress: Callable
         ra = rb = np.empty(0, np.int64)
         t_a = t_b = np.empty(0, float)
     sort = np.lexsort((rb, ra))
+    report(progress, 1.0)  # a cancel check after each long step
     ra, rb, t_a, t_b = ra[sort], rb[sort], t_a[sort], t_b[sort]
     x, y = rays.point_at(ra, t_a)
     return Nodes(ray_a=ra, ray_b=rb, dist_a=t_a, dist_b=t_b, x=x, y=y)
@@ -185,6 +186,7 @@ def icm(rays: Rays, nodes: Nodes, options: MRFOptions, labels=None, progress: Ca
     if len(nodes) == 0 or options.icm_iterations == 0:
         return labels, history
     ptr, incident = _incidence(n_rays, nodes)
+    report(progress, 0.0)  # the set-up below takes seconds at a million nodes: cancel checks between
     degree = np.diff(ptr)
     rays_with_nodes = np.flatnonzero(degree)
     alpha, beta, unexplained = options.depth_weight, options.multiview_weight, options.unexplained_cost
@@ -198,6 +200,7 @@ def icm(rays: Rays, nodes: Nodes, options: MRFOptions, labels=None, progress: Ca
     va_l = np.where(np.isnan(dev_a), 0.0, dev_a).tolist()
     vb_l = np.where(np.isnan(dev_b), 0.0, dev_b).tolist()
     lab = labels.tolist()
+    report(progress, 0.0)
     active = [[] for _ in range(n_rays)]
     dev = [0.0] * n_rays
     for k in np.flatnonzero(labels).tolist():
@@ -207,6 +210,7 @@ def icm(rays: Rays, nodes: Nodes, options: MRFOptions, labels=None, progress: Ca
         dev[rb_l[k]] += vb_l[k]
     ray_cost = ray_costs(rays, nodes, labels, options).tolist()
     ptr_l, inc_l, deg_l = ptr.tolist(), incident.tolist(), degree.tolist()
+    report(progress, 0.0)
 
     def cost(dists, deviation):
         n = len(dists)

@@ -12,6 +12,7 @@ from .clustering import Objects, Sites, cluster_sites, node_objects, ray_sites
 from .geodesy import LocalFrame
 from .map_prior import DEFAULT_CUTOFF, MapPrior, Refinement, refine_objects
 from .mrf import MRFOptions, Nodes, admissible_intersections, icm
+from .progress import report
 from .rays import Rays, camera_index, rays_from_detections
 from .uncertainty import Uncertainty, UncertaintyOptions, object_uncertainty
 
@@ -82,6 +83,7 @@ def triangulate(lon, lat, bearing_deg, depth_m, camera_key, options: MRFOptions 
     frame = LocalFrame.around(lon, lat)
     camera = camera_index(camera_key)
     rays = rays_from_detections(frame, lon, lat, bearing_deg, depth_m, camera)
+    report(progress, 0.0)  # a cancel check after the set-up
     nodes = admissible_intersections(rays, options, _stage(progress, 0.0, _STAGES[0]))
     labels, history = icm(rays, nodes, options, progress=_stage(progress, _STAGES[0], _STAGES[1]))
     sites = ray_sites(nodes, labels, rays.camera)

@@ -13,16 +13,11 @@ import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO.parent))
-try:
-    from street_asset_geotagger.headless import QgisProcess, gpkg_layer
-except ImportError:  # the repository folder is not named like the package
-    import importlib.util
+sys.path.insert(0, str(REPO / "tools"))
+import bootstrap  # noqa: E402
 
-    spec = importlib.util.spec_from_file_location("headless", REPO / "headless.py")
-    headless = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(headless)
-    QgisProcess, gpkg_layer = headless.QgisProcess, headless.gpkg_layer
+bootstrap.import_package()
+from street_asset_geotagger.headless import QgisProcess, gpkg_layer  # noqa: E402
 
 SAMPLE = REPO / "resources" / "sample" / "dublin_tl"
 OSM = REPO / "resources" / "sample" / "osm" / "dublin_tl_osm.gpkg"

@@ -22,22 +22,14 @@ import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO / ".build" / "plugins"))  # the package, as test/conftest.py links it
+sys.path.insert(0, str(REPO / "tools"))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+import bootstrap  # noqa: E402
 import dublin_street  # noqa: E402
 
 OSM = REPO / "resources" / "sample" / "osm" / "dublin_tl_osm.gpkg"
 CORRECTIONS = (("none", "No correction"), ("tau", "τ only"), ("rtau", "R and τ"))
-
-
-def link_package():
-    """The repository as the importable package street_asset_geotagger (whatever its folder
-    is called), as the tests do."""
-    link = REPO / ".build" / "plugins" / "street_asset_geotagger"
-    if not link.exists():
-        link.parent.mkdir(parents=True, exist_ok=True)
-        link.symlink_to(REPO, target_is_directory=True)
 
 
 def write_yolo(street, survey, folder, seed, box_sd_px=1.0, min_height_px=4.0):
@@ -100,7 +92,7 @@ def main():
     parser.add_argument("--max-features", type=int, default=3000, help="SIFT features per view")
     args = parser.parse_args()
 
-    link_package()
+    bootstrap.import_package()
     from street_asset_geotagger.core.survey import render_survey
     from street_asset_geotagger.headless import QgisProcess, gpkg_layer
 

@@ -7,9 +7,6 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
-PACKAGE = "street_asset_geotagger"
-#: A folder holding a link named like the plugin package, pointing at the repository.
-PLUGIN_PATH = REPO / ".build" / "plugins"
 TEST_DATA = REPO / "test" / "data"
 SAMPLE = REPO / "resources" / "sample"
 
@@ -18,11 +15,13 @@ os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
 TEST_DEPS = REPO / ".deps" / f"test-python{sys.version_info[0]}.{sys.version_info[1]}"
 if TEST_DEPS.is_dir():
     os.environ.setdefault("GEOTAGGER_DEPS", str(TEST_DEPS))
-PLUGIN_PATH.mkdir(parents=True, exist_ok=True)
-_link = PLUGIN_PATH / PACKAGE
-if not _link.exists():
-    _link.symlink_to(REPO, target_is_directory=True)
-sys.path.insert(0, str(PLUGIN_PATH))
+sys.path.insert(0, str(REPO / "tools"))
+import bootstrap  # noqa: E402
+
+bootstrap.import_package()
+#: The folder that holds the package (a link to the repository), for subprocesses' PYTHONPATH.
+PLUGIN_PATH = bootstrap.plugins_folder()
+#: QGIS's own Processing plugin, which test modules import when they are collected.
 sys.path.append("/usr/share/qgis/python/plugins")
 
 

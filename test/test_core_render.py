@@ -1,7 +1,5 @@
 """Synthetic panoramas of core.render: the pixel conventions, the geometry of the ray
 casting, world-anchored deterministic texture, and enough texture for SIFT to match."""
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -46,8 +44,9 @@ def _bilinear(img, col, row):
 
 @pytest.fixture(scope="module")
 def cv2():
-    sys.path.append(str(Path(__file__).resolve().parents[1] / ".deps" / "python3.11"))
-    return pytest.importorskip("cv2")
+    from street_asset_geotagger.dependencies import require
+
+    return require("cv2")  # a pinned requirement: missing is a failure, not a skip
 
 
 # --------------------------------------------------------------------------- conventions

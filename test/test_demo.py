@@ -1,7 +1,10 @@
-"""`make demo`'s script on a shorter stretch of Moss Street: Table 1, the GeoPackage, the
-QGIS project (every layer styled, paths relative) and the HTML report."""
+"""The README's main command as a newcomer runs it: `make demo` in a fresh `git clone` of this
+working tree (on a shorter stretch of Moss Street), then Table 1, the GeoPackage, the QGIS project
+(every layer styled, paths relative) and the HTML report it leaves."""
 import json
+import os
 import re
+import shutil
 import subprocess
 import sys
 
@@ -16,13 +19,40 @@ import make_project  # noqa: E402
 ARTEFACTS = REPO / ".build" / "artefacts"
 
 
+def fresh_clone(dest):
+    """`git clone` of this checkout, with its uncommitted changes and untracked files laid on
+    top (what CI's clean clone holds once committed), and none of its ignored files: no .build
+    link, no .deps, no demo/out."""
+    if not (REPO / ".git").exists():
+        pytest.skip("the checkout is not a git repository: nothing to clone")
+    git = ["git", "-c", "advice.detachedHead=false"]
+    subprocess.run([*git, "clone", "--quiet", str(REPO), str(dest)], check=True)
+    diff = subprocess.run([*git, "-C", str(REPO), "diff", "HEAD", "--binary"], check=True, capture_output=True).stdout
+    if diff:
+        subprocess.run([*git, "-C", str(dest), "apply", "--whitespace=nowarn", "-"], input=diff, check=True)
+    untracked = subprocess.run([*git, "-C", str(REPO), "ls-files", "--others", "--exclude-standard", "-z"],
+                               check=True, capture_output=True, text=True).stdout.split("\0")
+    for name in filter(None, untracked):
+        (dest / name).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(REPO / name, dest / name)
+    return dest
+
+
 @pytest.fixture(scope="module")
 def demo(tmp_path_factory):
-    out = tmp_path_factory.mktemp("demo")
-    proc = subprocess.run([sys.executable, str(REPO / "demo" / "run_demo.py"), "--out", str(out), "--seed", "0",
-                           "--panoramas", "10", "--width", "1024", "--max-features", "2000"],
-                          capture_output=True, text=True, timeout=600)
+    clone = fresh_clone(tmp_path_factory.mktemp("newcomer") / "street-asset-geotagger")
+    assert not (clone / ".build").exists() and not (clone / ".deps").exists()
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "MAKEFLAGS", "MAKELEVEL", "MFLAGS")}
+    # the pinned packages this checkout installed, so that the clone does not download them again
+    env["GEOTAGGER_DEPS"] = str(REPO / ".deps" / f"python{sys.version_info[0]}.{sys.version_info[1]}")
+    proc = subprocess.run(["make", "demo", "DEMO_ARGS=--seed 0 --panoramas 10 --width 1024 --max-features 2000"],
+                          cwd=clone, env=env, capture_output=True, text=True, timeout=900, stdin=subprocess.DEVNULL)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    assert "Traceback" not in proc.stdout + proc.stderr
+    assert "The pinned packages are in GEOTAGGER_DEPS" in proc.stdout  # nothing downloaded
+    out = clone / "demo" / "out"
+    for name in ("moss_street.gpkg", "moss_street.qgz", "report.html", "table1.md"):
+        assert (out / name).is_file(), name
     return out, proc.stdout
 
 

@@ -8,7 +8,7 @@ import subprocess
 
 import pytest
 
-from conftest import REPO
+from conftest import PLUGIN_PATH, REPO
 
 ARTEFACTS = REPO / ".build" / "artefacts"
 
@@ -16,8 +16,8 @@ ARTEFACTS = REPO / ".build" / "artefacts"
 @pytest.mark.skipif(not shutil.which("xvfb-run") or not shutil.which("qgis"), reason="needs xvfb-run and qgis")
 def test_provider_in_the_desktop_processing_toolbox(tmp_path):
     plugins = tmp_path / "profiles" / "default" / "python" / "plugins"
-    plugins.mkdir(parents=True)
-    (plugins / "street_asset_geotagger").symlink_to(REPO, target_is_directory=True)
+    plugins.parent.mkdir(parents=True)
+    plugins.symlink_to(PLUGIN_PATH, target_is_directory=True)  # holds street_asset_geotagger → REPO
     ini = tmp_path / "profiles" / "default" / "QGIS" / "QGIS3.ini"
     ini.parent.mkdir(parents=True)
     ini.write_text("[PythonPlugins]\nstreet_asset_geotagger=true\n")

@@ -106,8 +106,10 @@ def test_dependency_installer_command_and_missing_report():
 
     cmd = dependencies.install_command("/some/where")
     assert Path(cmd[0]).name.startswith("python") and cmd[1:4] == ["-m", "pip", "install"]
-    assert "--no-deps" in cmd and cmd[cmd.index("--target") + 1] == "/some/where"
-    assert cmd[-2:] == ["pycolmap==4.2.1", "opencv-python-headless==4.10.0.84"]
+    assert "--no-deps" in cmd and "--require-hashes" in cmd
+    assert cmd[cmd.index("--target") + 1] == "/some/where"
+    assert Path(cmd[cmd.index("-r") + 1]).resolve() == REPO / "requirements.txt"
+    assert dependencies.pinned_requirements() == ["pycolmap==4.2.1", "opencv-python-headless==4.10.0.84"]
     assert dependencies.missing() == []  # make deps installed both
     proc = _python(
         "import sys; sys.modules['cv2'] = None\n"
@@ -116,13 +118,98 @@ def test_dependency_installer_command_and_missing_report():
     assert proc.returncode == 0 and "['cv2']" in proc.stdout, proc.stderr
 
 
-def test_dependency_installer_installs_the_pinned_packages(tmp_path):
-    """What Plugins ▸ Street Asset Geotagger ▸ Install Python dependencies… runs, for real (pip
-    takes the wheels from its cache after `make deps`)."""
+def test_every_pin_carries_its_hashes():
+    """`--require-hashes` needs a hash on every pin: each pinned file names at least one."""
+    for name in ("requirements.txt", "requirements-test.txt"):
+        text = (REPO / name).read_text().replace("\\\n", " ")
+        pins = [line for line in text.splitlines() if "==" in line.split("#")[0]]
+        assert pins, name
+        for line in pins:
+            assert "--hash=sha256:" in line, (name, line)
+
+
+def test_interpreter_is_qgis_own_python_even_with_another_python3_first_on_path(tmp_path):
     from street_asset_geotagger import dependencies
 
-    proc = dependencies.install(str(tmp_path / "deps"))
+    fake = tmp_path / "python3"
+    fake.write_text("#!/bin/sh\nexit 3\n")
+    fake.chmod(0o755)
+    proc = subprocess.run(
+        [sys.executable, "-c", "import sys; sys.executable = sys.argv[1]; sys._base_executable = sys.argv[1]\n"
+         "from street_asset_geotagger import dependencies as d\nprint(d.python_executable())", str(fake)],
+        capture_output=True, text=True, env={"PYTHONPATH": str(PLUGIN_PATH), "PATH": f"{tmp_path}:/usr/bin:/bin"})
+    assert proc.returncode == 0, proc.stderr
+    found = proc.stdout.strip()
+    assert found != str(fake)
+    check = subprocess.run([found, "-c", "import os; print(os.__file__)"], capture_output=True, text=True)
+    import os
+    assert check.stdout.strip() == os.__file__  # the same installation, not merely a python3
+    isolated = subprocess.run(dependencies.module_command(str(PLUGIN_PATH), "street_asset_geotagger.core.sfm_worker"),
+                              capture_output=True, text=True, env={"PYTHONPATH": "/nonexistent", "PATH": "/usr/bin"})
+    assert isolated.returncode == 2 and "usage: sfm_worker" in isolated.stdout  # ran, as a module, isolated
+
+
+def test_installer_task_puts_the_pins_into_the_profile_and_they_survive_a_plugin_reinstall(qgis_app, tmp_path):
+    """Plugins ▸ Street Asset Geotagger ▸ Install Python dependencies…, for real (QGIS's task
+    manager, pip hash-checked; pip takes the wheels from its cache after `make deps`), into a
+    fresh profile; then the plugin folder is replaced as QGIS's plugin manager does on an
+    upgrade, and the packages still import in a new QGIS process."""
+    import os
+    import shutil
+    import time
+    import zipfile
+
+    from qgis.core import QgsApplication
+
+    from street_asset_geotagger import dependencies
+    from street_asset_geotagger.plugin import InstallTask
+
+    profile = tmp_path / "profile"
+    target = dependencies.use_profile(str(profile))
+    try:
+        assert target == str(profile / "python" / "dependencies" / f"python{sys.version_info[0]}.{sys.version_info[1]}")
+        assert dependencies.install_target() == target
+        done = []
+        task = InstallTask(target, on_finished=done.append)
+        QgsApplication.taskManager().addTask(task)
+        deadline = time.monotonic() + 300
+        while not done and time.monotonic() < deadline:
+            QgsApplication.processEvents()
+            time.sleep(0.05)
+        assert done and task.result.returncode == 0 and not task.result.cancelled, task.result.output[-2000:]
+        assert (Path(target) / "pycolmap" / "__init__.py").exists() and (Path(target) / "cv2").is_dir()
+        assert not (Path(target) / "numpy").exists()  # QGIS's numpy is left alone
+    finally:
+        dependencies._profile_dir = None
+
+    def install_plugin():
+        plugins = tmp_path / "plugins"
+        shutil.rmtree(plugins, ignore_errors=True)
+        subprocess.run([sys.executable, str(REPO / "tools" / "package.py"), str(tmp_path / "p.zip")], check=True,
+                       capture_output=True)
+        with zipfile.ZipFile(tmp_path / "p.zip") as zf:
+            zf.extractall(plugins)
+        return plugins
+
+    install_plugin()
+    plugins = install_plugin()  # the upgrade: the plugin's folder deleted and unpacked again
+    code = ("import sys\nfrom qgis.core import QgsApplication\n"
+            "app = QgsApplication([], False, sys.argv[1]); app.initQgis()\n"
+            "import street_asset_geotagger as sag\nsag.classFactory(None)\n"
+            "import pycolmap, cv2\nprint(pycolmap.__file__)\nprint(cv2.__file__)")
+    env = {k: v for k, v in os.environ.items() if k not in ("GEOTAGGER_DEPS", "PYTHONPATH")}
+    env["PYTHONPATH"] = str(plugins)
+    proc = subprocess.run([sys.executable, "-c", code, str(profile)], capture_output=True, text=True, env=env)
     assert proc.returncode == 0, proc.stderr[-2000:]
-    assert (tmp_path / "deps" / "pycolmap" / "__init__.py").exists()
-    assert (tmp_path / "deps" / "cv2" / "__init__.py").exists()
-    assert not (tmp_path / "deps" / "numpy").exists()  # QGIS's numpy is left alone
+    assert all(line.startswith(target) for line in proc.stdout.split()), proc.stdout
+
+
+def test_installer_refuses_a_substituted_wheel(tmp_path):
+    """A pin whose hash does not match the file pip gets is refused and nothing is installed."""
+    from street_asset_geotagger import dependencies
+
+    bad = tmp_path / "requirements.txt"
+    bad.write_text("pycolmap==4.2.1 --hash=sha256:" + "0" * 64 + "\n")
+    result = dependencies.install(str(tmp_path / "deps"), str(bad))
+    assert result.returncode != 0 and "DO NOT MATCH THE HASHES" in result.output.upper(), result.output[-1000:]
+    assert not (tmp_path / "deps" / "pycolmap").exists()

@@ -69,10 +69,19 @@ def test_make_install_plugin_links_and_enables_it(tmp_path):
     assert again.returncode == 0, again.stdout + again.stderr  # idempotent
 
 
-def test_correctcameras_runs_its_worker_from_qgis_process(qgis_process, tmp_path):
-    """The SfM worker is started from qgis_process (whose sys.executable is not Python)."""
+def test_correctcameras_runs_its_worker_on_qgis_own_python(tmp_path):
+    """The SfM worker is started from qgis_process, whose embedded Python takes sys.executable
+    from the first `python3` on PATH: with a broken one there, the worker still runs, on the
+    interpreter of QGIS's own installation."""
     from sfm_scenes import render_survey
 
+    fake = tmp_path / "fake-bin"
+    fake.mkdir()
+    for name in ("python3", "python", "python3.11"):
+        (fake / name).write_text("#!/bin/sh\necho 'not QGIS Python' >&2\nexit 3\n")
+        (fake / name).chmod(0o755)
+    qgis_process = QgisProcess(tmp_path / "qp")
+    qgis_process.env["PATH"] = f"{fake}:{qgis_process.env['PATH']}"
     survey = render_survey(tmp_path / "survey", n=5, width=768)
     cams = tmp_path / "cams.gpkg"
     imp = qgis_process.run("geotagger:importpanoramas", FOLDER=survey.folder, CAMERAS=cams)["results"]
@@ -103,6 +112,7 @@ def test_plugin_zip_installs_into_a_fresh_profile(tmp_path):
         plugins = tmp_path / "profiles" / "default" / "python" / "plugins"
         zf.extractall(plugins)
     assert "street_asset_geotagger/metadata.txt" in names
+    assert "street_asset_geotagger/LICENSE" in names
     assert "street_asset_geotagger/resources/icons/geotagger.svg" in names
     assert not [n for n in names if "/test/" in n or "__pycache__" in n or n.endswith(".pyc")
                 or "/bench/" in n or "/.deps/" in n]

@@ -3,7 +3,7 @@
 triangulate → mapprior → refineassets, the paper's whole chain for the model builder.
 
 Run with QGIS's Python: QT_QPA_PLATFORM=offscreen /usr/bin/python3 tools/make_model.py
-(the plugin must be importable: the repository's .build/plugins link, made by the tests).
+(tools/bootstrap.py makes the plugin importable).
 """
 import os
 import sys
@@ -87,7 +87,9 @@ def build():
 
 
 def main():
-    sys.path.insert(0, str(REPO / ".build" / "plugins"))
+    import bootstrap
+
+    bootstrap.import_package()
     from street_asset_geotagger.headless import start_qgis
 
     app, plugin = start_qgis()  # noqa: F841 (kept alive while the model is built)

@@ -13,8 +13,8 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 PACKAGE = "street_asset_geotagger"
 #: What goes into the ZIP, relative to the repository.
-INCLUDE = ("metadata.txt", "__init__.py", "plugin.py", "provider.py", "dependencies.py", "headless.py",
-           "requirements.txt", "README.md", "algorithms", "core", "resources")
+INCLUDE = ("LICENSE", "metadata.txt", "__init__.py", "plugin.py", "provider.py", "dependencies.py", "headless.py",
+           "requirements.txt", "requirements-py*.txt", "README.md", "algorithms", "core", "resources")
 EXCLUDED_PARTS = {"__pycache__", ".pytest_cache"}
 EXCLUDED_SUFFIXES = {".pyc", ".pyo"}
 
@@ -26,9 +26,10 @@ def version():
 
 
 def files():
-    for name in INCLUDE:
-        path = REPO / name
-        candidates = [path] if path.is_file() else sorted(p for p in path.rglob("*") if p.is_file())
+    for pattern in INCLUDE:  # a name or a glob pattern
+        candidates = []
+        for path in sorted(REPO.glob(pattern)):
+            candidates += [path] if path.is_file() else sorted(p for p in path.rglob("*") if p.is_file())
         for p in candidates:
             rel = p.relative_to(REPO)
             if EXCLUDED_PARTS & set(rel.parts) or p.suffix in EXCLUDED_SUFFIXES:
