@@ -10,6 +10,7 @@ from .algorithms.detectobjects import DetectObjectsAlgorithm
 from .algorithms.evaluate import EvaluateAlgorithm
 from .algorithms.geotagobjects import GeotagObjectsAlgorithm
 from .algorithms.importdetections import ImportDetectionsAlgorithm
+from .algorithms.importmapillary import ImportMapillaryAlgorithm
 from .algorithms.importpanoramas import ImportPanoramasAlgorithm
 from .algorithms.mapprior import MapPriorAlgorithm
 from .algorithms.refineassets import RefineAssetsAlgorithm
@@ -24,7 +25,7 @@ ICON = os.path.join(os.path.dirname(__file__), "resources", "icons", "geotagger.
 class GeotaggerProvider(QgsProcessingProvider):
     ALGORITHMS = (ImportPanoramasAlgorithm, SplitPanoramasAlgorithm, ImportDetectionsAlgorithm, DetectObjectsAlgorithm,
                   CorrectCamerasAlgorithm, TriangulateAlgorithm, MapPriorAlgorithm, RefineAssetsAlgorithm, GeotagObjectsAlgorithm, EvaluateAlgorithm,
-                  SimulateDetectionsAlgorithm, ReportAlgorithm)
+                  SimulateDetectionsAlgorithm, ReportAlgorithm, ImportMapillaryAlgorithm)
 
     def id(self):
         return "geotagger"

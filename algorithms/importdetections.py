@@ -149,17 +149,8 @@ class ImportDetectionsAlgorithm(GeotaggerAlgorithm):
                 f"{', '.join(no_depth)}: no depth given, no depth map, no CLASS_HEIGHTS entry, or a box cut "
                 "by the top or bottom edge); triangulate uses no depth term for them.")
 
-        fields = make_fields(DETECTION_FIELDS)
-        sink, dest = self.parameterAsSink(parameters, self.OUTPUT, context, fields, QgsWkbTypes.Point,
-                                          source.sourceCrs())
-        if sink is None:
-            raise QgsProcessingException(self.invalidSinkError(parameters, self.OUTPUT))
-        lon = np.array([positions[d.image][0] for d in dets], float)
-        lat = np.array([positions[d.image][1] for d in dets], float)
-        rows = ([d.pano_id, d.view, d.image, d.column, d.bearing, d.asset_class, d.label, d.score, d.depth,
-                 d.depth_source, *d.box, d.edge_cut, d.merged] for d in dets)
-        if not write_points(sink, fields, lon, lat, rows, from_wgs84(source.sourceCrs(), context), feedback,
-                            (30.0, 100.0)):
+        dest = write_detections(self, parameters, self.OUTPUT, context, feedback, dets, positions, source.sourceCrs())
+        if dest is None:
             return {}
         merged = sum(d.merged - 1 for d in dets)
         feedback.pushInfo(f"{len(dets)} detection(s) written; {merged} box(es) merged into another of the "
@@ -261,6 +252,24 @@ class ImportDetectionsAlgorithm(GeotaggerAlgorithm):
         if not geometries:
             raise QgsProcessingException("The images layer has no usable image.")
         return geometries, positions, paths
+
+
+def write_detections(algorithm, parameters, name, context, feedback, dets, positions, crs, progress_span=(30.0, 100.0)):
+    """Write detections (core.detections.Detection) to the sink parameter `name` of `algorithm`
+    as points at their cameras ({image key: (lon, lat)} in WGS84), in `crs`: the detections
+    layer of importdetections, detectobjects and importmapillary. Its destination, or None
+    when cancelled."""
+    fields = make_fields(DETECTION_FIELDS)
+    sink, dest = algorithm.parameterAsSink(parameters, name, context, fields, QgsWkbTypes.Point, crs)
+    if sink is None:
+        raise QgsProcessingException(algorithm.invalidSinkError(parameters, name))
+    lon = np.array([positions[d.image][0] for d in dets], float)
+    lat = np.array([positions[d.image][1] for d in dets], float)
+    rows = ([d.pano_id, d.view, d.image, d.column, d.bearing, d.asset_class, d.label, d.score, d.depth,
+             d.depth_source, *d.box, d.edge_cut, d.merged] for d in dets)
+    if not write_points(sink, fields, lon, lat, rows, from_wgs84(crs, context), feedback, progress_span):
+        return None
+    return dest
 
 
 class DepthMaps:

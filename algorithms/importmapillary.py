@@ -1,0 +1,336 @@
+"""geotagger:importmapillary: Mapillary's images (API v4) as the cameras layer importpanoramas
+writes, their detections as the detections layer importdetections writes, and Mapillary's map
+features as points. The API work is core.mapillary's; requests go through QGIS's network
+access manager (its proxy settings apply)."""
+import os
+
+import numpy as np
+from qgis.core import (
+    QgsApplication,
+    QgsAuthMethodConfig,
+    QgsBlockingNetworkRequest,
+    QgsProcessing,
+    QgsProcessingException,
+    QgsProcessingOutputNumber,
+    QgsProcessingParameterAuthConfig,
+    QgsProcessingParameterDefinition,
+    QgsProcessingParameterEnum,
+    QgsProcessingParameterExtent,
+    QgsProcessingParameterFeatureSink,
+    QgsProcessingParameterFile,
+    QgsProcessingParameterMatrix,
+    QgsProcessingParameterString,
+    QgsWkbTypes,
+)
+from qgis.PyQt.QtCore import QUrl, QVariant
+from qgis.PyQt.QtNetwork import QNetworkRequest
+
+from ..core import mapillary as mly
+from ..core.detections import DEFAULT_CLASS_HEIGHTS, import_boxes, parse_class_heights
+from ..core.metadata import MetadataError, read_image_metadata
+from ..core.progress import Cancelled
+from .base import GeotaggerAlgorithm, style_on_load
+from .importdetections import ImportDetectionsAlgorithm, write_detections
+from .importpanoramas import CAMERA_FIELDS
+from .layers import WGS84, from_wgs84, make_fields, write_points
+
+#: The cameras layer of importpanoramas, then what Mapillary adds.
+MAPILLARY_CAMERA_FIELDS = CAMERA_FIELDS + (
+    ("heading_raw", QVariant.Double), ("heading_computed", QVariant.Double), ("position_source", QVariant.String),
+    ("lon_raw", QVariant.Double), ("lat_raw", QVariant.Double), ("lon_computed", QVariant.Double),
+    ("lat_computed", QVariant.Double), ("shift_m", QVariant.Double), ("computed_altitude", QVariant.Double),
+    ("sequence", QVariant.String), ("camera_type", QVariant.String), ("k1", QVariant.Double), ("k2", QVariant.Double),
+    ("original_width", QVariant.Int), ("original_height", QVariant.Int), ("quality_score", QVariant.Double))
+MAP_FEATURE_FIELDS = (("feature_id", QVariant.String), ("object_value", QVariant.String),
+                      ("object_type", QVariant.String), ("class", QVariant.String),
+                      ("first_seen_at", QVariant.String), ("last_seen_at", QVariant.String),
+                      ("n_images", QVariant.Int), ("images", QVariant.String))
+TOKEN_VARIABLE = "MAPILLARY_ACCESS_TOKEN"
+
+HELP = """Imports street-level imagery from Mapillary (API v4): the images with their original GPS position and compass angle and Mapillary's own SfM-computed ones, the detections Mapillary made in them, and Mapillary's map features.
+
+Which images: EXTENT (a bounding box, any CRS; queried in tiles of 0.01°, a tile that hits the API's 2000-image cap is split in four) or SEQUENCE (one or more sequence ids, comma separated), not both; START_DATE / END_DATE (YYYY-MM-DD or an ISO 8601 date and time, UTC; an end date includes its day) keep the images captured between them.
+
+Access token: ACCESS_TOKEN, else the QGIS authentication configuration AUTH_CONFIG (Basic: the token as password; or an Esri token / API header configuration holding it), else the environment variable MAPILLARY_ACCESS_TOKEN. A client token (MLY|…) from https://www.mapillary.com/dashboard/developers. It is sent only in the Authorization header of requests to API_URL (never in a URL, never to the image CDN) and never written to the log or an output; QGIS itself lists a token typed into ACCESS_TOKEN among the run's input parameters (history, qgis_process --json), so prefer AUTH_CONFIG or the environment variable. API_URL (advanced): the Graph API root, https://graph.mapillary.com by default.
+
+IMAGE_SIZE: the thumbnails downloaded (256, 1024, 2048 pixels wide, or the original), into FOLDER/<size>/<image id>.jpg. A rerun downloads nothing that is already there and complete; a download is written to a temporary name and renamed when complete, so that an interrupted run leaves no truncated image.
+
+Requests that get HTTP 429 or an error marked is_transient are retried with back-off (1, 2, 4, 8, 16 s, or the server's Retry-After), each wait in the log; an invalid token (error 190) stops at once with a clear message, as does an extent or sequence without images. Cancel takes effect between requests and aborts a running download.
+
+Output CAMERAS: the layer Import panoramas writes (EPSG:4326), so that every later step works unchanged — pano_id (the image id), image (the downloaded file), heading, altitude, captured_at (UTC), projection (perspective, fisheye or equirectangular), width, height (of the downloaded file), focal_px (camera_parameters' focal, normalised by the larger side as in OpenSfM, times the larger side; NULL for spherical images) — and Mapillary's: heading_raw (compass_angle), heading_computed (computed_compass_angle), position_source, lon_raw, lat_raw (geometry), lon_computed, lat_computed (computed_geometry), shift_m (metres between the two), computed_altitude, sequence, camera_type, k1, k2 (radial distortion), original_width, original_height, quality_score. POSITIONS: Mapillary's computed position and compass angle (default; an image not yet computed keeps its original ones, position_source says which), or the original GPS position and compass angle — the raw metadata, to correct with Correct camera positions and headings and to compare with Mapillary's own SfM.
+
+Output DETECTIONS (optional): each image's detections (value, geometry, created_at) whose value CLASS_MAP maps to a class — 'value=class' pairs separated by ';', * matching anything, tried before the defaults object--traffic-light--* = traffic_light, object--support--pole and object--support--utility-pole = pole, object--traffic-sign--*, regulatory--*, warning--*, information--*, complementary--* = traffic_sign; other values are skipped and counted. A detection's polygon (a vector tile in normalised image coordinates, y down) gives its box on the downloaded image; the box is undistorted through the camera model (OpenSfM's perspective or fisheye model with focal and k1, k2; or equirectangular), and the same layer as Import detections is written: pano_id, image, column (the column of the box centre in a virtual equirectangular panorama as wide as the image: Geotag objects from detections with CAMERAS gives back the bearing, turned by a corrected heading), bearing, class, label (Mapillary's value), depth from the box height and CLASS_HEIGHTS (as Import detections), x_min, y_min, x_max, y_max (pixels of the downloaded image), edge_cut.
+
+Output MAP_FEATURES (optional): Mapillary's map features in the extent (with SEQUENCE: in the bounding box of the images) as points: feature_id, object_value, object_type, class (by CLASS_MAP, NULL when unmapped), first_seen_at, last_seen_at, n_images and images (the ids of the images that saw it) — Mapillary gives no accuracy figure for them; score them against ground truth with Evaluate.
+"""
+
+
+def qgis_transport(feedback):
+    """core.mapillary's transport through QgsBlockingNetworkRequest (QGIS's proxy and SSL
+    settings), aborted when the feedback is cancelled."""
+    def get(url, headers, timeout_s):
+        request = QNetworkRequest(QUrl(url))
+        for key, value in headers.items():
+            request.setRawHeader(key.encode("latin-1"), value.encode("utf-8"))
+        blocking = QgsBlockingNetworkRequest()
+        error = blocking.get(request, True, feedback)
+        reply = blocking.reply()
+        status = reply.attribute(QNetworkRequest.HttpStatusCodeAttribute)
+        answer_headers = {bytes(k).decode("latin-1"): bytes(reply.rawHeader(k)).decode("latin-1")
+                          for k in reply.rawHeaderList()}
+        return mly.Response(int(status) if isinstance(status, int) else None, bytes(reply.content()),
+                            answer_headers, blocking.errorMessage() if error else "")
+
+    return get
+
+
+def token_from_auth_config(authcfg):
+    """The token an authentication configuration holds (Basic: its password; Esri token; an
+    API header configuration's Authorization value, 'OAuth ' removed)."""
+    config = QgsAuthMethodConfig()
+    if not QgsApplication.authManager().loadAuthenticationConfig(authcfg, config, True):
+        raise QgsProcessingException(f"AUTH_CONFIG '{authcfg}' cannot be loaded (unknown id, or the master "
+                                     "password is not set).")
+    for key in ("token", "password"):
+        if config.config(key):
+            return config.config(key)
+    for key, value in config.configMap().items():
+        if key.lower() in ("authorization", "access_token") and value:
+            return value.split(" ", 1)[1] if value.lower().startswith("oauth ") else value
+    raise QgsProcessingException(f"AUTH_CONFIG '{authcfg}' ({config.method()}) holds no token.")
+
+
+class ImportMapillaryAlgorithm(GeotaggerAlgorithm):
+    NAME = "importmapillary"
+    DISPLAY_NAME = "Import from Mapillary (API v4)"
+    GROUP = "Cameras"
+    HELP = HELP
+
+    EXTENT = "EXTENT"
+    SEQUENCE = "SEQUENCE"
+    START_DATE = "START_DATE"
+    END_DATE = "END_DATE"
+    ACCESS_TOKEN = "ACCESS_TOKEN"
+    AUTH_CONFIG = "AUTH_CONFIG"
+    API_URL = "API_URL"
+    IMAGE_SIZE = "IMAGE_SIZE"
+    POSITIONS = "POSITIONS"
+    FOLDER = "FOLDER"
+    CLASS_MAP = "CLASS_MAP"
+    CLASS_HEIGHTS = "CLASS_HEIGHTS"
+    CAMERAS = "CAMERAS"
+    DETECTIONS = "DETECTIONS"
+    MAP_FEATURES = "MAP_FEATURES"
+    POSITION_CHOICES = ("Mapillary's computed position and compass angle (SfM)",
+                        "The original GPS position and compass angle")
+
+    def initAlgorithm(self, config=None):  # noqa: N802
+        self.addParameter(QgsProcessingParameterExtent(self.EXTENT, self.tr("Extent (or give sequences)"),
+                                                       optional=True))
+        self.addParameter(QgsProcessingParameterString(
+            self.SEQUENCE, self.tr("Sequence id(s), comma separated (or give an extent)"), optional=True))
+        for name, text in ((self.START_DATE, "Captured from (YYYY-MM-DD, UTC)"),
+                           (self.END_DATE, "Captured until (YYYY-MM-DD, UTC, inclusive)")):
+            self.addParameter(QgsProcessingParameterString(name, self.tr(text), optional=True))
+        self.addParameter(QgsProcessingParameterString(
+            self.ACCESS_TOKEN, self.tr("Access token (else AUTH_CONFIG, else $MAPILLARY_ACCESS_TOKEN)"), optional=True))
+        self.addParameter(QgsProcessingParameterAuthConfig(
+            self.AUTH_CONFIG, self.tr("Authentication configuration holding the token"), optional=True))
+        self.addParameter(QgsProcessingParameterEnum(
+            self.IMAGE_SIZE, self.tr("Image size (thumbnail width)"), list(mly.IMAGE_SIZES), defaultValue=2))
+        self.addParameter(QgsProcessingParameterEnum(
+            self.POSITIONS, self.tr("Camera positions and headings"), list(self.POSITION_CHOICES), defaultValue=0))
+        self.addParameter(QgsProcessingParameterFile(
+            self.FOLDER, self.tr("Image folder (cache)"), QgsProcessingParameterFile.Folder))
+        self.addParameter(QgsProcessingParameterString(
+            self.CLASS_MAP, self.tr("Class map (value=class;…, * matches anything)"), optional=True))
+        self.addParameter(QgsProcessingParameterMatrix(
+            self.CLASS_HEIGHTS, self.tr("Real height of each class (m)"), numberRows=len(DEFAULT_CLASS_HEIGHTS),
+            hasFixedNumberRows=False, headers=["class", "height_m"],
+            defaultValue=[v for kv in DEFAULT_CLASS_HEIGHTS.items() for v in kv], optional=True))
+        api = QgsProcessingParameterString(self.API_URL, self.tr("API root URL"), mly.API_URL)
+        api.setFlags(api.flags() | QgsProcessingParameterDefinition.FlagAdvanced)
+        self.addParameter(api)
+        self.addParameter(QgsProcessingParameterFeatureSink(
+            self.CAMERAS, self.tr("Cameras"), QgsProcessing.TypeVectorPoint))
+        for name, text in ((self.DETECTIONS, "Detections"), (self.MAP_FEATURES, "Mapillary map features")):
+            self.addParameter(QgsProcessingParameterFeatureSink(
+                name, self.tr(text), QgsProcessing.TypeVectorPoint, optional=True, createByDefault=False))
+        for name, text in (("IMAGES", "Images imported"), ("DOWNLOADED", "Images downloaded"),
+                           ("CACHED", "Images already in the folder"), ("SKIPPED", "Images skipped"),
+                           ("DETECTION_COUNT", "Detections"), ("MAP_FEATURE_COUNT", "Map features"),
+                           ("REQUESTS", "HTTP requests")):
+            self.addOutput(QgsProcessingOutputNumber(name, self.tr(text)))
+
+    def _given(self, parameters, name):
+        value = parameters.get(name)
+        return value is not None and not (isinstance(value, str) and not value.strip())
+
+    def checkParameterValues(self, parameters, context):  # noqa: N802
+        if self._given(parameters, self.EXTENT) == self._given(parameters, self.SEQUENCE):
+            return False, self.tr("Give either an extent (EXTENT) or sequence ids (SEQUENCE), one of them.")
+        return super().checkParameterValues(parameters, context)
+
+    def _token(self, parameters, context):
+        token = (self.parameterAsString(parameters, self.ACCESS_TOKEN, context) or "").strip()
+        if not token:
+            authcfg = self.parameterAsString(parameters, self.AUTH_CONFIG, context)
+            token = token_from_auth_config(authcfg).strip() if authcfg else ""
+        return token or os.environ.get(TOKEN_VARIABLE, "").strip()
+
+    def processAlgorithm(self, parameters, context, feedback):  # noqa: N802
+        token = self._token(parameters, context)
+        try:
+            return self._run(parameters, context, feedback, token)
+        except Cancelled:
+            feedback.reportError("Cancelled: no output was written.", fatalError=False)
+            return {}
+        except (mly.MapillaryError, ValueError) as exc:
+            raise QgsProcessingException(mly.redact(exc, token)) from None
+
+    def _run(self, parameters, context, feedback, token):
+        sequences = [s.strip() for s in (self.parameterAsString(parameters, self.SEQUENCE, context) or "").split(",")
+                     if s.strip()]
+        extent = None
+        if self._given(parameters, self.EXTENT):
+            rect = self.parameterAsExtent(parameters, self.EXTENT, context, WGS84)
+            extent = (rect.xMinimum(), rect.yMinimum(), rect.xMaximum(), rect.yMaximum())
+            if not (rect.width() > 0 and rect.height() > 0):
+                raise QgsProcessingException("EXTENT is empty.")
+        if (extent is None) == (not sequences):
+            raise QgsProcessingException("Give either an extent (EXTENT) or sequence ids (SEQUENCE), one of them.")
+        start = mly.parse_date(self.parameterAsString(parameters, self.START_DATE, context))
+        end = mly.parse_date(self.parameterAsString(parameters, self.END_DATE, context), end=True)
+        patterns = mly.parse_class_patterns(self.parameterAsString(parameters, self.CLASS_MAP, context))
+        heights = parse_class_heights(ImportDetectionsAlgorithm._matrix_rows(self, parameters, context))
+        size = mly.IMAGE_SIZES[self.parameterAsEnum(parameters, self.IMAGE_SIZE, context)]
+        computed = self.parameterAsEnum(parameters, self.POSITIONS, context) == 0
+        folder = os.path.join(self.parameterAsFile(parameters, self.FOLDER, context), size)
+        os.makedirs(folder, exist_ok=True)
+        want_detections = self._given(parameters, self.DETECTIONS)
+        want_features = self._given(parameters, self.MAP_FEATURES)
+
+        client = mly.Client(qgis_transport(feedback), token,
+                            self.parameterAsString(parameters, self.API_URL, context) or mly.API_URL,
+                            log=feedback.pushWarning, cancelled=feedback.isCanceled)
+        fields = mly.IMAGE_FIELDS + (mly.thumb_field(size),)
+        step = lambda lo, hi: (lambda f: feedback.setProgress(lo + (hi - lo) * f))  # noqa: E731
+        if extent is not None:
+            what = f"the extent {mly.bbox_text(extent)}"
+            records = mly.images_in_bbox(client, extent, fields, start, end, progress=step(0, 10))
+        else:
+            what = f"sequence(s) {', '.join(sequences)}"
+            records = mly.images_of_sequences(client, sequences, fields, progress=step(0, 10))
+        images, skipped = [], []
+        for record in records:
+            try:
+                image = mly.parse_image(record, computed, size)
+            except mly.MapillaryDataError as exc:
+                skipped.append((str(record.get("id")), str(exc)))
+                continue
+            if not mly.captured_between(image, start, end):
+                continue
+            if not image.thumb_url:
+                skipped.append((image.id, f"no {size} thumbnail URL"))
+                continue
+            images.append(image)
+        dates = "" if start is None and end is None else " captured between the dates given"
+        if not images:
+            raise QgsProcessingException(f"No Mapillary images in {what}{dates}"
+                                         + (f" ({len(skipped)} record(s) unusable)" if skipped else "") + ".")
+        images.sort(key=lambda im: (im.captured_ms is None, im.captured_ms or 0, im.id))
+        feedback.pushInfo(f"{len(images)} image(s) in {what}{dates}.")
+
+        rows, lon, lat, positions, boxes, originals, geometries = [], [], [], {}, [], [], {}
+        unmapped, downloaded, kept = {}, 0, []
+        for n, image in enumerate(images):
+            path = os.path.join(folder, f"{image.id}.jpg")
+            try:
+                fetched = mly.download(client, image.thumb_url, path, f"the image {image.id}")
+            except mly.InvalidToken:
+                raise
+            except mly.ApiError as exc:
+                skipped.append((image.id, str(exc)))
+                continue
+            downloaded += fetched
+            try:
+                meta = read_image_metadata(path)
+            except MetadataError as exc:
+                skipped.append((image.id, f"downloaded image unreadable: {exc.reason}"))
+                continue
+            feedback.pushDebugInfo(f"Image {n + 1}/{len(images)} {image.id}: {'downloaded' if fetched else 'cached'}.")
+            w, h = meta.width, meta.height
+            focal_px = None if image.focal is None else image.focal * max(w, h)
+            rows.append([image.id, os.path.abspath(path), image.heading, image.altitude, image.captured_at,
+                         image.projection, w, h, focal_px, image.heading_raw, image.heading_computed,
+                         image.position_source, image.lon_raw, image.lat_raw, image.lon_computed, image.lat_computed,
+                         mly.shift_m(image), image.computed_altitude, image.sequence, image.camera_type, image.k1,
+                         image.k2, image.width, image.height, image.quality_score])
+            lon.append(image.lon)
+            lat.append(image.lat)
+            positions[image.id] = (image.lon, image.lat)
+            kept.append(image)
+            if want_detections:
+                try:
+                    geometries[image.id] = mly.image_geometry(image, w, h)
+                except mly.MapillaryDataError as exc:
+                    feedback.reportError(f"No detections for image {image.id}: {exc}.")
+                else:
+                    found, original, rejected = mly.detection_boxes(mly.detections_of(client, image.id), image, w, h,
+                                                                    patterns)
+                    boxes += found
+                    originals += original
+                    for value, reason in rejected:
+                        unmapped.setdefault(reason, {}).setdefault(value, 0)
+                        unmapped[reason][value] += 1
+            feedback.setProgress(10 + 80 * (n + 1) / len(images))
+        for image_id, reason in skipped:
+            feedback.reportError(f"Skipped image {image_id}: {reason}.")
+        if not kept:
+            raise QgsProcessingException(f"No usable Mapillary image in {what}: all {len(skipped)} were skipped.")
+
+        fields_out = make_fields(MAPILLARY_CAMERA_FIELDS)
+        sink, dest = self.parameterAsSink(parameters, self.CAMERAS, context, fields_out, QgsWkbTypes.Point, WGS84)
+        if sink is None:
+            raise QgsProcessingException(self.invalidSinkError(parameters, self.CAMERAS))
+        if not write_points(sink, fields_out, np.array(lon), np.array(lat), rows, from_wgs84(WGS84, context),
+                            feedback, (90.0, 94.0)):
+            return {}
+        style_on_load(context, dest, "cameras_raw")
+        results = {self.CAMERAS: dest, "IMAGES": len(kept), "DOWNLOADED": downloaded,
+                   "CACHED": len(kept) - downloaded, "SKIPPED": len(skipped), "DETECTION_COUNT": 0,
+                   "MAP_FEATURE_COUNT": 0}
+
+        if want_detections:
+            for reason, values in unmapped.items():
+                listed = ", ".join(f"{v} ×{c}" for v, c in sorted(values.items())[:8])
+                more = " …" if len(values) > 8 else ""
+                feedback.pushInfo(f"Skipped {sum(values.values())} detection(s): {reason} ({listed}{more}).")
+            class_map = {b.label: mly.class_of(b.label, patterns) for b in boxes}
+            dets, _ = import_boxes(boxes, geometries, class_map, heights, 0.0, 0.0)
+            for d in dets:
+                d.box = originals[d.source_index[0]]
+            dest_det = write_detections(self, parameters, self.DETECTIONS, context, feedback, dets, positions, WGS84,
+                                        (94.0, 97.0))
+            if dest_det is None:
+                return {}
+            results.update({self.DETECTIONS: dest_det, "DETECTION_COUNT": len(dets)})
+            feedback.pushInfo(f"{len(dets)} detection(s) of mapped classes written.")
+        if want_features:
+            bbox = extent or (min(lon) - 3e-4, min(lat) - 3e-4, max(lon) + 3e-4, max(lat) + 3e-4)
+            features = [r for r in (mly.feature_row(f, patterns) for f in mly.map_features_in_bbox(client, bbox)) if r]
+            fields_f = make_fields(MAP_FEATURE_FIELDS)
+            sink_f, dest_f = self.parameterAsSink(parameters, self.MAP_FEATURES, context, fields_f, QgsWkbTypes.Point,
+                                                  WGS84)
+            if sink_f is None:
+                raise QgsProcessingException(self.invalidSinkError(parameters, self.MAP_FEATURES))
+            if not write_points(sink_f, fields_f, np.array([f[0] for f in features], float),
+                                np.array([f[1] for f in features], float), [f[2] for f in features],
+                                from_wgs84(WGS84, context), feedback, (97.0, 100.0)):
+                return {}
+            results.update({self.MAP_FEATURES: dest_f, "MAP_FEATURE_COUNT": len(features)})
+            feedback.pushInfo(f"{len(features)} Mapillary map feature(s) written.")
+        results["REQUESTS"] = client.requests
+        feedback.pushInfo(f"Imported {len(kept)} image(s): {downloaded} downloaded, {len(kept) - downloaded} already in "
+                          f"{folder}; {len(skipped)} skipped; {client.requests} request(s).")
+        return results
