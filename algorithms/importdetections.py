@@ -93,10 +93,7 @@ class ImportDetectionsAlgorithm(GeotaggerAlgorithm):
             [QgsProcessing.TypeVectorPoint]))
         self.addParameter(QgsProcessingParameterString(
             self.CLASS_MAP, self.tr("Class map (label=class;…)"), optional=True))
-        self.addParameter(QgsProcessingParameterMatrix(
-            self.CLASS_HEIGHTS, self.tr("Real height of each class (m)"), numberRows=len(DEFAULT_CLASS_HEIGHTS),
-            hasFixedNumberRows=False, headers=["class", "height_m"],
-            defaultValue=[v for kv in DEFAULT_CLASS_HEIGHTS.items() for v in kv], optional=True))
+        self.addParameter(class_heights_parameter(self))
         double = QgsProcessingParameterNumber.Double
         self.addParameter(QgsProcessingParameterNumber(
             self.MIN_SCORE, self.tr("Minimum score"), double, min_score, minValue=0.0))
@@ -252,6 +249,14 @@ class ImportDetectionsAlgorithm(GeotaggerAlgorithm):
         if not geometries:
             raise QgsProcessingException("The images layer has no usable image.")
         return geometries, positions, paths
+
+
+def class_heights_parameter(algorithm, name="CLASS_HEIGHTS"):
+    """The matrix parameter of the classes' real heights (for depth from box height)."""
+    return QgsProcessingParameterMatrix(
+        name, algorithm.tr("Real height of each class (m)"), numberRows=len(DEFAULT_CLASS_HEIGHTS),
+        hasFixedNumberRows=False, headers=["class", "height_m"],
+        defaultValue=[v for kv in DEFAULT_CLASS_HEIGHTS.items() for v in kv], optional=True)
 
 
 def write_detections(algorithm, parameters, name, context, feedback, dets, positions, crs, progress_span=(30.0, 100.0)):

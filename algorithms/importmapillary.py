@@ -18,7 +18,6 @@ from qgis.core import (
     QgsProcessingParameterExtent,
     QgsProcessingParameterFeatureSink,
     QgsProcessingParameterFile,
-    QgsProcessingParameterMatrix,
     QgsProcessingParameterString,
     QgsWkbTypes,
 )
@@ -26,11 +25,11 @@ from qgis.PyQt.QtCore import QUrl, QVariant
 from qgis.PyQt.QtNetwork import QNetworkRequest
 
 from ..core import mapillary as mly
-from ..core.detections import DEFAULT_CLASS_HEIGHTS, import_boxes, parse_class_heights
+from ..core.detections import import_boxes, parse_class_heights
 from ..core.metadata import MetadataError, read_image_metadata
 from ..core.progress import Cancelled
 from .base import GeotaggerAlgorithm, style_on_load
-from .importdetections import ImportDetectionsAlgorithm, write_detections
+from .importdetections import ImportDetectionsAlgorithm, class_heights_parameter, write_detections
 from .importpanoramas import CAMERA_FIELDS
 from .layers import WGS84, from_wgs84, make_fields, write_points
 
@@ -144,10 +143,7 @@ class ImportMapillaryAlgorithm(GeotaggerAlgorithm):
             self.FOLDER, self.tr("Image folder (cache)"), QgsProcessingParameterFile.Folder))
         self.addParameter(QgsProcessingParameterString(
             self.CLASS_MAP, self.tr("Class map (value=class;…, * matches anything)"), optional=True))
-        self.addParameter(QgsProcessingParameterMatrix(
-            self.CLASS_HEIGHTS, self.tr("Real height of each class (m)"), numberRows=len(DEFAULT_CLASS_HEIGHTS),
-            hasFixedNumberRows=False, headers=["class", "height_m"],
-            defaultValue=[v for kv in DEFAULT_CLASS_HEIGHTS.items() for v in kv], optional=True))
+        self.addParameter(class_heights_parameter(self, self.CLASS_HEIGHTS))
         api = QgsProcessingParameterString(self.API_URL, self.tr("API root URL"), mly.API_URL)
         api.setFlags(api.flags() | QgsProcessingParameterDefinition.FlagAdvanced)
         self.addParameter(api)

@@ -527,6 +527,46 @@ def test_tiles_that_hit_the_cap_are_split(server):
     assert len(mly.tiles((0.0, 0.0, 0.025, 0.01))) == 3
 
 
+AUTH_SCRIPT = """
+import json, sys
+sys.path.insert(0, sys.argv[1]); sys.path.append("/usr/share/qgis/python/plugins")
+from qgis.core import QgsApplication, QgsAuthMethodConfig
+app = QgsApplication([], False, sys.argv[2]); app.initQgis()
+from processing.core.Processing import Processing
+Processing.initialize()
+import processing
+from street_asset_geotagger.algorithms.importmapillary import ImportMapillaryAlgorithm
+manager = QgsApplication.authManager()
+assert manager.setMasterPassword("test-master-password", True)
+config = QgsAuthMethodConfig("Basic"); config.setName("mapillary"); config.setConfig("username", "me")
+config.setConfig("password", sys.argv[3])
+assert manager.storeAuthenticationConfig(config)[0]
+alg = ImportMapillaryAlgorithm(); alg.initAlgorithm()
+res = processing.run(alg, {"AUTH_CONFIG": config.id(), "API_URL": sys.argv[4], "FOLDER": sys.argv[5], "IMAGE_SIZE": 0,
+                           "SEQUENCE": sys.argv[6], "CAMERAS": "memory:"})
+print(json.dumps({"IMAGES": res["IMAGES"]}))
+"""
+
+
+def test_the_token_from_a_qgis_authentication_configuration(server, tmp_path):
+    """In a fresh QGIS with its own profile (its authentication database, not the user's)."""
+    import subprocess
+    import sys
+
+    from conftest import PLUGIN_PATH
+
+    profile = tmp_path / "profile"
+    profile.mkdir()
+    proc = subprocess.run([sys.executable, "-c", AUTH_SCRIPT, str(PLUGIN_PATH), str(profile), TOKEN, server.api_url,
+                           str(tmp_path / "images"), SEQUENCE], capture_output=True, text=True, timeout=300,
+                          env={**__import__("os").environ, "QT_QPA_PLATFORM": "offscreen",
+                               "MAPILLARY_ACCESS_TOKEN": ""})
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert json.loads(proc.stdout.strip().splitlines()[-1]) == {"IMAGES": 8}
+    assert all(auth == f"OAuth {TOKEN}" for _, _, auth in server.requests) and server.requests
+    assert TOKEN not in proc.stdout + proc.stderr
+
+
 # --- qgis_process ---------------------------------------------------------------------------
 
 def test_qgis_process_imports_and_triangulates(server, tmp_path):
