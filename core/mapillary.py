@@ -659,6 +659,13 @@ def detection_boxes(records, image, width, height, patterns):
     return boxes, originals, skipped
 
 
+def heading_delta_deg(image):
+    """computed − original compass angle in [−180, 180) (None without both)."""
+    if image.heading_raw is None or image.heading_computed is None:
+        return None
+    return (image.heading_computed - image.heading_raw + 180.0) % 360.0 - 180.0
+
+
 def shift_m(image):
     """Metres between the original and the computed position (None without both)."""
     from .geodesy import ellipsoidal_distance

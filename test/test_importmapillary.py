@@ -261,6 +261,8 @@ def test_extent_imports_the_cameras_with_the_fixtures_fields(context, server, tm
         assert cam["focal_px"] == pytest.approx(r["camera_parameters"][0] * 256)
         assert (cam["k1"], cam["k2"]) == pytest.approx(r["camera_parameters"][1:])
         assert cam["position_source"] == "computed"
+        delta = (r["computed_compass_angle"] - r["compass_angle"] + 180) % 360 - 180
+        assert cam["heading_delta_deg"] == pytest.approx(delta)
         assert Path(cam["image"]) == tmp_path / "images" / "256" / f"{image_id}.jpg"
         assert Image.open(cam["image"]).size == (256, 192)
     # shift_m of 148137757289079: computed − original = −1.9223e-7° lon (× 86,440 m/° at 39.07° N) and
@@ -580,7 +582,8 @@ def test_qgis_process_imports_and_triangulates(server, tmp_path):
     x0, y0, x1, y1 = COLORADO
     args = ["--json", "run", "geotagger:importmapillary", "--", f"EXTENT={x0},{x1},{y0},{y1} [EPSG:4326]",
             f"API_URL={server.api_url}", f"FOLDER={tmp_path / 'images'}", "IMAGE_SIZE=0",
-            f"CAMERAS={gpkg_layer(gpkg, 'cameras')}", f"DETECTIONS={gpkg_layer(gpkg, 'detections')}"]
+            f"CAMERAS={gpkg_layer(gpkg, 'cameras')}", f"DETECTIONS={gpkg_layer(gpkg, 'detections')}",
+            f"MAP_FEATURES={gpkg_layer(gpkg, 'features')}"]
     proc = qp._call(args, check=False)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert TOKEN not in proc.stdout + proc.stderr
@@ -592,6 +595,11 @@ def test_qgis_process_imports_and_triangulates(server, tmp_path):
                  CAMERAS=f"{gpkg}|layername=cameras", NODES=gpkg_layer(gpkg, "nodes"),
                  ASSETS=gpkg_layer(gpkg, "assets"))["results"]
     assert tri["DETECTIONS"] == out["DETECTION_COUNT"] and tri["SKIPPED"] == 0
+    # the README's evaluate of Mapillary's own features of one class (here against themselves)
+    ev = qp.run("geotagger:evaluate", PREDICTED=f"{gpkg}|layername=features|subset=\"class\" = 'traffic_sign'",
+                GROUND_TRUTH=f"{gpkg}|layername=features", THRESHOLD=6,
+                METRICS=gpkg_layer(gpkg, "metrics"))["results"]
+    assert ev["N_ACTUAL"] == 1 and ev["TP"] == 1
     helptext = qp._call(["help", "geotagger:importmapillary"]).stdout
     assert "MAPILLARY_ACCESS_TOKEN" in helptext and "is_transient" in helptext
     assert os.path.isdir(tmp_path / "images" / "256")
