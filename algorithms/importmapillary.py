@@ -61,7 +61,7 @@ Output CAMERAS: the layer Import panoramas writes (EPSG:4326), so that every lat
 
 Output DETECTIONS (optional): each image's detections (value, geometry, created_at) whose value CLASS_MAP maps to a class — 'value=class' pairs separated by ';', * matching anything, tried before the defaults object--traffic-light--* = traffic_light, object--support--pole and object--support--utility-pole = pole, object--traffic-sign--*, regulatory--*, warning--*, information--*, complementary--* = traffic_sign; other values are skipped and counted. A detection's polygon (a vector tile in normalised image coordinates, y down) gives its box on the downloaded image; the box is undistorted through the camera model (OpenSfM's perspective or fisheye model with focal and k1, k2; or equirectangular), and the same layer as Import detections is written: pano_id, image, column (the column of the box centre in a virtual equirectangular panorama as wide as the image: Geotag objects from detections with CAMERAS gives back the bearing, turned by a corrected heading), bearing, class, label (Mapillary's value), depth from the box height and CLASS_HEIGHTS (as Import detections), x_min, y_min, x_max, y_max (pixels of the downloaded image), edge_cut.
 
-Output MAP_FEATURES (optional): Mapillary's map features in the extent (with SEQUENCE: in the bounding box of the images) as points: feature_id, object_value, object_type, class (by CLASS_MAP, NULL when unmapped), first_seen_at, last_seen_at, n_images and images (the ids of the images that saw it) — Mapillary gives no accuracy figure for them; score them against ground truth with Evaluate.
+Output MAP_FEATURES (optional): Mapillary's map features in the extent (with SEQUENCE: in the bounding box of the images, widened by 0.0003°, about 30 m) as points: feature_id, object_value, object_type, class (by CLASS_MAP, NULL when unmapped), first_seen_at, last_seen_at, n_images and images (the ids of the images that saw it) — Mapillary gives no accuracy figure for them; score them against ground truth with Evaluate.
 """
 
 
@@ -293,6 +293,9 @@ class ImportMapillaryAlgorithm(GeotaggerAlgorithm):
         if not write_points(sink, fields_out, np.array(lon), np.array(lat), rows, from_wgs84(WGS84, context),
                             feedback, (90.0, 94.0)):
             return {}
+        no_heading = sum(image.heading is None for image in kept)
+        if no_heading:
+            feedback.pushWarning(f"{no_heading} camera(s) have no compass angle (heading NULL).")
         style_on_load(context, dest, "cameras_raw")
         results = {self.CAMERAS: dest, "IMAGES": len(kept), "DOWNLOADED": downloaded,
                    "CACHED": len(kept) - downloaded, "SKIPPED": len(skipped), "DETECTION_COUNT": 0,
@@ -304,7 +307,8 @@ class ImportMapillaryAlgorithm(GeotaggerAlgorithm):
                 more = " …" if len(values) > 8 else ""
                 feedback.pushInfo(f"Skipped {sum(values.values())} detection(s): {reason} ({listed}{more}).")
             class_map = {b.label: mly.class_of(b.label, patterns) for b in boxes}
-            dets, _ = import_boxes(boxes, geometries, class_map, heights, 0.0, 0.0)
+            dets, rejected = import_boxes(boxes, geometries, class_map, heights, 0.0, 0.0)
+            ImportDetectionsAlgorithm._report_skipped(rejected, feedback)
             for d in dets:
                 d.box = originals[d.source_index[0]]
             dest_det = write_detections(self, parameters, self.DETECTIONS, context, feedback, dets, positions, WGS84,

@@ -288,7 +288,8 @@ def images_of_sequences(client, sequences, fields, progress=None):
         if not found:
             raise MapillaryError(f"Sequence {seq} has no images on Mapillary (or does not exist).")
         ids += [str(r["id"]) for r in found if "id" in r]
-    for k, image_id in enumerate(dict.fromkeys(ids)):
+    ids = list(dict.fromkeys(ids))
+    for k, image_id in enumerate(ids):
         out.append(client.get_json(image_id, {"fields": ",".join(fields)}, what=f"image {image_id}"))
         if progress is not None:
             progress((k + 1) / len(ids))
@@ -626,6 +627,7 @@ def image_geometry(image, width, height):
 def pinhole_box(box, image, width, height):
     """A normalised box (y down) → pixels of the image; for perspective and fisheye images
     its edges (through the box centre) moved to the undistorted pinhole image."""
+    box = [min(max(v, 0.0), 1.0) for v in box]  # a tile's buffer may reach past its extent
     x0, y0, x1, y1 = box[0] * width, box[1] * height, box[2] * width, box[3] * height
     if image.projection == EQUIRECTANGULAR:
         return x0, y0, x1, y1
@@ -636,7 +638,10 @@ def pinhole_box(box, image, width, height):
         a, b = _undistort((x - width / 2) / s, (y - height / 2) / s, image)
         return width / 2 + f_px * a, height / 2 + f_px * b
 
-    return move(x0, cy)[0], move(cx, y0)[1], move(x1, cy)[0], move(cx, y1)[1]
+    # a barrel-distorted image's corners undistort beyond its frame: keep the box inside it
+    # (then flagged edge_cut, as a box at the frame's edge is)
+    return (max(0.0, move(x0, cy)[0]), max(0.0, move(cx, y0)[1]), min(float(width), move(x1, cy)[0]),
+            min(float(height), move(cx, y1)[1]))
 
 
 def detection_boxes(records, image, width, height, patterns):

@@ -392,6 +392,15 @@ def test_camera_models_invert_opensfms_projection():
             assert mly._undistort(a * scale, b * scale, image) == pytest.approx((a, b), abs=1e-9)
 
 
+def test_a_box_at_the_edge_of_a_barrel_distorted_image_stays_inside_it():
+    image = SimpleNamespace(projection="perspective", focal=0.7, k1=-0.12, k2=0.0)
+    x0, y0, x1, y1 = mly.pinhole_box((0.0, 0.4, 0.05, 0.6), image, 400, 300)
+    assert x0 == 0.0 and 0 < x1 < 20 and 0 < y0 < 150 < y1 < 300
+    # undistorting moves points outward (k1 < 0), the more the farther from the centre
+    a, _ = mly._undistort(-0.45, 0.0, image)
+    assert a < -0.45 / 0.7
+
+
 def test_vector_tile_decoder_on_real_geometries():
     for image_id, records in DETECTIONS.items():
         for record in records["data"]:
