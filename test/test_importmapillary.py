@@ -564,11 +564,12 @@ def test_the_token_from_a_qgis_authentication_configuration(server, tmp_path):
     import subprocess
     import sys
 
-    from conftest import PLUGIN_PATH
+    import street_asset_geotagger
 
+    plugins = Path(street_asset_geotagger.__file__).parent.parent  # the folder the package is found in
     profile = tmp_path / "profile"
     profile.mkdir()
-    proc = subprocess.run([sys.executable, "-c", AUTH_SCRIPT, str(PLUGIN_PATH), str(profile), TOKEN, server.api_url,
+    proc = subprocess.run([sys.executable, "-c", AUTH_SCRIPT, str(plugins), str(profile), TOKEN, server.api_url,
                            str(tmp_path / "images"), SEQUENCE], capture_output=True, text=True, timeout=300,
                           env={**__import__("os").environ, "QT_QPA_PLATFORM": "offscreen",
                                "MAPILLARY_ACCESS_TOKEN": ""})
@@ -589,14 +590,14 @@ def test_qgis_process_imports_and_triangulates(server, tmp_path):
     qp.env["MAPILLARY_ACCESS_TOKEN"] = TOKEN
     gpkg = tmp_path / "mapillary.gpkg"
     x0, y0, x1, y1 = COLORADO
-    args = ["--json", "run", "geotagger:importmapillary", "--", f"EXTENT={x0},{x1},{y0},{y1} [EPSG:4326]",
-            f"API_URL={server.api_url}", f"FOLDER={tmp_path / 'images'}", "IMAGE_SIZE=0",
-            f"CAMERAS={gpkg_layer(gpkg, 'cameras')}", f"DETECTIONS={gpkg_layer(gpkg, 'detections')}",
-            f"MAP_FEATURES={gpkg_layer(gpkg, 'features')}"]
-    proc = qp._call(args, check=False)
-    assert proc.returncode == 0, proc.stdout + proc.stderr
-    assert TOKEN not in proc.stdout + proc.stderr
-    out = json.loads(proc.stdout[proc.stdout.index("{"):])["results"]
+    answer = qp.run("geotagger:importmapillary", check=False, EXTENT=f"{x0},{x1},{y0},{y1} [EPSG:4326]",
+                    API_URL=server.api_url, FOLDER=tmp_path / "images", IMAGE_SIZE=0,
+                    CAMERAS=gpkg_layer(gpkg, "cameras"), DETECTIONS=gpkg_layer(gpkg, "detections"),
+                    MAP_FEATURES=gpkg_layer(gpkg, "features"))
+    assert "results" in answer, answer
+    assert "log" in answer and "Imported 8 image(s)" in json.dumps(answer["log"])
+    assert TOKEN not in json.dumps(answer)  # results, log and inputs
+    out = answer["results"]
     assert out["IMAGES"] == 8 and out["DETECTION_COUNT"] > 0 and TOKEN.encode() not in gpkg.read_bytes()
     cameras = QgsVectorLayer(f"{gpkg}|layername=cameras", "c", "ogr")
     assert cameras.featureCount() == 8
