@@ -252,25 +252,24 @@ def parse_date(text, end=False):
     return value
 
 
-def images_in_bbox(client, bbox, fields, start=None, end=None, limit=API_LIMIT, progress=None):
-    """Image records in a bbox (WGS84), tile by tile; a tile that returns `limit` images (the
-    API's cap) is split into four until it is MIN_TILE_DEG in size (then a warning is logged).
-    Unique by id, in query order."""
+def in_bbox(client, endpoint, bbox, params, limit=API_LIMIT, progress=None, what="records"):
+    """The records of a bbox search endpoint (images, map_features) in a bbox (WGS84), tile by
+    tile; a tile that returns `limit` records (the API's cap) is split into four until it is
+    MIN_TILE_DEG in size (then a warning is logged). Unique by id, in query order."""
     found, queue = {}, list(tiles(bbox))
     done = 0
     while queue:
         tile = queue.pop(0)
-        data = client.get_list("images", {"bbox": bbox_text(tile), "fields": ",".join(fields), "limit": limit,
-                                          "start_captured_at": api_time(start), "end_captured_at": api_time(end)},
-                               what=f"images in {bbox_text(tile)}")
+        data = client.get_list(endpoint, {"bbox": bbox_text(tile), **params, "limit": limit},
+                               what=f"{what} in {bbox_text(tile)}")
         if len(data) >= limit and max(tile[2] - tile[0], tile[3] - tile[1]) > MIN_TILE_DEG:
             mx, my = (tile[0] + tile[2]) / 2, (tile[1] + tile[3]) / 2
             queue = [(tile[0], tile[1], mx, my), (mx, tile[1], tile[2], my), (tile[0], my, mx, tile[3]),
                      (mx, my, tile[2], tile[3])] + queue
             continue
         if len(data) >= limit:
-            client.log(f"The tile {bbox_text(tile)} holds {limit} images or more, the most one request returns: "
-                       "some of its images may be missing.")
+            client.log(f"The tile {bbox_text(tile)} holds {limit} {what} or more, the most one request returns: "
+                       f"some of its {what} may be missing.")
         for record in data:
             found.setdefault(str(record.get("id")), record)
         done += 1
@@ -279,12 +278,18 @@ def images_in_bbox(client, bbox, fields, start=None, end=None, limit=API_LIMIT, 
     return list(found.values())
 
 
+def images_in_bbox(client, bbox, fields, start=None, end=None, limit=API_LIMIT, progress=None):
+    """Image records in a bbox, captured between start and end (aware datetimes or None)."""
+    return in_bbox(client, "images", bbox, {"fields": ",".join(fields), "start_captured_at": api_time(start),
+                                            "end_captured_at": api_time(end)}, limit, progress, "images")
+
+
 def images_of_sequences(client, sequences, fields, progress=None):
     """Image records of sequences (image_ids?sequence_id=…, then each image)."""
     out = []
     ids = []
     for seq in sequences:
-        found = client.get_list("image_ids", {"sequence_id": seq}, what=f"the images of sequence {seq}")
+        found = client.get_list("image_ids", {"sequence_id": seq, "fields": "id"}, what=f"the images of sequence {seq}")
         if not found:
             raise MapillaryError(f"Sequence {seq} has no images on Mapillary (or does not exist).")
         ids += [str(r["id"]) for r in found if "id" in r]
@@ -301,13 +306,9 @@ def detections_of(client, image_id):
                            what=f"the detections of image {image_id}")
 
 
-def map_features_in_bbox(client, bbox):
-    found = {}
-    for tile in tiles(bbox):
-        for record in client.get_list("map_features", {"bbox": bbox_text(tile), "fields": ",".join(MAP_FEATURE_FIELDS)},
-                                      what=f"map features in {bbox_text(tile)}"):
-            found.setdefault(str(record.get("id")), record)
-    return list(found.values())
+def map_features_in_bbox(client, bbox, limit=API_LIMIT):
+    return in_bbox(client, "map_features", bbox, {"fields": ",".join(MAP_FEATURE_FIELDS)}, limit,
+                   what="map features")
 
 
 # --- images ----------------------------------------------------------------------------

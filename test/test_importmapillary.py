@@ -536,6 +536,14 @@ def test_tiles_that_hit_the_cap_are_split(server):
     assert sorted(r["id"] for r in found) == sorted(COLORADO_IDS)
     assert len(server.requests) > 4  # the first tile held more than 3: split, and split again
     assert len(mly.tiles((0.0, 0.0, 0.025, 0.01))) == 3
+    # two images at one position (338231874314914 repeats 135511895288847) and a cap of one: split
+    # down to the smallest tiles, one of which still holds two — one comes back, and the log says
+    # that such a tile may miss some (a tile of exactly one image at the cap says so too)
+    warnings = []
+    capped = mly.Client(urllib_transport, TOKEN, server.api_url, log=warnings.append)
+    found = mly.images_in_bbox(capped, COLORADO, ("id", "geometry", "computed_geometry"), limit=1)
+    assert len(found) == 7 and len(warnings) == 7
+    assert all("images or more, the most one request returns: some of its images may be missing" in w for w in warnings)
 
 
 AUTH_SCRIPT = """
