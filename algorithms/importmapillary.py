@@ -218,24 +218,11 @@ class ImportMapillaryAlgorithm(GeotaggerAlgorithm):
         else:
             what = f"sequence(s) {', '.join(sequences)}"
             records = mly.images_of_sequences(client, sequences, fields, progress=step(0, 10))
-        images, skipped = [], []
-        for record in records:
-            try:
-                image = mly.parse_image(record, computed, size)
-            except mly.MapillaryDataError as exc:
-                skipped.append((str(record.get("id")), str(exc)))
-                continue
-            if not mly.captured_between(image, start, end):
-                continue
-            if not image.thumb_url:
-                skipped.append((image.id, f"no {size} thumbnail URL"))
-                continue
-            images.append(image)
+        images, skipped = mly.usable_images(records, computed, size, start, end)
         dates = "" if start is None and end is None else " captured between the dates given"
         if not images:
             raise QgsProcessingException(f"No Mapillary images in {what}{dates}"
                                          + (f" ({len(skipped)} record(s) unusable)" if skipped else "") + ".")
-        images.sort(key=lambda im: (im.captured_ms is None, im.captured_ms or 0, im.id))
         feedback.pushInfo(f"{len(images)} image(s) in {what}{dates}.")
 
         rows, lon, lat, positions, boxes, originals, geometries = [], [], [], {}, [], [], {}

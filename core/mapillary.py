@@ -415,6 +415,26 @@ def captured_between(image, start=None, end=None):
     return (start is None or when >= start) and (end is None or when <= end)
 
 
+def usable_images(records, computed=True, size="2048", start=None, end=None):
+    """(images, skipped): the MapillaryImages of API records captured between start and end
+    with a thumbnail of `size`, in capture order, and (id, reason) of the records not usable."""
+    images, skipped = [], []
+    for record in records:
+        try:
+            image = parse_image(record, computed, size)
+        except MapillaryDataError as exc:
+            skipped.append((str(record.get("id")), str(exc)))
+            continue
+        if not captured_between(image, start, end):
+            continue
+        if not image.thumb_url:
+            skipped.append((image.id, f"no {size} thumbnail URL"))
+            continue
+        images.append(image)
+    images.sort(key=lambda im: (im.captured_ms is None, im.captured_ms or 0, im.id))
+    return images, skipped
+
+
 def is_complete(path):
     """An image file that is there, readable and not truncated."""
     if not os.path.isfile(path):

@@ -392,6 +392,18 @@ def test_camera_models_invert_opensfms_projection():
             assert mly._undistort(a * scale, b * scale, image) == pytest.approx((a, b), abs=1e-9)
 
 
+def test_records_without_position_or_thumbnail_are_skipped_with_a_reason():
+    good = dict(IMAGES["311681117131457"], thumb_256_url="http://cdn/x.jpg")
+    no_sfm = {k: v for k, v in good.items() if not k.startswith("computed")}
+    records = [good, {k: v for k, v in good.items() if "geometry" not in k}, {**good, "id": "2", "thumb_256_url": None},
+               {**no_sfm, "id": "3"}, {"camera_type": "perspective"}]
+    images, skipped = mly.usable_images(records, size="256")
+    assert [i.id for i in images] == ["3", "311681117131457"]  # one capture time: by id
+    assert images[0].position_source == "original" and images[0].heading == pytest.approx(good["compass_angle"])
+    assert skipped == [("311681117131457", "no position"), ("2", "no 256 thumbnail URL"),
+                       ("None", "a record without an id")]
+
+
 def test_a_box_at_the_edge_of_a_barrel_distorted_image_stays_inside_it():
     image = SimpleNamespace(projection="perspective", focal=0.7, k1=-0.12, k2=0.0)
     x0, y0, x1, y1 = mly.pinhole_box((0.0, 0.4, 0.05, 0.6), image, 400, 300)
