@@ -2,6 +2,7 @@
 progress callbacks to Processing feedback, and the one place where a domain error becomes a
 QgsProcessingException and a cancel the partial result."""
 import functools
+import html
 import os
 
 from qgis.core import (QgsCsException, QgsProcessingAlgorithm, QgsProcessingException,
@@ -14,7 +15,8 @@ from .layers import PointTable, resolve_field
 
 
 class GeotaggerAlgorithm(QgsProcessingAlgorithm):
-    """Subclasses set NAME, DISPLAY_NAME, GROUP and HELP (HTML-free text)."""
+    """Subclasses set NAME, DISPLAY_NAME, GROUP and HELP (plain text: QGIS shows it as HTML,
+    one paragraph a line, so it is escaped here and `<pano_id>` stays visible)."""
 
     NAME = ""
     DISPLAY_NAME = ""
@@ -39,7 +41,7 @@ class GeotaggerAlgorithm(QgsProcessingAlgorithm):
         return self.GROUP.lower().replace(" ", "")
 
     def shortHelpString(self):  # noqa: N802
-        return self.tr(self.HELP)
+        return html.escape(self.tr(self.HELP), quote=False)
 
     def icon(self):
         from ..provider import ICON
@@ -107,26 +109,61 @@ def _user_errors_as_messages(process):
 STYLES = os.path.join(os.path.dirname(os.path.dirname(__file__)), "resources", "styles")
 
 
+#: The order of the plugin's layers in a group, top to bottom: results over the cameras they
+#: came from, evidence, then the inputs and the map prior below.
+LAYER_ORDER = ("assets", "refined_assets", "ellipses", "matches", "ground_truth", "cameras", "corrections",
+               "sites", "nodes", "detections", "views", "cameras_raw", "prior", "osm_roads", "osm_buildings")
+#: The layer-tree property that holds a layer's place in LAYER_ORDER.
+RANK_PROPERTY = "geotagger/rank"
+
+
 class StyleOnLoad(QgsProcessingLayerPostProcessorInterface):
-    """Gives an output layer its style (resources/styles/<name>.qml) when QGIS loads it."""
+    """Gives an output layer its style (resources/styles/<style>.qml) when QGIS loads it and,
+    with a group, puts it in that group at its place in LAYER_ORDER."""
 
     #: Post-processors must outlive the algorithm run that created them.
     _alive = []
 
-    def __init__(self, name):
+    def __init__(self, style, group=None, role=None):
         super().__init__()
-        self.path = os.path.join(STYLES, f"{name}.qml")
+        self.path = os.path.join(STYLES, f"{style}.qml")
+        self.group = group
+        role = role or style
+        self.rank = LAYER_ORDER.index(role) if role in LAYER_ORDER else len(LAYER_ORDER)
 
     def postProcessLayer(self, layer, context, feedback):  # noqa: N802
-        if layer is not None and layer.isValid():
-            layer.loadNamedStyle(self.path)
-            layer.triggerRepaint()
+        if layer is None or not layer.isValid():
+            return
+        layer.loadNamedStyle(self.path)
+        layer.triggerRepaint()
+        project = context.project()
+        if self.group and project is not None:
+            place_in_group(project.layerTreeRoot(), layer, self.group, self.rank)
 
 
-def style_on_load(context, destination, name):
-    """Style output `destination` with resources/styles/<name>.qml if it is loaded in QGIS."""
+def place_in_group(root, layer, group_name, rank):
+    """Move `layer`'s node into the top-level group `group_name` (made on top if new), above
+    every layer of a higher rank."""
+    node = root.findLayer(layer.id())
+    if node is None:
+        return
+    group = root.findGroup(group_name) or root.insertGroup(0, group_name)
+    index = 0
+    for child in group.children():
+        if int(child.customProperty(RANK_PROPERTY, len(LAYER_ORDER))) > rank:
+            break
+        index += 1
+    clone = node.clone()
+    clone.setCustomProperty(RANK_PROPERTY, rank)
+    group.insertChildNode(index, clone)
+    node.parent().removeChildNode(node)
+
+
+def style_on_load(context, destination, style, group=None, role=None):
+    """Style output `destination` with resources/styles/<style>.qml if it is loaded in QGIS
+    (and place it in `group` by its role in LAYER_ORDER, default the style's name)."""
     if destination and context.willLoadLayerOnCompletion(destination):
-        processor = StyleOnLoad(name)
+        processor = StyleOnLoad(style, group, role)
         StyleOnLoad._alive.append(processor)
         context.layerToLoadOnCompletionDetails(destination).setPostProcessor(processor)
 

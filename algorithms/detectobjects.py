@@ -5,6 +5,7 @@ import os
 from qgis.core import QgsProcessingException, QgsProcessingParameterFile, QgsProcessingParameterNumber
 
 from ..core.detections import Box
+from ..core.images import read_image
 from ..dependencies import MissingDependency, require
 from .importdetections import ImportDetectionsAlgorithm
 
@@ -44,7 +45,7 @@ class DetectObjectsAlgorithm(ImportDetectionsAlgorithm):
     def read_boxes(self, parameters, context, feedback, paths):
         try:
             require("onnxruntime")
-            cv2 = require("cv2")
+            require("cv2")
         except MissingDependency as exc:
             raise QgsProcessingException(str(exc)) from exc
         from ..core.onnx_detector import OnnxDetector
@@ -61,7 +62,7 @@ class DetectObjectsAlgorithm(ImportDetectionsAlgorithm):
         for n, (key, path) in enumerate(sorted(paths.items())):
             if feedback.isCanceled():
                 return None
-            image = cv2.imread(path, cv2.IMREAD_COLOR)
+            image = read_image(path)
             if image is None:
                 feedback.reportError(f"Skipped {path}: cannot be read.")
                 continue

@@ -15,7 +15,7 @@ from qgis.core import (
 from qgis.PyQt.QtCore import QVariant
 
 from ..core.metrics import evaluate
-from .base import GeotaggerAlgorithm, run_core
+from .base import GeotaggerAlgorithm, run_core, style_on_load
 from .layers import from_wgs84, make_fields, null_if_nan, transform_arrays
 
 HELP = """Compares geotagged objects with ground truth, as in the paper's Table 1.
@@ -94,6 +94,7 @@ class EvaluateAlgorithm(GeotaggerAlgorithm):
                 f.setAttributes([int(pred.fid[p]), int(truth.fid[t]), float(result.error_m[k])])
                 matches.addFeature(f, QgsFeatureSink.FastInsert)
             outputs[self.MATCHES] = matches_id
+            style_on_load(context, matches_id, "matches")
         feedback.pushInfo(
             "Detected {n_detected}, actual {n_actual}, TP {tp}; precision {precision}, recall {recall}, "
             "F {f_measure}; mean error {mean_error_m} m.".format(**{

@@ -12,7 +12,7 @@ from qgis.core import (
     QgsProcessingParameterNumber,
 )
 
-from .base import GeotaggerAlgorithm
+from .base import GeotaggerAlgorithm, style_on_load
 
 CORRECTIONS = ("None (raw metadata)", "Position only (τ)", "Position and heading (R and τ)")
 
@@ -92,7 +92,18 @@ class GeotagObjectsAlgorithm(GeotaggerAlgorithm):
         self.addOutput(QgsProcessingOutputNumber("ASSET_COUNT", self.tr("Assets")))
         self.addOutput(QgsProcessingOutputNumber("REGISTERED", self.tr("Registered cameras")))
 
+    #: The group geotagobjects loads its layers into, in base.LAYER_ORDER.
+    GROUP_NAME = "Geotagged objects"
+
     def processAlgorithm(self, parameters, context, feedback):  # noqa: N802
+        results = self._run_chain(parameters, context, feedback)
+        for name, _, _, table in self.OUTPUTS:  # after the children: their styles, one group, in order
+            if name in results:
+                style = {"refined_assets": "assets", "corrected_cameras": "cameras"}.get(table, table)
+                style_on_load(context, results[name], style, self.GROUP_NAME, table)
+        return results
+
+    def _run_chain(self, parameters, context, feedback):
         import processing
 
         correction = self.parameterAsEnum(parameters, self.CORRECTION, context)

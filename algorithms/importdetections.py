@@ -21,7 +21,7 @@ from ..core.detections import (DEFAULT_CLASS_HEIGHTS, DEFAULT_CLASS_MAP, FORMATS
                                ImageGeometry, box_depth_median, image_key, import_boxes,
                                parse_class_heights, read_boxes)
 from ..core.metadata import EQUIRECTANGULAR
-from .base import GeotaggerAlgorithm
+from .base import GeotaggerAlgorithm, style_on_load
 from .layers import PointTable, from_wgs84, is_null, make_fields, to_float, write_points
 from .schemas import DETECTION_FIELDS
 
@@ -277,6 +277,7 @@ def write_detections(algorithm, parameters, name, context, feedback, dets, posit
              d.depth_source, *d.box, d.edge_cut, d.merged] for d in dets)
     if not write_points(sink, fields, lon, lat, rows, from_wgs84(crs, context), feedback, progress_span):
         return None
+    style_on_load(context, dest, "detections")
     return dest
 
 

@@ -159,6 +159,8 @@ class RefineAssetsAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
                                   orientation, transform, feedback):
                 return {}
         style_on_load(context, dest, "assets")
+        if ellipses is not None:
+            style_on_load(context, e_dest, "ellipses")
         outputs.update(MEAN_SHIFT_M=float(shift.mean()), ZERO_WEIGHT_COUNT=int(zero.sum()))
         feedback.pushInfo(f"{len(ids)} asset(s) refined: mean shift {outputs['MEAN_SHIFT_M']:.2f} m, "
                           f"{outputs['ZERO_WEIGHT_COUNT']} with all site weights 0.")

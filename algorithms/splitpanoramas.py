@@ -21,8 +21,9 @@ from qgis.core import (
 from qgis.PyQt.QtCore import QVariant
 
 from ..core import panorama
+from ..core.images import read_image, write_jpeg
 from ..dependencies import MissingDependency, require
-from .base import CameraFields, GeotaggerAlgorithm
+from .base import CameraFields, GeotaggerAlgorithm, style_on_load
 from .layers import make_fields, single_point, to_float
 
 HELP = """Cuts each 360° panorama of a cameras layer into rectilinear (pinhole) views, for detectors and Structure from Motion that expect ordinary photos.
@@ -185,7 +186,7 @@ class SplitPanoramasAlgorithm(CameraFields, GeotaggerAlgorithm):
             if not os.path.isfile(path):
                 skip(f"the image '{path}' does not exist")
                 continue
-            image = cv2.imread(path, cv2.IMREAD_COLOR)
+            image = read_image(path)
             if image is None:
                 skip(f"the image '{path}' cannot be read (not an image OpenCV can decode)")
                 continue
@@ -225,6 +226,7 @@ class SplitPanoramasAlgorithm(CameraFields, GeotaggerAlgorithm):
                 f"{no_point} panorama(s) have no single point geometry: their views have none either.")
         feedback.pushInfo(f"{n_written} view(s) of {done} panorama(s) written to {folder}; "
                           f"{skipped} panorama(s) skipped.")
+        style_on_load(context, dest, "views")
         return {self.VIEWS: dest, self.OUTPUT_FOLDER: folder, "PANORAMAS": done, "SKIPPED": skipped}
 
     def _input_folder(self, parameters, context):
@@ -247,13 +249,7 @@ class SplitPanoramasAlgorithm(CameraFields, GeotaggerAlgorithm):
     @staticmethod
     def _write_view(cv2, target, image, jpeg_params):
         """Write a view under a temporary name and rename it into place (never half-written)."""
-        tmp = f"{target[:-4]}.tmp{os.getpid()}.jpg"
         try:
-            if not cv2.imwrite(tmp, image, jpeg_params):
-                raise QgsProcessingException(f"Cannot write the view '{target}' (cv2.imwrite failed).")
-            os.replace(tmp, target)
+            write_jpeg(target, image, jpeg_params[1])
         except OSError as exc:
             raise QgsProcessingException(f"Cannot write the view '{target}': {exc}") from exc
-        finally:
-            if os.path.exists(tmp):
-                os.remove(tmp)

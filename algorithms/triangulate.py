@@ -253,6 +253,8 @@ class TriangulateAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
         style_on_load(context, sinks[self.ASSETS][1], "assets")
         if self.ELLIPSES in sinks:
             style_on_load(context, sinks[self.ELLIPSES][1], "ellipses")
+        if self.SITES in sinks:
+            style_on_load(context, sinks[self.SITES][1], "sites")
         feedback.setProgress(100)
         return {**{name: dest for name, (_, dest, _) in sinks.items()}, **counts}
 

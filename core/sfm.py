@@ -338,9 +338,6 @@ class Pipeline:
 
     def split(self):
         """Write the views (or link the photos) under workspace/images."""
-        from ..dependencies import require
-
-        cv2 = require("cv2")
         root = self.ws / IMAGES
         cams = self.job.cameras
         if self.options.kind == PERSPECTIVE:
@@ -352,6 +349,7 @@ class Pipeline:
                 os.replace(tmp, target)
                 self.report("split", (i + 1) / len(cams))
             return
+        from .images import read_image, write_jpeg
         from .panorama import RemapTables, split_panorama
 
         vlist = self.view_list()
@@ -359,16 +357,13 @@ class Pipeline:
         for v in range(len(vlist)):
             (root / f"pano_camera{v}").mkdir(parents=True, exist_ok=True)
         for i, c in enumerate(cams):
-            pano = cv2.imread(c.image, cv2.IMREAD_COLOR)
+            pano = read_image(c.image)
             if pano is None:
                 raise ValueError(f"cannot read panorama {c.image}")
             if pano.shape[1] != 2 * pano.shape[0]:
                 raise ValueError(f"{c.image} is not a 2:1 equirectangular panorama")
             for name, img in zip(self.image_names(i), split_panorama(pano, vlist, tables)):
-                target = root / name
-                tmp = target.with_name(target.stem + ".partial.jpg")
-                cv2.imwrite(str(tmp), img, [cv2.IMWRITE_JPEG_QUALITY, 95])
-                os.replace(tmp, target)
+                write_jpeg(root / name, img, 95)
             self.report("split", (i + 1) / len(cams))
 
     # -- features ------------------------------------------------------------------------

@@ -14,7 +14,8 @@ STYLES = Path(__file__).resolve().parents[1] / "resources" / "styles"
 #: Table-name prefix → style (first match wins).
 STYLE_OF = (("cameras_raw", "cameras_raw"), ("cameras_", "cameras"), ("corrections_", "corrections"),
             ("nodes_", "nodes"), ("assets_", "assets"), ("ellipses_", "ellipses"), ("ground_truth", "ground_truth"),
-            ("osm_roads", "osm_roads"), ("osm_buildings", "osm_buildings"), ("osm_prior", "prior"))
+            ("osm_roads", "osm_roads"), ("osm_buildings", "osm_buildings"), ("osm_prior", "prior"),
+            ("detections", "detections"), ("views", "views"), ("sites_", "sites"), ("matches_", "matches"))
 #: Group name and table suffix, top to bottom; the first group is visible.
 GROUPS = (("R and τ corrected", "rtau"), ("τ (position) corrected", "tau"), ("No correction", "none"))
 PROJECT_CRS = "EPSG:2157"  # Irish Transverse Mercator
@@ -74,12 +75,12 @@ def build(gpkg, heatmap, project_path):
         group.setExpanded(k == 0)
     context = root.addGroup("Inputs and OpenStreetMap")
     extent_layers = []
-    for table in ("ground_truth", "cameras_raw", "osm_prior", "osm_roads", "osm_buildings"):
+    for table in ("ground_truth", "detections", "views", "cameras_raw", "osm_prior", "osm_roads", "osm_buildings"):
         if table in tables:
             layer = vector(table, context)
             if table in ("ground_truth", "cameras_raw"):
                 extent_layers.append(layer)
-            if table == "osm_prior":
+            if table in ("osm_prior", "views", "detections"):  # there to inspect, off to keep the map legible
                 context.findLayer(layer.id()).setItemVisibilityChecked(False)
     heat = QgsRasterLayer(str(heatmap), "osm_prior_heatmap")
     if not heat.isValid():

@@ -54,3 +54,32 @@ def test_one_geopackage_and_the_correction_helps(scene, context):
     # noisy GPS leaves: core.sfm.registration_floor)
     assert corrected < 1.5 and corrected < 0.8 * uncorrected
     print(f"\nmedian asset error: raw metadata {uncorrected:.2f} m, R and τ corrected {corrected:.2f} m")
+
+
+def test_loaded_outputs_are_styled_in_one_group_in_order(scene, qgis_app):
+    """Run from the toolbox (outputs loaded): every layer in the group 'Geotagged objects', assets
+    and ellipses on top, nodes below, each with its style."""
+    from qgis.core import QgsProcessing, QgsProject
+
+    from conftest import REPO
+
+    tmp, survey, cameras, detections, roads, street = scene
+    project = QgsProject.instance()
+    project.clear()
+    out = {name: QgsProcessing.TEMPORARY_OUTPUT for name in ("NODES", "ASSETS", "REFINED_ASSETS", "ELLIPSES")}
+    processing.runAndLoadResults("geotagger:geotagobjects", {
+        "CAMERAS": cameras, "DETECTIONS": detections, "ROADS": str(roads), "CORRECTION": 0, **out})
+    group = project.layerTreeRoot().findGroup("Geotagged objects")
+    assert group is not None
+    layers = [node.layer() for node in group.findLayers()]
+    styles = []
+    for layer in layers:
+        for style in ("assets", "ellipses", "nodes"):
+            reference = QgsVectorLayer(layer.source(), "reference", layer.providerType())
+            reference.loadNamedStyle(str(REPO / "resources" / "styles" / f"{style}.qml"))
+            if layer.renderer().dump() == reference.renderer().dump():
+                styles.append(style)
+                break
+    assert len(layers) == 4 and styles == ["assets", "assets", "ellipses", "nodes"], (styles, [x.name() for x in layers])
+    assert not [n for n in project.layerTreeRoot().findLayers() if n.parent() != group]
+    project.clear()

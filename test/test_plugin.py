@@ -41,6 +41,40 @@ def test_provider_and_algorithms_are_registered(qgis_app):
         assert not alg.icon().isNull()
 
 
+def test_every_help_renders_as_written(qgis_app):
+    """The toolbox shows shortHelpString as HTML, a paragraph a line: what Qt's HTML engine
+    displays must be the algorithm's text, `<pano_id>_v<i>.jpg` included, with no markup."""
+    from html.parser import HTMLParser
+
+    from qgis.core import QgsApplication
+    from qgis.PyQt.QtGui import QTextDocument
+
+    class Tags(HTMLParser):
+        def __init__(self):
+            super().__init__()
+            self.tags = []
+
+        def handle_starttag(self, tag, attrs):
+            self.tags.append(tag)
+
+    provider = QgsApplication.processingRegistry().providerById("geotagger")
+    checked = 0
+    for alg in provider.algorithms():
+        text = alg.shortHelpString()
+        parser = Tags()
+        parser.feed(text)
+        assert parser.tags == [], (alg.id(), parser.tags)
+        for shown, written in zip(text.split("\n"), alg.HELP.split("\n")):
+            doc = QTextDocument()
+            doc.setHtml(f"<p>{shown}</p>")
+            assert doc.toPlainText() == written.replace("\t", " ").strip() or \
+                " ".join(doc.toPlainText().split()) == " ".join(written.split()), (alg.id(), written)
+            checked += 1
+    assert checked > 50
+    split = QgsApplication.processingRegistry().algorithmById("geotagger:splitpanoramas").shortHelpString()
+    assert "&lt;pano_id&gt;_v&lt;i&gt;.jpg" in split
+
+
 def test_unload_removes_the_provider_and_init_restores_it(qgis_plugin):
     from qgis.core import QgsApplication
 

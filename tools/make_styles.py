@@ -100,6 +100,34 @@ def main():
     ellipses.setRenderer(QgsSingleSymbolRenderer(QgsFillSymbol.createSimple(
         {"color": "56,161,105,40", "outline_color": "#2f855a", "outline_width": "0.3"})))
     save(ellipses, "ellipses")
+    # detections: a thin line along each ray's bearing from its camera (what the detector saw)
+    dets = QgsVectorLayer("Point?field=bearing:double&field=class:string", "detections", "memory")
+    ray = QgsMarkerSymbol.createSimple({"name": "line", "color": "#c05621", "outline_color": "#c05621",
+                                        "outline_width": "0.25", "size": "6", "offset": "0,-3"})
+    ray.symbolLayer(0).setDataDefinedProperty(
+        QgsSymbolLayer.PropertyAngle, QgsProperty.fromExpression('coalesce("bearing", 0)'))
+    dets.setRenderer(QgsSingleSymbolRenderer(ray))
+    save(dets, "detections")
+    # views: small triangles along each view's bearing
+    views = QgsVectorLayer("Point?field=bearing:double", "views", "memory")
+    tri = QgsMarkerSymbol.createSimple({"name": "triangle", "color": "#90cdf4", "outline_color": "#2c5282",
+                                        "outline_width": "0.2", "size": "1.8", "offset": "0,-1.5"})
+    tri.symbolLayer(0).setDataDefinedProperty(
+        QgsSymbolLayer.PropertyAngle, QgsProperty.fromExpression('coalesce("bearing", 0)'))
+    views.setRenderer(QgsSingleSymbolRenderer(tri))
+    save(views, "views")
+    # sites: one dot per ray with active nodes, grey when its cluster was not kept
+    sites = QgsVectorLayer("Point?field=cluster_id:integer", "sites", "memory")
+    sites.setRenderer(QgsCategorizedSymbolRenderer("kept", [
+        QgsRendererCategory(True, marker("#d53f8c", 1.2, outline="#97266d"), "site of an asset"),
+        QgsRendererCategory(False, marker("#cbd5e0", 0.9, outline="#a0aec0"), "site left out")]))
+    sites.renderer().setClassAttribute('"cluster_id" IS NOT NULL')
+    save(sites, "sites")
+    # matches: a dashed line from each asset to the ground truth it was matched with
+    matches = QgsVectorLayer("LineString?field=error_m:double", "matches", "memory")
+    matches.setRenderer(QgsSingleSymbolRenderer(QgsLineSymbol.createSimple(
+        {"line_color": "#2d3748", "line_width": "0.3", "line_style": "dash"})))
+    save(matches, "matches")
     print("\n".join(sorted(p.name for p in STYLES.glob("*.qml"))))
     return 0
 
