@@ -20,7 +20,7 @@ PYTEST_ARGS ?=
 
 export QT_QPA_PLATFORM ?= offscreen
 
-.PHONY: all system deps test-deps test demo bench package install-plugin uninstall-plugin clean
+.PHONY: all system deps test-deps test demo bench mutation package install-plugin uninstall-plugin clean
 
 all: test
 
@@ -72,6 +72,14 @@ bench: system deps
 	$(PYTHON) bench/bench_triangulate_algorithm.py
 	$(PYTHON) bench/bench_map_prior.py
 	$(PYTHON) bench/bench_importdetections.py
+
+# Mutation testing of the core modules (cosmic-ray, in a venv of its own; not in CI: it takes
+# hours). It mutates the checkout's files in place while it runs. Scores: README.
+MUTATION_VENV := $(BUILD)/mutation-venv
+mutation: system deps
+	@[ -x $(MUTATION_VENV)/bin/cosmic-ray ] || { python3 -m venv $(MUTATION_VENV) && \
+	  $(MUTATION_VENV)/bin/pip install --quiet cosmic-ray==8.9.0; }
+	$(MUTATION_VENV)/bin/python tools/mutation.py --python $(PYTHON) $(MUTATION_ARGS)
 
 # The ZIP for QGIS's "Install from ZIP" (dist/street_asset_geotagger-<version>.zip).
 package:

@@ -123,11 +123,10 @@ def test_cam_from_pano_of_view_2_looks_right():
 
 
 def _pycolmap_panorama():
-    try:
-        require("pycolmap")
-        from pycolmap import panorama
-    except ImportError:
-        pytest.skip("pycolmap.panorama is not installed")
+    """pycolmap is pinned (requirements.txt): missing is a failure, not a skip."""
+    require("pycolmap")
+    from pycolmap import panorama
+
     return panorama
 
 

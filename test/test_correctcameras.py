@@ -5,10 +5,10 @@ import processing
 from qgis.core import QgsFeatureRequest, QgsProcessingException, QgsProcessingFeedback
 
 from helpers import layer_points_wgs84
-from sfm_scenes import FRAME, render_survey
+from sfm_scenes import FRAME, registration_floor_lsq, render_survey
 from street_asset_geotagger.core import render
 from street_asset_geotagger.core import survey as surveys
-from street_asset_geotagger.core.sfm import angle_difference, fit_similarity, registration_floor
+from street_asset_geotagger.core.sfm import angle_difference
 
 
 @pytest.fixture(scope="module")
@@ -68,7 +68,8 @@ def test_all_register_heading_and_position_errors(survey, first_run):
     raw_rmse = np.sqrt(np.mean(angle_difference(survey.gps_heading, survey.true_heading) ** 2))
     assert rmse_heading <= 1.0 < raw_rmse
     rmse_pos = np.sqrt(np.mean(np.sum((xy - survey.true_xy) ** 2, axis=1)))
-    floor = registration_floor(survey.true_xy, survey.gps_xy)
+    # the floor: what registering the true layout to this GPS leaves (computed by the test itself)
+    floor = registration_floor_lsq(survey.true_xy, survey.gps_xy)
     assert rmse_pos <= 1.25 * floor + 0.1
     print(f"heading RMSE {rmse_heading:.2f}° (raw {raw_rmse:.2f}°), position RMSE {rmse_pos:.2f} m "
           f"(floor {floor:.2f} m)")
@@ -97,11 +98,11 @@ def test_cameras_off_a_line_keep_their_layout(tmp_path, context):
     assert res["REGISTERED"] == 8
     xy, _ = corrected_xy_heading(res["CAMERAS"])
     truth = survey.true_xy[np.argsort(survey.pano_ids)]
-    s, r, t = fit_similarity(xy, truth)
-    layout_rms = np.sqrt(np.mean(np.sum(((s * (r @ xy.T)).T + t - truth) ** 2, axis=1)))
+    layout_rms = registration_floor_lsq(xy, truth)  # the shape error, whatever the placement
     assert layout_rms < 0.15  # a mirrored model is off by metres here
     rmse_pos = np.sqrt(np.mean(np.sum((xy - truth) ** 2, axis=1)))
-    floor = registration_floor(survey.true_xy, survey.gps_xy)
+    # the floor: what registering the true layout to this GPS leaves (computed by the test itself)
+    floor = registration_floor_lsq(survey.true_xy, survey.gps_xy)
     assert rmse_pos <= 1.25 * floor + 0.1
 
 

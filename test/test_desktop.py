@@ -13,7 +13,7 @@ from conftest import PLUGIN_PATH, REPO
 ARTEFACTS = REPO / ".build" / "artefacts"
 
 
-@pytest.mark.skipif(not shutil.which("xvfb-run") or not shutil.which("qgis"), reason="needs xvfb-run and qgis")
+@pytest.mark.skipif(not shutil.which("xvfb-run") or not shutil.which("qgis"), reason="needs a virtual display and QGIS desktop: apt-get install xvfb qgis (make test does)")
 def test_provider_in_the_desktop_processing_toolbox(tmp_path):
     plugins = tmp_path / "profiles" / "default" / "python" / "plugins"
     plugins.parent.mkdir(parents=True)

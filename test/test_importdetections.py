@@ -107,12 +107,15 @@ def test_depth_from_box_height_matches_the_renderers_distances(rendered):
     assert not skipped
     # one detection per pole although the 45° overlaps show some twice
     assert len(found) == len(set(which)) < len(boxes)
+    n_full = 0
     for d in found:
         j = which[d.source_index[0]]
         assert all(which[k] == j for k in d.source_index)
         assert abs((d.bearing - bearing[j] + 180) % 360 - 180) < 0.3
-        if not d.edge_cut:
+        if not d.edge_cut:  # a box cut by the view's edge has a biased height, so no depth check
             assert d.depth == pytest.approx(truth[j], rel=0.05)
+            n_full += 1
+    assert n_full >= len(found) // 2 and n_full >= 3  # most poles are whole in some view
 
 
 def test_overlap_merge_keeps_separate_objects_and_classes():

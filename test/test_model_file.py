@@ -4,7 +4,6 @@ import csv
 import json
 
 import numpy as np
-import pytest
 
 from conftest import REPO
 from sfm_scenes import FRAME, render_survey
@@ -34,7 +33,10 @@ def detections_and_roads(tmp_path, survey):
     return path, roads, scene
 
 
-@pytest.mark.skipif(not MODEL.exists(), reason="the model file is made by tools/make_model.py")
+def test_model_file_is_shipped():
+    assert MODEL.is_file(), "resources/models/geotag_from_panoramas.model3 is missing: run tools/make_model.py"
+
+
 def test_model_runs_the_whole_chain_in_qgis_process(tmp_path):
     survey = render_survey(tmp_path / "panoramas", n=8, width=WIDTH)
     detections, roads, scene = detections_and_roads(tmp_path, survey)

@@ -234,11 +234,13 @@ def test_detections_by_panorama_column_use_the_cameras_heading(context):
     tlon, tlat = objects_lonlat()
     assert nearest_errors(res["ASSETS"], tlon, tlat).max() < 0.05
     assert res["ASSETS"].crs().authid() == "EPSG:4326"
-    # a heading 3° off turns every ray: the assets move by decimetres to metres
+    # a heading 3° off turns every ray: the objects, 8–12 m from the cameras, are then placed
+    # d·sin 3° ≈ 0.4–0.65 m off; both are still found (at most one fragment each)
     turned, _ = _cameras_and_column_detections(heading_offset=3.0)
     moved = run({"INPUT": table, "CAMERAS": turned}, context)
-    if moved["ASSET_COUNT"]:
-        assert nearest_errors(moved["ASSETS"], tlon, tlat).min() > 0.2
+    assert 2 <= moved["ASSET_COUNT"] <= 4
+    errors = nearest_errors(moved["ASSETS"], tlon, tlat)
+    assert errors.min() > 0.2 and errors.max() < 1.0
 
 
 def test_cameras_layer_without_heading_is_refused(context):
