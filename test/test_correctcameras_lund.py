@@ -51,8 +51,15 @@ def test_all_lund_photos_register_and_move_towards_their_exif_positions(context,
     before = np.sqrt(np.mean([np.sum((np.array(noisy[i]) - exif[i]) ** 2) for i in ids]))
     after = np.sqrt(np.mean([np.sum((np.array([xx, yy]) - exif[i]) ** 2) for i, xx, yy in zip(ids, x, y)]))
     assert after < before
-    # the walk is a smooth track: no step between consecutive photos is longer than 20 m
+    # and closer than plain smoothing of the noisy GPS along the walk could get (a 5-photo moving
+    # average, computed here): the correction must come from the images, not from averaging
     order = np.argsort(ids)
+    track = np.array([noisy[ids[i]] for i in order])
+    smoothed = np.array([track[max(0, k - 2):k + 3].mean(axis=0) for k in range(len(track))])
+    truth = np.array([exif[ids[i]] for i in order])
+    smoothing = np.sqrt(np.mean(np.sum((smoothed - truth) ** 2, axis=1)))
+    assert after < smoothing
+    # the walk is a smooth track: no step between consecutive photos is longer than 20 m
     steps = np.hypot(np.diff(x[order]), np.diff(y[order]))
     assert steps.max() < 20.0
     # a heading for every photo (none in the EXIF): the walk goes one way along the lane
@@ -60,4 +67,5 @@ def test_all_lund_photos_register_and_move_towards_their_exif_positions(context,
     assert np.all(np.isfinite(headings))
     along = np.degrees(np.arctan2(x[order][-1] - x[order][0], y[order][-1] - y[order][0]))
     assert np.median(np.abs((headings - along + 180) % 360 - 180)) < 45
-    print(f"\nLund, σ {sigma} m: {before:.2f} m → {after:.2f} m RMS from the EXIF positions")
+    print(f"\nLund, σ {sigma} m: {before:.2f} m → {after:.2f} m RMS from the EXIF positions "
+          f"(smoothing: {smoothing:.2f} m)")
