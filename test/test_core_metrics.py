@@ -172,3 +172,20 @@ def test_evaluate_bad_threshold(threshold):
     tlon, tlat = _truths()
     with pytest.raises(ValueError):
         metrics.evaluate(tlon, tlat, tlon, tlat, threshold=threshold)
+
+
+def test_evaluate_default_threshold_is_the_papers_6_m():
+    frame = geodesy.LocalFrame(lon0=-6.26, lat0=53.35)
+    tlon, tlat = frame.to_lonlat(np.array([0.0, 100.0]), np.array([0.0, 0.0]))
+    plon, plat = frame.to_lonlat(np.array([5.9, 106.1]), np.array([0.0, 0.0]))  # 5.9 m and 6.1 m off
+    ev = metrics.evaluate(plon, plat, tlon, tlat)
+    assert ev.tp == 1 and ev.precision == 0.5 and ev.recall == 0.5
+    assert ev.error_m[0] == pytest.approx(5.9, abs=0.01)
+
+
+def test_evaluate_accepts_a_small_threshold():
+    frame = geodesy.LocalFrame(lon0=-6.26, lat0=53.35)
+    tlon, tlat = frame.to_lonlat(np.array([0.0]), np.array([0.0]))
+    plon, plat = frame.to_lonlat(np.array([0.3]), np.array([0.0]))
+    assert metrics.evaluate(plon, plat, tlon, tlat, threshold=0.5).tp == 1
+    assert metrics.evaluate(plon, plat, tlon, tlat, threshold=0.2).tp == 0
