@@ -15,19 +15,34 @@ def render_survey(folder, n=10, spacing_m=5.0, width=1024, gps_sd=2.0, heading_s
                                 gps_sd=gps_sd, heading_sd=heading_sd, seed=seed)
 
 
-def registration_floor_lsq(true_xy, gps_xy):
-    """The accuracy floor of any registration to noisy GPS, computed here independently of
-    core.sfm (numerical least squares over scale, angle and shift instead of Umeyama's SVD):
-    the RMS distance between the true layout and its best similarity onto the GPS positions."""
+def similarity_lsq(src, dst):
+    """`src` placed by its best similarity onto `dst`, computed here independently of core.sfm
+    (numerical least squares over scale, angle and shift instead of Umeyama's SVD)."""
     import numpy as np
     from scipy.optimize import least_squares
 
-    true_xy, gps_xy = np.asarray(true_xy, float), np.asarray(gps_xy, float)
+    src, dst = np.asarray(src, float), np.asarray(dst, float)
 
     def placed(p):
         c, s = np.cos(p[1]), np.sin(p[1])
-        return np.exp(p[0]) * true_xy @ np.array([[c, s], [-s, c]]) + p[2:]
+        return np.exp(p[0]) * src @ np.array([[c, s], [-s, c]]) + p[2:]
 
-    start = np.r_[0.0, 0.0, (gps_xy - true_xy).mean(axis=0)]
-    fit = least_squares(lambda p: (placed(p) - gps_xy).ravel(), start, xtol=1e-12, ftol=1e-12)
-    return float(np.sqrt(np.mean(np.sum((placed(fit.x) - true_xy) ** 2, axis=1))))
+    start = np.r_[0.0, 0.0, (dst - src).mean(axis=0)]
+    return placed(least_squares(lambda p: (placed(p) - dst).ravel(), start, xtol=1e-12, ftol=1e-12).x)
+
+
+def rms_distance(a, b):
+    import numpy as np
+
+    return float(np.sqrt(np.mean(np.sum((np.asarray(a) - np.asarray(b)) ** 2, axis=1))))
+
+
+def registration_floor_lsq(true_xy, gps_xy):
+    """The accuracy floor of any registration to noisy GPS: how far the true layout, placed by
+    its best similarity onto the GPS positions, lands from where it really is."""
+    return rms_distance(similarity_lsq(true_xy, gps_xy), true_xy)
+
+
+def shape_error_lsq(xy, truth_xy):
+    """What is left of the difference between two layouts once the best similarity is removed."""
+    return rms_distance(similarity_lsq(xy, truth_xy), truth_xy)

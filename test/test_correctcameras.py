@@ -5,7 +5,7 @@ import processing
 from qgis.core import QgsFeatureRequest, QgsProcessingException, QgsProcessingFeedback
 
 from helpers import layer_points_wgs84
-from sfm_scenes import FRAME, registration_floor_lsq, render_survey
+from sfm_scenes import FRAME, registration_floor_lsq, render_survey, shape_error_lsq
 from street_asset_geotagger.core import render
 from street_asset_geotagger.core import survey as surveys
 from street_asset_geotagger.core.sfm import angle_difference
@@ -98,7 +98,7 @@ def test_cameras_off_a_line_keep_their_layout(tmp_path, context):
     assert res["REGISTERED"] == 8
     xy, _ = corrected_xy_heading(res["CAMERAS"])
     truth = survey.true_xy[np.argsort(survey.pano_ids)]
-    layout_rms = registration_floor_lsq(xy, truth)  # the shape error, whatever the placement
+    layout_rms = shape_error_lsq(xy, truth)  # the shape error, whatever the placement
     assert layout_rms < 0.15  # a mirrored model is off by metres here
     rmse_pos = np.sqrt(np.mean(np.sum((xy - truth) ** 2, axis=1)))
     # the floor: what registering the true layout to this GPS leaves (computed by the test itself)
