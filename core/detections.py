@@ -172,6 +172,8 @@ def read_coco(path):
         raise DetectionFileError(f"{path}: expected a list of results or a COCO dataset object")
     boxes = []
     for n, e in enumerate(entries):
+        if not isinstance(e, dict):
+            raise DetectionFileError(f"{path}: result {n} is not an object ({{...}}) but {e!r:.40}")
         try:
             x, y, w, h = (float(v) for v in e["bbox"])
             image = e.get("file_name") or images.get(e.get("image_id")) or e.get("image_id")
@@ -179,8 +181,10 @@ def read_coco(path):
                 raise KeyError("image_id")
             cat = e.get("category_id", e.get("category"))
             label = str(categories.get(cat, cat))
-        except (KeyError, TypeError, ValueError) as exc:
+        except KeyError as exc:
             raise DetectionFileError(f"{path}: result {n} lacks a usable {exc}") from None
+        except (TypeError, ValueError) as exc:  # a bbox that is not four numbers, or not a list
+            raise DetectionFileError(f"{path}: result {n} has a bbox that is not four numbers ({exc})") from None
         boxes.append(Box(image_key(image), x, y, x + w, y + h, label,
                          None if e.get("score") is None else float(e["score"]),
                          None if e.get("depth") is None else float(e["depth"])))
