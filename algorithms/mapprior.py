@@ -313,6 +313,9 @@ class MapPriorAlgorithm(GeotaggerAlgorithm):
                      progress_bridge(feedback, 0.0, 80.0))
         if w is None:
             return False
+        if feedback.isCanceled():  # pressed after heat_grid's last progress check: nothing written
+            feedback.reportError("Cancelled: no output was written.", fatalError=False)
+            return False
         tmp = path + ".part.tif"
         driver = gdal.GetDriverByName("GTiff")
         ds = driver.Create(tmp, grid.width, grid.height, 1, gdal.GDT_Float32,
@@ -327,6 +330,10 @@ class MapPriorAlgorithm(GeotaggerAlgorithm):
         band.ComputeStatistics(False)
         ds.FlushCache()
         ds = None
+        if feedback.isCanceled():  # during the write: the heat map is not left behind
+            os.remove(tmp)
+            feedback.reportError("Cancelled: no output was written.", fatalError=False)
+            return False
         os.replace(tmp, path)
         shutil.copyfile(os.path.join(STYLES, "prior_heatmap.qml"), os.path.splitext(path)[0] + ".qml")
         feedback.setProgress(100)
