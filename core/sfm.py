@@ -258,8 +258,11 @@ def registration_floor(true_xy, gps_xy):
 # ----------------------------------------------------------------------------- workspace
 
 def file_signature(path):
+    """What identifies an image's content for the cache: its path, size and modification time
+    to the nanosecond (whole seconds missed an image rewritten with the same size within the
+    second it was first written)."""
     st = os.stat(path)
-    return [str(path), st.st_size, int(st.st_mtime)]
+    return [str(path), st.st_size, st.st_mtime_ns]
 
 
 def stage_key(job: SfmJob, stage):

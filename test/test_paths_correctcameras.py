@@ -339,6 +339,30 @@ def test_replaced_image_recomputes_the_features(small, survey, baseline):
     assert new == _descriptors(baseline_workspace, "pano_002")
 
 
+def test_image_rewritten_with_the_same_size_in_the_same_second_recomputes_the_features(small):
+    """An image rewritten in place within the second it was last written, its size unchanged
+    (a script re-exporting panoramas; here a band of its scan data zeroed, which decodes to
+    other pixels): the modification time differs by a fraction of a second only, and that is
+    enough to recompute the features (a signature in whole seconds reused the old ones)."""
+    folder, cameras, workspace, _ = small
+    correct(cameras, workspace)  # the workspace now describes the files as they are
+    stored = _descriptors(workspace, "pano_000")
+    target = folder / "pano_000.jpg"
+    stat = target.stat()
+    data = bytearray(target.read_bytes())
+    scan = data.find(b"\xff\xda")
+    middle = scan + (len(data) - scan) // 2
+    data[middle:middle + 256] = bytes(256)  # no 0xFF: no marker made, the size unchanged
+    target.write_bytes(bytes(data))
+    second, fraction = divmod(stat.st_mtime_ns, 1_000_000_000)
+    mtime = second * 1_000_000_000 + (fraction + 300_000_000) % 1_000_000_000  # the same whole second
+    os.utime(target, ns=(stat.st_atime_ns, mtime))
+    assert target.stat().st_size == stat.st_size and int(target.stat().st_mtime) == int(stat.st_mtime)
+    correct(cameras, workspace)
+    assert not result_json(workspace)["reused_features"]
+    assert _descriptors(workspace, "pano_000") != stored
+
+
 def _descriptors(workspace, pano_id):
     """The SIFT descriptors (bytes) in the workspace's database of the camera's view 0."""
     import sqlite3
