@@ -223,6 +223,8 @@ def test_textureless_panoramas_keep_raw_metadata_unregistered(survey, baseline):
     # the bound test_correctcameras uses: the registration floor (what no correction can remove)
     # plus 25 % and 0.1 m of reconstruction error
     assert rmse <= 1.25 * floor + 0.1 and rmse < raw_rmse
+    # 8 views of 2000 features each: a registered panorama sees hundreds of 3-D points, an
+    # unregistered one none (100: test_correctcameras' bound)
     assert all(out[p][2]["registered"] and out[p][2]["n_observations"] > 100 for p in good)
 
 
@@ -233,7 +235,7 @@ def test_projected_crs_gives_the_same_cameras_as_wgs84(baseline):
     corrected positions and headings as the EPSG:4326 run. The SfM is deterministic for a
     seed (one mapping thread) and sees the same local coordinates up to the ~1e-9 m of a CRS
     round trip, so the bounds are 1 cm (1/200 of the GPS σ) and 0.01°; a CRS mistake (degrees
-    taken as metres, a swapped axis, a forgotten grid convergence of ~1.3° here) is metres or
+    taken as metres, a swapped axis, a forgotten grid convergence of 1.4° here) is metres or
     degrees off."""
     cameras, workspace, res, _ = baseline
     itm = reprojected(cameras, "EPSG:2157")
@@ -254,9 +256,9 @@ def test_projected_crs_gives_the_same_cameras_as_wgs84(baseline):
         start, end = line.geometry().asPolyline()
         lon, lat, _ = b[line["pano_id"]]
         corrected = transform.transform(QgsPointXY(lon, lat))
-        assert end.distance(corrected) < 1e-3
-        # ITM's scale factor near Dublin is 1.00003: its lengths are metres to 0.01 % (+ 1 mm)
-        assert start.distance(end) == pytest.approx(line["shift_m"], rel=1e-3, abs=1e-3)
+        assert end.distance(corrected) < 1e-3  # the same point written twice: float noise
+        # ITM's scale factor at Dublin is 0.999985 (pyproj): its lengths are metres to 0.01 % (+ 1 mm)
+        assert start.distance(end) == pytest.approx(line["shift_m"], rel=1e-4, abs=1e-3)
 
 
 # ----------------------------------------------------------------------------- cache invalidation

@@ -243,7 +243,7 @@ def test_refineassets_ignores_sites_with_null_cluster():
     assert [a["asset_id"] for a in a2] == [4, 9]
     assert np.allclose(lon1, lon2, rtol=0, atol=1e-12) and np.allclose(lat1, lat2, rtol=0, atol=1e-12)
     assert [(a["n_sites"], a["n_views"]) for a in a2] == [(2, 2), (2, 2)]
-    assert noisy["MEAN_SHIFT_M"] == pytest.approx(clean["MEAN_SHIFT_M"], abs=1e-9)
+    assert noisy["MEAN_SHIFT_M"] == pytest.approx(clean["MEAN_SHIFT_M"], abs=1e-9)  # the same sums
 
 
 def test_refineassets_with_every_cluster_null_writes_an_empty_layer_with_a_message():
@@ -337,7 +337,7 @@ def test_simulatedetections_gps_noise_is_one_offset_per_camera(street):
         d = (p.x() - cam_pos[f["camera_id"]].x(), p.y() - cam_pos[f["camera_id"]].y())
         offsets.setdefault(f["camera_id"], set()).add((round(d[0], 6), round(d[1], 6)))
         az, _ = truth[(f["camera_id"], f["object_id"])]
-        assert abs((f["bearing"] - az + 180.0) % 360.0 - 180.0) < 1e-4
+        assert abs((f["bearing"] - az + 180.0) % 360.0 - 180.0) < 1e-4  # from the true camera, as above
     assert all(len(v) == 1 for v in offsets.values())  # one position per camera
     d = np.array([next(iter(v)) for v in offsets.values()]).ravel()
     # 2n per-axis offsets: their sample sd has sd ≈ σ/√(2·2n); 4 of those either side

@@ -7,8 +7,8 @@ Tolerance: every algorithm computes in a local metric frame built from WGS84 lon
 runs differ only by a CRS round trip (~1e-9 m) of their inputs: 1 mm (a millionth of the
 scene, 1/500 of the 0.5 m GPS noise) bounds float noise, while any CRS mistake (a projected
 coordinate read as degrees, metres of a map projection taken as true metres: ITM's scale is
-0.99998 and UTM 29N's 0.99967 here, 3–40 mm over 120 m, a forgotten grid convergence of
-~1.3°) is far above it. The correctcameras run in EPSG:2157 is in test_paths_correctcameras.py."""
+0.999985 and UTM 29N's 1.000008 here (pyproj's factors), 1–2 mm over 120 m, a forgotten grid
+convergence of 1.4° (ITM) or 2.2° (UTM), decimetres over the scene) is above it. The correctcameras run in EPSG:2157 is in test_paths_correctcameras.py."""
 import numpy as np
 import processing
 import pytest
@@ -125,10 +125,11 @@ def test_triangulate_in_itm_equals_wgs84(reference, projected):
     for fa, fb in zip(a["ASSETS"].getFeatures(), b["ASSETS"].getFeatures()):
         assert fb["sd_major_m"] == pytest.approx(fa["sd_major_m"], abs=SAME_M)
         assert fb["sd_minor_m"] == pytest.approx(fa["sd_minor_m"], abs=SAME_M)
+        # compass orientations: a grid orientation would be 1.4° off (ITM's convergence here)
         assert abs((fb["orientation_deg"] - fa["orientation_deg"] + 90) % 180 - 90) < 0.01
     # the site bearings are compass bearings (true north) in every CRS, not grid bearings
     for fa, fb in zip(a["SITES"].getFeatures(), b["SITES"].getFeatures()):
-        assert abs((fb["bearing"] - fa["bearing"] + 180) % 360 - 180) < 1e-6
+        assert abs((fb["bearing"] - fa["bearing"] + 180) % 360 - 180) < 1e-6  # float noise of the same rays
 
 
 def test_ellipses_in_itm_are_the_wgs84_ones(reference, projected):
@@ -142,8 +143,8 @@ def test_ellipses_in_itm_are_the_wgs84_ones(reference, projected):
     for g, h in zip(ga, gb):
         g.transform(to_itm)
         assert g.hausdorffDistance(h) < SAME_M
-        # a 95 % ellipse of a few decimetres: its area in ITM m² is that of the WGS84 run
-        assert h.area() == pytest.approx(g.area(), rel=1e-3)
+        # the same ellipse, measured in ITM m² both times: equal to float noise (1e-6 relative)
+        assert h.area() == pytest.approx(g.area(), rel=1e-6)
 
 
 def test_mapprior_in_the_first_inputs_crs_equals_wgs84(reference, projected):
@@ -179,5 +180,5 @@ def test_evaluate_in_projected_crss_equals_wgs84(reference, projected):
     matches = b["MATCHES"]
     assert matches.crs().authid() == "EPSG:2157" and matches.featureCount() == b["TP"]
     for f in matches.getFeatures():
-        # ITM metres are true metres to its scale 0.99998 here (+ 1 mm)
+        # ITM metres are true metres to its scale 0.999985 here (1.5e-5; + 1 mm)
         assert f.geometry().length() == pytest.approx(f["error_m"], rel=1e-4, abs=SAME_M)
