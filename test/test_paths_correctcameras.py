@@ -30,9 +30,24 @@ from street_asset_geotagger.algorithms.layers import is_null
 from street_asset_geotagger.core import sfm
 from street_asset_geotagger.core.geodesy import ellipsoidal_distance
 from street_asset_geotagger.core.metadata import write_image_with_metadata
-from street_asset_geotagger.core.sfm import angle_difference, registration_floor
 
 GPS_SIGMA = 2.0
+
+
+def angle_difference(a, b):
+    return np.abs((np.asarray(a) - np.asarray(b) + 180.0) % 360.0 - 180.0)
+
+
+def registration_floor(true_xy, gps_xy):
+    """The RMS error no registration to noisy GPS can remove: the true layout's distance to its
+    own best similarity onto the GPS positions. Computed here, independently of core.sfm, in
+    closed form with complex numbers (gps ≈ a·z + b, a = s·e^{iθ})."""
+    z = true_xy[:, 0] + 1j * true_xy[:, 1]
+    w = gps_xy[:, 0] + 1j * gps_xy[:, 1]
+    dz, dw = z - z.mean(), w - w.mean()
+    a = np.sum(np.conj(dz) * dw) / np.sum(np.abs(dz) ** 2)
+    fitted = a * dz + w.mean()
+    return float(np.sqrt(np.mean(np.abs(fitted - z) ** 2)))
 N_GOOD = 6  # textured panoramas; two texture-less ones follow them along the street
 BLANK = ("pano_006", "pano_007")
 
