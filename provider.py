@@ -8,6 +8,7 @@ from qgis.PyQt.QtGui import QIcon
 from .algorithms.correctcameras import CorrectCamerasAlgorithm
 from .algorithms.detectobjects import DetectObjectsAlgorithm
 from .algorithms.evaluate import EvaluateAlgorithm
+from .algorithms.evidence import EvidenceAlgorithm
 from .algorithms.geotagobjects import GeotagObjectsAlgorithm
 from .algorithms.importdetections import ImportDetectionsAlgorithm
 from .algorithms.importpanoramas import ImportPanoramasAlgorithm
@@ -24,7 +25,7 @@ ICON = os.path.join(os.path.dirname(__file__), "resources", "icons", "geotagger.
 class GeotaggerProvider(QgsProcessingProvider):
     ALGORITHMS = (ImportPanoramasAlgorithm, SplitPanoramasAlgorithm, ImportDetectionsAlgorithm, DetectObjectsAlgorithm,
                   CorrectCamerasAlgorithm, TriangulateAlgorithm, MapPriorAlgorithm, RefineAssetsAlgorithm, GeotagObjectsAlgorithm, EvaluateAlgorithm,
-                  SimulateDetectionsAlgorithm, ReportAlgorithm)
+                  SimulateDetectionsAlgorithm, ReportAlgorithm, EvidenceAlgorithm)
 
     def id(self):
         return "geotagger"

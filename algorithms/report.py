@@ -1,26 +1,43 @@
-"""geotagger:report: one HTML file (plots embedded) that shows a geotagging run."""
+"""geotagger:report: one self-contained, interactive HTML file that shows a geotagging run."""
+import json
+import os
+
 import numpy as np
 from qgis.core import (
     QgsCoordinateTransform,
-    QgsPointXY,
+    QgsFeatureRequest,
+    QgsGeometry,
     QgsProcessing,
     QgsProcessingException,
     QgsProcessingParameterFeatureSource,
+    QgsProcessingParameterFile,
     QgsProcessingParameterFileDestination,
     QgsProcessingParameterNumber,
     QgsProcessingParameterRasterLayer,
+    QgsProviderRegistry,
+    QgsRectangle,
+    QgsWkbTypes,
 )
 
+from ..core.evidence import read_index
 from ..core.geodesy import LocalFrame
-from ..core.metrics import evaluate
-from ..core.report import ReportData, render_html
+from ..core.report import Assets, ReportData, heat_png, render_html
 from .base import GeotaggerAlgorithm
-from .layers import WGS84, PointTable
+from .layers import WGS84, PointTable, is_null
 
-HELP = """Writes an HTML report of a geotagging run, readable in any browser without QGIS: a map of the raw and corrected cameras with their correction vectors and of the assets against the ground truth over the map prior's heat map, histograms of the position (metres) and heading (degrees) corrections, and the metrics table (precision, recall, F-measure, mean and median error within THRESHOLD metres, as Compare geotagged objects with ground truth computes them). Every input but ASSETS is optional; plots are PNG images embedded in the one HTML file.
+HELP = """Writes an interactive HTML report of a geotagging run: one file, readable offline in any browser, without QGIS.
 
-Inputs: RAW_CAMERAS (e.g. Import panoramas' output), CAMERAS (Correct camera positions and headings' output: its shift_m and heading_delta_deg fields feed the histograms; raw and corrected cameras are paired by pano_id), ASSETS, GROUND_TRUTH, HEATMAP (Build a map prior's heat map).
+The map (Leaflet, inside the file; no tiles: ROADS and BUILDINGS are drawn as vectors) shows the raw and corrected cameras with their correction arrows, the assets with their 95 % ellipses and the ground truth with the one-to-one matches. A click on an asset shows its image evidence (the crops of Image evidence of assets, from its evidence field) and draws its rays (from SITES). Below: Table 1 (TABLE1, a JSON file of rows as the demo writes it) when given, the metrics against the ground truth within THRESHOLD metres, the share of assets within 1, 2 and 5 m, the error CDF, precision and recall against the matching threshold from 1 to 10 m, histograms of the camera corrections and a per-asset table that sorts by any column (confidence, error, …).
+
+Every input but ASSETS is optional. Values from the inputs (classes, ids, file names) are shown as text, never run; the page loads nothing from elsewhere (a Content-Security-Policy forbids it).
+
+Inputs: ASSETS (triangulate's, refineassets' or evidence's output), SITES (triangulate's SITES: the rays), RAW_CAMERAS (Import panoramas' output), CAMERAS (Correct camera positions and headings' output: shift_m and heading_delta_deg; raw and corrected cameras are paired by pano_id), GROUND_TRUTH, ROADS (lines), BUILDINGS (polygons), HEATMAP (Build a map prior's heat map, drawn as a layer that can be switched on).
 """
+
+#: Asset fields beyond the standard ones shown when an asset layer has them (issue 12's and evidence's).
+EXTRA_FIELDS = ("n_sites", "n_rays", "residual", "residual_m", "prior_shift_m", "spread_m")
+#: How far around the assets and cameras the roads and buildings are drawn (m).
+CONTEXT_MARGIN_M = 80.0
 
 
 class ReportAlgorithm(GeotaggerAlgorithm):
@@ -32,8 +49,12 @@ class ReportAlgorithm(GeotaggerAlgorithm):
     RAW_CAMERAS = "RAW_CAMERAS"
     CAMERAS = "CAMERAS"
     ASSETS = "ASSETS"
+    SITES = "SITES"
     GROUND_TRUTH = "GROUND_TRUTH"
+    ROADS = "ROADS"
+    BUILDINGS = "BUILDINGS"
     HEATMAP = "HEATMAP"
+    TABLE1 = "TABLE1"
     THRESHOLD = "THRESHOLD"
     OUTPUT = "OUTPUT"
 
@@ -53,76 +74,236 @@ class ReportAlgorithm(GeotaggerAlgorithm):
             minValue=0.001))
         self.addParameter(QgsProcessingParameterFileDestination(
             self.OUTPUT, self.tr("Report"), "HTML files (*.html)"))
+        self.addParameter(QgsProcessingParameterFeatureSource(
+            self.SITES, self.tr("Sites (the assets' rays)"), point, optional=True))
+        self.addParameter(QgsProcessingParameterFeatureSource(
+            self.ROADS, self.tr("Roads (lines)"), [QgsProcessing.TypeVectorLine], optional=True))
+        self.addParameter(QgsProcessingParameterFeatureSource(
+            self.BUILDINGS, self.tr("Buildings (polygons)"), [QgsProcessing.TypeVectorPolygon], optional=True))
+        self.addParameter(QgsProcessingParameterFile(
+            self.TABLE1, self.tr("Table 1 (JSON rows)"), extension="json", optional=True))
 
     def _table(self, parameters, name, context, feedback, fields=()):
+        """(PointTable, {field: index}) of an optional point source; (None, {}) when not given;
+        None when cancelled."""
         source = self.parameterAsSource(parameters, name, context)
         if source is None:
             return None, {}
         indices = {f: source.fields().lookupField(f) for f in fields}
         table = PointTable(source, context, feedback, tuple(i for i in indices.values() if i >= 0))
+        if table.cancelled:
+            return None
         return table, indices
 
     def processAlgorithm(self, parameters, context, feedback):  # noqa: N802
-        assets, _ = self._table(parameters, self.ASSETS, context, feedback)
-        if assets is None:
+        if self.parameterAsSource(parameters, self.ASSETS, context) is None:
             raise QgsProcessingException(self.invalidSourceError(parameters, self.ASSETS))
-        raw, raw_f = self._table(parameters, self.RAW_CAMERAS, context, feedback, ("pano_id",))
-        cams, cam_f = self._table(parameters, self.CAMERAS, context, feedback,
-                                  ("pano_id", "shift_m", "heading_delta_deg"))
-        truth, _ = self._table(parameters, self.GROUND_TRUTH, context, feedback)
-        lon = np.concatenate([t.lon for t in (assets, raw, cams, truth) if t is not None and len(t)] or [[0.0]])
-        lat = np.concatenate([t.lat for t in (assets, raw, cams, truth) if t is not None and len(t)] or [[0.0]])
-        frame = LocalFrame.around(lon, lat)
+        read = {}
+        for name, fields in ((self.ASSETS, ("asset_id", "class", "n_views", "confidence", "sd_major_m", "sd_minor_m",
+                                            "orientation_deg", "shift_m", "evidence") + EXTRA_FIELDS),
+                             (self.SITES, ("cluster_id", "bearing", "range_m")),
+                             (self.RAW_CAMERAS, ("pano_id",)),
+                             (self.CAMERAS, ("pano_id", "shift_m", "heading_delta_deg")),
+                             (self.GROUND_TRUTH, ())):
+            result = self._table(parameters, name, context, feedback, fields)
+            if result is None:  # cancelled: nothing written
+                return {}
+            read[name] = result
+        assets_t, a_f = read[self.ASSETS]
+        sites, s_f = read[self.SITES]
+        raw, raw_f = read[self.RAW_CAMERAS]
+        cams, cam_f = read[self.CAMERAS]
+        truth, _ = read[self.GROUND_TRUTH]
 
-        def xy(table):
-            return None if table is None or not len(table) else np.column_stack(frame.to_local(table.lon, table.lat))
-
-        data = ReportData(assets_xy=xy(assets), truth_xy=xy(truth), corrected_xy=xy(cams), raw_xy=xy(raw))
-        if cams is not None:
+        data = ReportData(assets=self._assets(parameters, context, assets_t, a_f, feedback),
+                          threshold=self.parameterAsDouble(parameters, self.THRESHOLD, context))
+        if raw is not None and len(raw):
+            data.raw_cameras = (raw.lon, raw.lat, self._texts(raw, raw_f.get("pano_id", -1)))
+        if cams is not None and len(cams):
+            data.corrected_cameras = (cams.lon, cams.lat, self._texts(cams, cam_f.get("pano_id", -1)))
             data.shift_m = cams.numbers(cam_f["shift_m"])
             data.heading_delta_deg = cams.numbers(cam_f["heading_delta_deg"])
-            if raw is not None and raw_f["pano_id"] >= 0 and cam_f["pano_id"] >= 0:
-                order = {str(p): k for k, p in enumerate(raw.values(raw_f["pano_id"]))}
-                pairs = [(order[str(p)], k) for k, p in enumerate(cams.values(cam_f["pano_id"])) if str(p) in order]
+            if data.raw_cameras is not None and raw_f["pano_id"] >= 0 and cam_f["pano_id"] >= 0:
+                order = {str(p): k for k, p in enumerate(data.raw_cameras[2])}
+                pairs = [(order[str(p)], k) for k, p in enumerate(data.corrected_cameras[2]) if str(p) in order]
                 if pairs:
                     r, c = np.array(pairs).T
-                    data.raw_xy, data.corrected_xy = data.raw_xy[r], data.corrected_xy[c]
+                    data.raw_cameras = (raw.lon[r], raw.lat[r], [data.raw_cameras[2][i] for i in r])
+                    data.corrected_cameras = (cams.lon[c], cams.lat[c], [data.corrected_cameras[2][i] for i in c])
+                    data.shift_m, data.heading_delta_deg = data.shift_m[c], data.heading_delta_deg[c]
+                    data.paired = True
         if truth is not None and len(truth):
-            ev = evaluate(assets.lon, assets.lat, truth.lon, truth.lat,
-                          self.parameterAsDouble(parameters, self.THRESHOLD, context))
-            data.metrics = ev.metrics()
-        else:
-            data.metrics = {"n_detected": len(assets)}
+            data.truth = (truth.lon, truth.lat)
+        if sites is not None and len(sites) and s_f["cluster_id"] >= 0 and s_f["bearing"] >= 0 \
+                and s_f["range_m"] >= 0:
+            data.rays = self._rays(sites, s_f)
+        if feedback.isCanceled():
+            return {}
+
+        lon = np.concatenate([t.lon for t in (assets_t, raw, cams, truth) if t is not None and len(t)] or [[]])
+        lat = np.concatenate([t.lat for t in (assets_t, raw, cams, truth) if t is not None and len(t)] or [[]])
+        ok = np.isfinite(lon) & np.isfinite(lat)
+        if ok.any():
+            box = self._extent(lon[ok], lat[ok])
+            for name, kind in ((self.ROADS, "lines"), (self.BUILDINGS, "polygons")):
+                source = self.parameterAsSource(parameters, name, context)
+                if source is not None:
+                    shapes = self._shapes(source, box, kind, context, feedback)
+                    if shapes is None:
+                        return {}
+                    setattr(data, "roads" if kind == "lines" else "buildings", shapes)
         heat = self.parameterAsRasterLayer(parameters, self.HEATMAP, context)
         if heat is not None:
-            data.heat = self._heat(heat, frame, context)
+            data.heat = self._heat(heat)
+        table1 = self.parameterAsFile(parameters, self.TABLE1, context)
+        if table1:
+            try:
+                with open(table1, encoding="utf-8") as f:
+                    rows = json.load(f)
+                data.table1 = rows.get("rows", []) if isinstance(rows, dict) else list(rows)
+            except (OSError, ValueError, AttributeError) as exc:
+                raise QgsProcessingException(f"TABLE1 {table1}: not a JSON file of rows ({exc}).") from exc
+        if feedback.isCanceled():
+            return {}
         path = self.parameterAsFileOutput(parameters, self.OUTPUT, context)
         with open(path, "w", encoding="utf-8") as f:
             f.write(render_html(data))
-        feedback.pushInfo(f"Report written to {path}")
+        n_crops = sum(len(c) for c in data.assets.crops)
+        feedback.pushInfo(f"Report written to {path} ({len(data.assets)} assets, {n_crops} evidence crops).")
         return {self.OUTPUT: path}
 
     @staticmethod
-    def _heat(layer, frame, context, max_cells=600):
-        """The heat map's cell centres in the local frame (subsampled), and its values."""
-        from osgeo import gdal
+    def _texts(table, index):
+        return [None] * len(table) if index < 0 else [None if is_null(v) else str(v) for v in table.values(index)]
+
+    def _assets(self, parameters, context, table, f, feedback):
+        num = lambda name: table.numbers(f[name]) if f.get(name, -1) >= 0 else None  # noqa: E731
+        ids = num("asset_id")
+        ids = np.arange(1, len(table) + 1) if ids is None else np.where(np.isfinite(ids), ids, -1).astype(np.int64)
+        assets = Assets(lon=table.lon, lat=table.lat, asset_id=ids,
+                        asset_class=self._texts(table, f["class"]) if f["class"] >= 0 else None,
+                        n_views=num("n_views"), confidence=num("confidence"), sd_major_m=num("sd_major_m"),
+                        sd_minor_m=num("sd_minor_m"), orientation_deg=num("orientation_deg"), shift_m=num("shift_m"),
+                        extra={n: num(n) for n in EXTRA_FIELDS if f.get(n, -1) >= 0})
+        assets.crops = [[] for _ in range(len(table))]
+        if f["evidence"] < 0:
+            return assets
+        layer = self.parameterAsVectorLayer(parameters, self.ASSETS, context)
+        base = None
+        if layer is not None:
+            parts = QgsProviderRegistry.instance().decodeUri(layer.providerType(), layer.source())
+            if parts.get("path"):
+                base = os.path.dirname(os.path.abspath(parts["path"]))
+        captions, missing = {}, 0
+        for k, value in enumerate(table.values(f["evidence"])):
+            if is_null(value) or not str(value).strip():
+                continue
+            for crop in str(value).split(";"):
+                path = crop if os.path.isabs(crop) or base is None else os.path.join(base, crop)
+                try:
+                    with open(path, "rb") as fh:
+                        jpeg = fh.read()
+                except OSError:
+                    missing += 1
+                    continue
+                folder = os.path.dirname(path)
+                if folder not in captions:
+                    captions[folder] = read_index(folder)
+                support = captions[folder].get(int(ids[k]), {}).get(os.path.basename(path))
+                assets.crops[k].append((jpeg, self._caption(support, os.path.basename(path))))
+        if missing:
+            feedback.reportError(f"{missing} evidence crop(s) named in the assets' evidence field are not there.")
+        return assets
+
+    @staticmethod
+    def _caption(support, name):
+        if not support:
+            return name
+        parts = [f"panorama {support.get('pano_id')}" if support.get("pano_id") is not None else None,
+                 f"view {support.get('view')}" if support.get("view") is not None else None,
+                 f"score {support['score']:.2f}" if support.get("score") is not None else None,
+                 f"residual {support['residual_m']:.2f} m" if support.get("residual_m") is not None else None,
+                 os.path.basename(str(support.get("image"))) if support.get("image") else None]
+        return " · ".join(p for p in parts if p)
+
+    @staticmethod
+    def _rays(sites, f):
+        """asset_id → the rays of its sites, from the camera to 3 m past the site (WGS84)."""
+        cluster, bearing, rng = (sites.numbers(f[n]) for n in ("cluster_id", "bearing", "range_m"))
+        ok = np.isfinite(cluster) & np.isfinite(bearing) & np.isfinite(rng)
+        if not ok.any():
+            return {}
+        frame = LocalFrame.around(sites.lon[ok], sites.lat[ok])
+        x, y = frame.to_local(sites.lon[ok], sites.lat[ok])
+        dx, dy = frame.bearing_to_direction(bearing[ok], sites.lon[ok], sites.lat[ok])
+        r = rng[ok]
+        lon0, lat0 = frame.to_lonlat(x - r * dx, y - r * dy)
+        lon1, lat1 = frame.to_lonlat(x + 3.0 * dx, y + 3.0 * dy)
+        rays = {}
+        for c, a, b, p, q in zip(cluster[ok].astype(np.int64).tolist(), lon0.tolist(), lat0.tolist(),
+                                 lon1.tolist(), lat1.tolist()):
+            rays.setdefault(c, []).append(((a, b), (p, q)))
+        return rays
+
+    @staticmethod
+    def _extent(lon, lat):
+        frame = LocalFrame.around(lon, lat)
+        x, y = frame.to_local(lon, lat)
+        m = CONTEXT_MARGIN_M
+        blon, blat = frame.to_lonlat([x.min() - m, x.max() + m], [y.min() - m, y.max() + m])
+        return QgsRectangle(float(blon[0]), float(blat[0]), float(blon[1]), float(blat[1]))
+
+    @staticmethod
+    def _shapes(source, box, kind, context, feedback):
+        """Lines ([[(lon, lat)]]) or polygons ([[ring]]) of a source within box (WGS84); None
+        when cancelled."""
+        to_wgs = QgsCoordinateTransform(source.sourceCrs(), WGS84, context.transformContext())
+        request = QgsFeatureRequest().setNoAttributes()
+        try:
+            request.setFilterRect(to_wgs.transformBoundingBox(box, QgsCoordinateTransform.ReverseTransform))
+        except Exception:  # noqa: BLE001 (a transform that fails on the box: read every feature)
+            pass
+        shapes = []
+        for n, feature in enumerate(source.getFeatures(request)):
+            if n % 500 == 0 and feedback.isCanceled():
+                return None
+            geom = QgsGeometry(feature.geometry())
+            if geom.isNull() or geom.transform(to_wgs) != 0:
+                continue
+            geom = geom.clipped(box)
+            if geom.isEmpty():
+                continue
+            if kind == "lines" and geom.type() == QgsWkbTypes.LineGeometry:
+                parts = geom.asMultiPolyline() if geom.isMultipart() else [geom.asPolyline()]
+                shapes.extend([[(p.x(), p.y()) for p in part] for part in parts if len(part) > 1])
+            elif kind == "polygons" and geom.type() == QgsWkbTypes.PolygonGeometry:
+                polys = geom.asMultiPolygon() if geom.isMultipart() else [geom.asPolygon()]
+                shapes.extend([[[(p.x(), p.y()) for p in ring] for ring in poly] for poly in polys if poly])
+        return shapes
+
+    @staticmethod
+    def _heat(layer, max_cells=800):
+        """The heat map warped to Web Mercator (the map's projection) as a PNG and its WGS84
+        bounds, or None when GDAL cannot read it."""
+        from osgeo import gdal, osr
 
         ds = gdal.Open(layer.source())
         if ds is None:
             return None
         step = max(1, int(np.ceil(max(ds.RasterXSize, ds.RasterYSize) / max_cells)))
-        w = ds.GetRasterBand(1).ReadAsArray()[::step, ::step]
-        gt = ds.GetGeoTransform()
-        cols = np.arange(0, ds.RasterXSize, step)[: w.shape[1]] + 0.5
-        rows = np.arange(0, ds.RasterYSize, step)[: w.shape[0]] + 0.5
-        cc, rr = np.meshgrid(cols, rows)
-        gx = gt[0] + cc * gt[1] + rr * gt[2]
-        gy = gt[3] + cc * gt[4] + rr * gt[5]
-        to_wgs = QgsCoordinateTransform(layer.crs(), WGS84, context.transformContext())
-        lon = np.empty(gx.size)
-        lat = np.empty(gx.size)
-        for k, (a, b) in enumerate(zip(gx.ravel().tolist(), gy.ravel().tolist())):
-            p = to_wgs.transform(QgsPointXY(a, b))
-            lon[k], lat[k] = p.x(), p.y()
-        x, y = frame.to_local(lon, lat)
-        return x.reshape(w.shape), y.reshape(w.shape), w
+        warped = gdal.Warp("", ds, format="MEM", dstSRS="EPSG:3857", dstNodata=np.nan,
+                           width=max(1, ds.RasterXSize // step), height=max(1, ds.RasterYSize // step))
+        if warped is None:
+            return None
+        w = warped.GetRasterBand(1).ReadAsArray().astype(float)
+        gt = warped.GetGeoTransform()
+        x0, y1 = gt[0], gt[3]
+        x1, y0 = x0 + gt[1] * warped.RasterXSize, y1 + gt[5] * warped.RasterYSize
+        merc, wgs = osr.SpatialReference(), osr.SpatialReference()
+        merc.ImportFromEPSG(3857)
+        wgs.ImportFromEPSG(4326)
+        wgs.SetAxisMappingStrategy(osr.OAMS_TRADITIONAL_GIS_ORDER)
+        to_wgs = osr.CoordinateTransformation(merc, wgs)
+        west, south, _ = to_wgs.TransformPoint(x0, y0)
+        east, north, _ = to_wgs.TransformPoint(x1, y1)
+        return heat_png(w), (south, west, north, east)

@@ -1,38 +1,208 @@
-"""geotagger:report: one self-contained HTML file with the map, histograms and metrics."""
+"""Image evidence (geotagger:evidence) and the interactive report (geotagger:report), on
+rendered panoramas: crops per asset, the assets' evidence field, a self-contained page that
+works offline, checked in a real headless Chromium (markers, a click that shows the crops and
+draws the rays, no remote load, nothing from the inputs runs)."""
+import json
 import re
+import shutil
+import sys
+import time
+from pathlib import Path
 
+import numpy as np
 import processing
+import pytest
+from qgis.core import QgsFeature, QgsProcessingContext, QgsProcessingFeedback, QgsVectorLayer
 
-from conftest import SAMPLE
+from browser import Chromium, find_chromium
+from conftest import REPO
 from helpers import point_layer
+from sfm_scenes import FRAME, render_survey
+from street_asset_geotagger.core import render
+from street_asset_geotagger.core.survey import detected_columns
 
-LIGHTS = str(SAMPLE / "dublin_tl" / "traffic_lights_2015.geojson")
-CAMERAS = str(SAMPLE / "dublin_tl" / "panoramas_2015.geojson")
+ARTEFACTS = REPO / ".build" / "artefacts"
+#: A class label and an image name that would run or break the HTML if written unescaped.
+EVIL_CLASS = "<img src=x onerror=alert(1)>"
+QUOTED_IMAGE = "pano \"q\" 'x'.jpg"
+N_PANORAMAS = 6
 
 
-def test_report_html(context, tmp_path):
-    det = processing.run("geotagger:simulatedetections", {"OBJECTS": LIGHTS, "CAMERAS": CAMERAS, "GPS_SD": 1.0,
-                                                          "OUTPUT": "memory:"}, context=context)["OUTPUT"]
-    tri = processing.run("geotagger:triangulate", {"INPUT": det, "NODES": "memory:", "ASSETS": "memory:"},
-                         context=context)
-    # corrected cameras: a few panoramas moved by known amounts, as correctcameras writes them
-    raw = point_layer("EPSG:4326", [("pano_id", str)], [(-6.2523 + 1e-4 * i, 53.3440, f"p{i}") for i in range(6)])
+def vector(path, name="layer"):
+    layer = QgsVectorLayer(str(path), name, "ogr")
+    assert layer.isValid(), path
+    return layer
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory, qgis_plugin):
+    """A small geotagging run with evidence: 6 rendered panoramas, a perfect detector's boxes
+    (class EVIL_CLASS; one panorama's image renamed QUOTED_IMAGE), triangulate with sites,
+    then evidence; raw cameras = the GPS of the metadata, corrected = the true poses."""
+    context = QgsProcessingContext()
+    tmp = tmp_path_factory.mktemp("report")
+    survey = render_survey(tmp / "panoramas", n=N_PANORAMAS, width=1024, gps_sd=0.5, heading_sd=1.0, seed=3)
+    scene = render.default_scene(seed=0, length_m=5.0 * (N_PANORAMAS + 1))
+    images = dict(zip(survey.pano_ids, survey.images))
+    quoted = tmp / "panoramas" / QUOTED_IMAGE
+    shutil.copyfile(survey.images[0], quoted)
+    images[survey.pano_ids[0]] = str(quoted)
+    det = QgsVectorLayer("None?field=pano_id:string&field=column:double&field=depth:double&field=class:string"
+                         "&field=image:string&field=x_min:double&field=y_min:double&field=x_max:double"
+                         "&field=y_max:double&field=score:double", "detections", "memory")
+    feats = []
+    for pano_id, column, depth, _ in detected_columns(survey, FRAME, scene.objects):
+        f = QgsFeature(det.fields())
+        f.setAttributes([pano_id, column, depth, EVIL_CLASS, images[pano_id], column - 5, 180.0, column + 5, 260.0,
+                         0.9])
+        feats.append(f)
+    det.dataProvider().addFeatures(feats)
+    cameras = processing.run("geotagger:importpanoramas", {"FOLDER": str(survey.folder), "RECURSIVE": False,
+                                                           "CAMERAS": str(tmp / "cameras.gpkg")},
+                             context=context)["CAMERAS"]
+    cameras = vector(cameras, "cameras")
+    tri = processing.run("geotagger:triangulate", {
+        "INPUT": det, "CAMERAS": cameras, "NODES": "memory:", "SITES": str(tmp / "sites.gpkg"),
+        "ASSETS": str(tmp / "assets.gpkg"), "ELLIPSES": "memory:"}, context=context)
+    assert tri["ASSET_COUNT"] >= 3
+    ev = processing.run("geotagger:evidence", {
+        "ASSETS": tri["ASSETS"], "SITES": tri["SITES"], "DETECTIONS": det, "CAMERAS": cameras,
+        "FOLDER": str(tmp / "evidence"), "OUTPUT": str(tmp / "assets_evidence.gpkg")}, context=context)
+    lon, lat = FRAME.to_lonlat(survey.true_xy[:, 0], survey.true_xy[:, 1])
     corrected = point_layer("EPSG:4326", [("pano_id", str), ("shift_m", float), ("heading_delta_deg", float)],
-                            [(-6.2523 + 1e-4 * i, 53.34401, f"p{i}", 1.1, float(i) - 2.5) for i in range(6)])
-    roads = processing.run("geotagger:mapprior", {
-        "ROADS": f"{SAMPLE / 'osm' / 'dublin_tl_osm.gpkg'}|layername=lines", "CELL_SIZE": 2.0,
-        "EXTENT": "-6.2540,-6.2500,53.3430,53.3450 [EPSG:4326]", "PRIOR": "memory:",
-        "HEATMAP": str(tmp_path / "heat.tif")}, context=context)
-    out = tmp_path / "report.html"
+                            [(a, b, p, float(np.hypot(*(g - t))), 1.0) for a, b, p, g, t in zip(
+                                lon, lat, survey.pano_ids, survey.gps_xy, survey.true_xy)])
+    seen = [p for p in scene.objects if np.min(np.hypot(*(survey.true_xy - p).T)) < 25]
+    tlon, tlat = FRAME.to_lonlat(np.array([p[0] for p in seen]), np.array([p[1] for p in seen]))
+    truth = point_layer("EPSG:4326", [("id", int)], [(a, b, k) for k, (a, b) in enumerate(zip(tlon, tlat))])
+    llon, llat = FRAME.to_lonlat(scene.centreline[:, 0], scene.centreline[:, 1])
+    (tmp / "roads.geojson").write_text(json.dumps({"type": "FeatureCollection", "features": [{
+        "type": "Feature", "properties": {}, "geometry": {"type": "LineString", "coordinates": [
+            [float(a), float(b)] for a, b in zip(llon, llat)]}}]}))
+    bx, by = FRAME.to_lonlat([0.0, 20.0, 20.0, 0.0, 0.0], [12.0, 12.0, 20.0, 20.0, 12.0])
+    (tmp / "buildings.geojson").write_text(json.dumps({"type": "FeatureCollection", "features": [{
+        "type": "Feature", "properties": {}, "geometry": {"type": "Polygon", "coordinates": [
+            [[float(a), float(b)] for a, b in zip(bx, by)]]}}]}))
+    (tmp / "table1.json").write_text(json.dumps({"rows": [
+        {"correction": "R and τ", "osm": True, "n_actual": 5, "n_detected": 6, "tp": 5, "precision": 0.83,
+         "recall": 1.0, "f_measure": 0.91, "mean_error_m": 0.4}]}))
+    report = tmp / "report.html"
     res = processing.run("geotagger:report", {
-        "ASSETS": tri["ASSETS"], "RAW_CAMERAS": raw, "CAMERAS": corrected, "GROUND_TRUTH": LIGHTS,
-        "HEATMAP": roads["HEATMAP"], "OUTPUT": str(out)}, context=context)
-    assert res["OUTPUT"] == str(out)
-    text = out.read_text()
-    assert text.startswith("<!DOCTYPE html>") and text.count("<img") == 3
-    assert len(re.findall(r'src="data:image/png;base64,[A-Za-z0-9+/=]{1000,}"', text)) == 3
-    assert "http://" not in text and "https://" not in text  # nothing to fetch: readable offline
-    assert "<th>recall</th>" in text and "<th>f_measure</th>" in text
-    assert "Position corrections" in text and "Heading corrections" in text
-    (tmp_path / "map.png").write_bytes(__import__("base64").b64decode(
-        re.search(r'src="data:image/png;base64,([^"]+)"', text).group(1)))
+        "ASSETS": ev["OUTPUT"], "SITES": tri["SITES"], "RAW_CAMERAS": cameras, "CAMERAS": corrected,
+        "GROUND_TRUTH": truth, "ROADS": str(tmp / "roads.geojson"), "BUILDINGS": str(tmp / "buildings.geojson"),
+        "TABLE1": str(tmp / "table1.json"), "OUTPUT": str(report)}, context=context)
+    assert res["OUTPUT"] == str(report)
+    return {"tmp": tmp, "assets": vector(ev["OUTPUT"], "assets"), "sites": vector(tri["SITES"], "sites"),
+            "report": report, "evidence": tmp / "evidence", "n_truth": len(seen), "context": context,
+            "inputs": {"ASSETS": ev["OUTPUT"], "SITES": tri["SITES"], "RAW_CAMERAS": cameras, "CAMERAS": corrected,
+                       "GROUND_TRUTH": truth}}
+
+
+def test_every_asset_has_its_crops_beside_the_layer(run):
+    assets = list(run["assets"].getFeatures())
+    assert assets and all(f["n_evidence"] >= 2 for f in assets)  # each asset is seen from ≥ 2 cameras
+    index = json.loads((run["evidence"] / "evidence.json").read_text())
+    for f in assets:
+        crops = f["evidence"].split(";")
+        assert len(crops) == f["n_evidence"] and all(c.startswith("evidence/") for c in crops)  # relative
+        for c in crops:
+            path = run["tmp"] / c
+            assert path.read_bytes()[:3] == b"\xff\xd8\xff" and path.stat().st_size < 30_000  # small JPEGs
+        assert (run["tmp"] / f["evidence_page"]).exists()
+    entry = next(a for a in index["assets"] if a["asset_id"] == assets[0]["asset_id"])
+    assert entry["asset_class"] == EVIL_CLASS and entry["n_views"] == assets[0]["n_views"]
+    assert all(s["residual_m"] < 1.0 for s in entry["supports"])  # the rays pass near their asset
+    assert entry["confidence"] == pytest.approx(assets[0]["confidence"])
+    # the page of an asset: the label and the quoted image name as text, never as markup
+    pages = "".join(p.read_text() for p in run["evidence"].glob("asset_*.html"))
+    assert EVIL_CLASS not in pages and "&lt;img src=x onerror=alert(1)&gt;" in pages
+    assert QUOTED_IMAGE not in pages and "pano%20%22q%22%20%27x%27.jpg" in pages
+    assert "Content-Security-Policy" in pages
+
+
+def test_the_report_is_one_offline_file_and_escapes_the_inputs(run):
+    text = run["report"].read_text()
+    assert text.startswith("<!DOCTYPE html>")
+    csp = re.search(r'http-equiv=\'Content-Security-Policy\' content="([^"]+)"', text).group(1)
+    assert "default-src 'none'" in csp and "img-src data:" in csp and "unsafe-inline" not in csp
+    # nothing to fetch: every src/href is data: (or an in-page anchor)
+    html_only = re.sub(r"<script\b[^>]*>.*?</script>", "", text, flags=re.S)
+    assert all(v.startswith("data:") for v in re.findall(r"\b(?:src|href)\s*=\s*['\"]([^'\"]*)", html_only))
+    assert EVIL_CLASS not in text and "&lt;img src=x onerror=alert(1)&gt;" in text
+    assert QUOTED_IMAGE not in html_only
+    data = json.loads(re.search(r"<script type='application/json' id='report-data'>(.*?)</script>", text,
+                                re.S).group(1))
+    assert len(data["assets"]) == run["assets"].featureCount()
+    assert all(a["class"] == EVIL_CLASS and len(a["crops"]) >= 2 and a["rays"] for a in data["assets"])
+    assert any(QUOTED_IMAGE in c["caption"] for a in data["assets"] for c in a["crops"])
+    assert len(data["corrections"]) == N_PANORAMAS and data["roads"] and data["buildings"]
+    assert len(data["truth"]) == run["n_truth"] and data["matches"]
+    assert "Table 1" in html_only and "R and τ" in html_only
+    for title in ("Error CDF", "Precision and recall against the matching threshold", "Position corrections",
+                  "Heading corrections"):
+        assert f"<figcaption>{title}" in html_only
+    within = re.search(r"<table class='grid' id='within'>(.*?)</table>", text).group(1)
+    assert within.count("<tr>") == 4 and "1 m" in within and "5 m" in within
+
+
+def test_the_report_uses_no_pyplot_and_leaves_the_backend_alone(run):
+    import matplotlib
+
+    backend = matplotlib.get_backend()
+    processing.run("geotagger:report", {**run["inputs"], "OUTPUT": str(run["tmp"] / "again.html")},
+                   context=run["context"])
+    assert matplotlib.get_backend() == backend
+    for source in (REPO / "core" / "report.py", REPO / "algorithms" / "report.py"):
+        assert "pyplot" not in re.sub(r'""".*?"""', "", source.read_text(), flags=re.S), source
+
+
+def test_a_cancelled_report_returns_without_a_traceback(run):
+    feedback = QgsProcessingFeedback()
+    feedback.cancel()
+    out = run["tmp"] / "cancelled.html"
+    t0 = time.monotonic()
+    res = processing.run("geotagger:report", {**run["inputs"], "OUTPUT": str(out)}, context=run["context"],
+                         feedback=feedback)
+    assert time.monotonic() - t0 < 2.0 and not out.exists() and "OUTPUT" not in res
+
+
+def test_the_report_in_headless_chromium(run):
+    """Debian's chromium (the Makefile's apt step installs it): the map has one marker per asset,
+    a click shows that asset's crops and draws its rays, the table sorts, nothing is loaded from
+    elsewhere and nothing from the inputs runs. The screenshot is kept in .build/artefacts."""
+    if find_chromium() is None:
+        pytest.fail("chromium is not installed: `make system` installs it (Makefile APT_PACKAGES)")
+    n_assets = run["assets"].featureCount()
+    first = min(run["assets"].getFeatures(), key=lambda f: f["asset_id"])
+    n_rays = sum(1 for s in run["sites"].getFeatures() if s["cluster_id"] == first["asset_id"])
+    ARTEFACTS.mkdir(parents=True, exist_ok=True)
+    with Chromium(width=1280, height=1000) as browser:
+        browser.open(run["report"])
+        assert browser.evaluate("document.querySelectorAll('path.asset-marker').length") == n_assets
+        assert browser.evaluate("document.querySelectorAll('path.truth-marker').length") == run["n_truth"]
+        assert browser.evaluate("document.querySelectorAll('#asset-panel img').length") == 0
+        browser.click_element(f"path.asset-{first['asset_id']}")
+        time.sleep(0.2)
+        crops = browser.evaluate("Array.from(document.querySelectorAll('#asset-panel img.crop'))"
+                                 ".map(function (i) { return [i.complete, i.naturalWidth, i.src.slice(0, 23)]; })")
+        assert len(crops) == first["n_evidence"]
+        assert all(c[0] and c[1] > 0 and c[2] == "data:image/jpeg;base64," for c in crops), crops
+        assert browser.evaluate("document.querySelectorAll('path.ray').length") == n_rays
+        panel = browser.evaluate("document.getElementById('asset-panel').textContent")
+        assert f"Asset {first['asset_id']}" in panel and EVIL_CLASS in panel  # shown as text
+        browser.screenshot(ARTEFACTS / "report_chromium.png")
+        # sortable by confidence: a click on the header sorts the rows (descending on a second click)
+        browser.click_element("#assets-table th[data-key='confidence']")
+        browser.click_element("#assets-table th[data-key='confidence']")
+        values = browser.evaluate("Array.from(document.querySelectorAll('#assets-table tbody tr'))"
+                                  ".map(function (r) { return parseFloat(r.cells[3].dataset.sort); })")
+        assert len(values) == n_assets and values == sorted(values, reverse=True)
+        # nothing from the inputs ran, nothing was blocked, nothing came from elsewhere
+        assert browser.evaluate("document.querySelectorAll('img[src=\"x\"], [onerror]').length") == 0
+        assert browser.evaluate("window.__alerts") == []
+        assert browser.evaluate("window.__csp") == []
+        urls = browser.requested_urls()
+        assert urls and all(u.startswith(("file://", "data:")) for u in urls), urls
+        errors = [e for e in browser.log_entries() if e.get("level") == "error"]
+        assert not errors, errors
+    assert (ARTEFACTS / "report_chromium.png").stat().st_size > 10_000
