@@ -13,8 +13,17 @@ from conftest import REPO
 ARTEFACTS = REPO / ".build" / "artefacts"
 
 
-@pytest.mark.skipif(not shutil.which("xvfb-run") or not shutil.which("qgis"), reason="needs xvfb-run and qgis")
-def test_provider_in_the_desktop_processing_toolbox(tmp_path):
+def needs_desktop_reason():
+    return None if shutil.which("xvfb-run") and shutil.which("qgis") else "needs xvfb-run and qgis"
+
+
+needs_desktop = pytest.mark.skipif(bool(needs_desktop_reason()), reason="needs xvfb-run and qgis")
+
+
+def run_desktop(tmp_path, script, env_extra=None):
+    """Start real QGIS desktop under Xvfb with the plugin enabled in a fresh profile, run
+    `script` (qgis --code; it writes $GEOTAGGER_DESKTOP_OUT/result.json and quits); returns
+    (the output folder, the finished process)."""
     plugins = tmp_path / "profiles" / "default" / "python" / "plugins"
     plugins.mkdir(parents=True)
     (plugins / "street_asset_geotagger").symlink_to(REPO, target_is_directory=True)
@@ -25,10 +34,17 @@ def test_provider_in_the_desktop_processing_toolbox(tmp_path):
     out.mkdir()
     env = {k: v for k, v in os.environ.items() if k not in ("QT_QPA_PLATFORM", "QGIS_PLUGINPATH")}
     env["GEOTAGGER_DESKTOP_OUT"] = str(out)
+    env.update(env_extra or {})
     proc = subprocess.run(
         ["xvfb-run", "-a", "-s", "-screen 0 1280x800x24", "qgis", "--profiles-path", str(tmp_path),
-         "--nologo", "--noversioncheck", "--code", str(REPO / "test" / "desktop" / "toolbox_check.py")],
+         "--nologo", "--noversioncheck", "--code", str(script)],
         env=env, capture_output=True, text=True, timeout=180, stdin=subprocess.DEVNULL)
+    return out, proc
+
+
+@needs_desktop
+def test_provider_in_the_desktop_processing_toolbox(tmp_path):
+    out, proc = run_desktop(tmp_path, REPO / "test" / "desktop" / "toolbox_check.py")
     result_file = out / "result.json"
     assert result_file.exists(), proc.stdout[-2000:] + proc.stderr[-2000:]
     result = json.loads(result_file.read_text())

@@ -206,3 +206,55 @@ def test_the_report_in_headless_chromium(run):
         errors = [e for e in browser.log_entries() if e.get("level") == "error"]
         assert not errors, errors
     assert (ARTEFACTS / "report_chromium.png").stat().st_size > 10_000
+
+
+def expanded_map_tip(layer, feature):
+    """The map tip's HTML as QgsMapTip expands it, and the layer's 'Open evidence' URL."""
+    from qgis.core import QgsExpression, QgsExpressionContext, QgsExpressionContextUtils
+
+    ctx = QgsExpressionContext(QgsExpressionContextUtils.globalProjectLayerScopes(layer))
+    ctx.setFeature(feature)
+    action = next(a for a in layer.actions().actions() if a.shortTitle() == "Open evidence")
+    return (QgsExpression.replaceExpressionText(layer.mapTipTemplate(), ctx),
+            QgsExpression.replaceExpressionText(action.command(), ctx))
+
+
+def test_the_shipped_assets_style_has_the_evidence_map_tip_and_action(run):
+    from qgis.PyQt.QtCore import QUrl
+
+    layer = vector(run["assets"].source(), "assets")
+    assert layer.loadNamedStyle(str(REPO / "resources" / "styles" / "assets.qml"))[1]
+    feature = min(layer.getFeatures(), key=lambda f: f["asset_id"])
+    tip, url = expanded_map_tip(layer, feature)
+    assert EVIL_CLASS not in tip and "&lt;img src=x onerror=alert(1)&gt;" in tip
+    sources = re.findall(r'<img src="([^"]+)"', tip)
+    assert len(sources) == feature["n_evidence"]
+    assert all(Path(QUrl(s).toLocalFile()).is_file() for s in sources), sources
+    assert Path(QUrl(url).toLocalFile()) == run["tmp"] / feature["evidence_page"]
+    # an asset layer without evidence (triangulate's) still gets a valid tip
+    plain = vector(run["tmp"] / "assets.gpkg", "plain")
+    plain.loadNamedStyle(str(REPO / "resources" / "styles" / "assets.qml"))
+    assert "no image evidence" in expanded_map_tip(plain, next(plain.getFeatures()))[0]
+
+
+def test_the_map_tip_in_qgis_desktop(run, tmp_path):
+    """QGIS's own map tip (Xvfb, real desktop, its web view) on an asset: the crops load, the
+    label shows as text, the action points at the asset's page."""
+    from test_desktop import needs_desktop_reason, run_desktop
+
+    if needs_desktop_reason():
+        pytest.skip(needs_desktop_reason())
+    out, proc = run_desktop(tmp_path, REPO / "test" / "desktop" / "maptip_check.py",
+                            {"GEOTAGGER_MAPTIP_LAYER": run["assets"].source()})
+    assert (out / "result.json").exists(), proc.stdout[-2000:] + proc.stderr[-2000:]
+    result = json.loads((out / "result.json").read_text())
+    assert "error" not in result and result["valid"] and result["style"], result
+    assert EVIL_CLASS not in result["expanded"]
+    assert result["web_views"] >= 1, result
+    images = result["tip_images"]
+    assert len(images) == result["n_evidence"] and all(ok and width > 0 for _, ok, width in images), images
+    assert EVIL_CLASS in result["tip_text"] and result["injected"] == 0
+    assert Path(result["action_file"]).name == f"asset_{result['asset_id']}.html"
+    assert Path(result["action_file"]).is_file()
+    ARTEFACTS.mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(out / "qgis_map_tip.png", ARTEFACTS / "qgis_map_tip.png")

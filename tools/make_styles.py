@@ -12,9 +12,19 @@ os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
 STYLES = Path(__file__).resolve().parents[1] / "resources" / "styles"
 
 
+def load_core_module(name):
+    """A module of core/ (pure Python, no QGIS) loaded from its file, without the package."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(f"geotagger_core_{name}", STYLES.parents[1] / "core" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
 def main():
     from qgis.core import (
-        QgsApplication, QgsArrowSymbolLayer, QgsCategorizedSymbolRenderer, QgsFillSymbol, QgsLineSymbol,
+        QgsAction, QgsApplication, QgsArrowSymbolLayer, QgsCategorizedSymbolRenderer, QgsFillSymbol, QgsLineSymbol,
         QgsMarkerSymbol, QgsProperty, QgsRendererCategory, QgsSingleSymbolRenderer, QgsSymbolLayer,
         QgsVectorLayer)
 
@@ -72,6 +82,13 @@ def main():
     sym.symbolLayer(0).setDataDefinedProperty(
         QgsSymbolLayer.PropertySize, QgsProperty.fromExpression('2 + 0.6 * min("n_views", 12)'))
     assets.setRenderer(QgsSingleSymbolRenderer(sym))
+    # the image evidence (geotagger:evidence): a map tip with the crops, an action opening the asset's page
+    evidence = load_core_module("evidence")
+    assets.setMapTipTemplate(evidence.map_tip_template())
+    assets.setDisplayExpression("'asset ' || \"asset_id\"")
+    assets.actions().addAction(QgsAction(
+        QgsAction.OpenUrl, "Open the asset's image evidence (the panoramas at its detections)",
+        evidence.action_url_expression(), "", False, "Open evidence", {"Feature", "Canvas"}))
     save(assets, "assets")
 
     # ground truth: hollow black circles
