@@ -17,6 +17,7 @@ from qgis.core import (
 )
 from qgis.PyQt.QtCore import QVariant
 
+from ..core.detections import image_key
 from ..core.evidence import AssetEvidence, Support, page_name, ray_residual, write_evidence
 from ..core.geodesy import LocalFrame
 from .base import GeotaggerAlgorithm, progress_bridge, style_on_load
@@ -28,6 +29,7 @@ Inputs
 - ASSETS: the assets (asset_id; e.g. Geotag objects from detections' or Refine assets' output).
 - SITES: the sites of the same run (Geotag objects from detections' SITES: cluster_id = the asset, ray = the detection's feature id, bearing).
 - DETECTIONS: the detections the run was made from (Import detections' output: image, x_min, y_min, x_max, y_max, pano_id, column, view, score).
+- IMAGES (optional): the layer Import detections joined the boxes to (Split panoramas' views, or the cameras), whose image field gives the path of each image the detections name.
 - CAMERAS (optional): the cameras (pano_id, image, width): the panoramas, for a crop around the detection's column when there is no box, and for the evidence page.
 
 For each asset at most MAX_CROPS crops (the detections whose rays pass closest to it first): the box grown by its own size on each side, or a window around the ray's column of the panorama; CROP_SIZE pixels on the longer side, the box marked. They are written to FOLDER as a&lt;asset_id&gt;_&lt;k&gt;.jpg with one page per asset (asset_&lt;asset_id&gt;.html: its values, the crops, and each panorama shown at the detection) and an index, evidence.json (per crop: detection, panorama, view, score, bearing, residual_m = distance of the asset from the ray).
@@ -69,6 +71,7 @@ class EvidenceAlgorithm(GeotaggerAlgorithm):
     SITES = "SITES"
     DETECTIONS = "DETECTIONS"
     CAMERAS = "CAMERAS"
+    IMAGES = "IMAGES"
     MAX_CROPS = "MAX_CROPS"
     CROP_SIZE = "CROP_SIZE"
     FOLDER = "FOLDER"
@@ -82,6 +85,9 @@ class EvidenceAlgorithm(GeotaggerAlgorithm):
             self.DETECTIONS, self.tr("Detections"), [QgsProcessing.TypeVector]))
         self.addParameter(QgsProcessingParameterFeatureSource(
             self.CAMERAS, self.tr("Cameras (panoramas)"), point, optional=True))
+        self.addParameter(QgsProcessingParameterFeatureSource(
+            self.IMAGES, self.tr("Images the detections name (views or cameras)"), [QgsProcessing.TypeVector],
+            optional=True))
         integer = QgsProcessingParameterNumber.Integer
         self.addParameter(QgsProcessingParameterNumber(
             self.MAX_CROPS, self.tr("Crops per asset"), integer, 6, minValue=1))
@@ -133,6 +139,17 @@ class EvidenceAlgorithm(GeotaggerAlgorithm):
                 widths = cams.numbers(c_f["width"])
                 panoramas = {str(p): (str(i), w) for p, i, w in zip(
                     cams.values(c_f["pano_id"]), cams.values(c_f["image"]), widths.tolist()) if not is_null(i)}
+        paths = {}  # image name (as the detections give it) → path
+        images_source = self.parameterAsSource(parameters, self.IMAGES, context)
+        if images_source is not None:
+            i_image = images_source.fields().lookupField("image")
+            if i_image < 0:
+                raise QgsProcessingException("IMAGES has no image field: give Split panoramas' views or the cameras.")
+            images = PointTable(images_source, context, feedback, (i_image,), (15.0, 20.0), geometry=False)
+            if images.cancelled:
+                return {}
+            paths = {image_key(v): str(v) for v in images.values(i_image) if not is_null(v)}
+        paths.update({image_key(path): path for path, _ in panoramas.values() if image_key(path) not in paths})
         det_folder = os.path.dirname(det_source.sourceName()) if os.path.isfile(str(det_source.sourceName())) \
             else None
 
@@ -143,6 +160,8 @@ class EvidenceAlgorithm(GeotaggerAlgorithm):
             return None if is_null(v) else str(v)
 
         def image_path(path):
+            if path and not os.path.isfile(path) and image_key(path) in paths:
+                return paths[image_key(path)]
             if path and not os.path.isabs(path) and det_folder:
                 candidate = os.path.join(det_folder, path)
                 if os.path.exists(candidate):

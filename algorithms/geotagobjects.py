@@ -24,7 +24,7 @@ Inputs
 - ROADS and BUILDINGS (optional): OpenStreetMap lines and polygons (an OSM file's lines and multipolygons layers are enough) for the map prior.
 - CORRECTION: none (the raw GPS and headings), position only (τ) or position and heading (R and τ), as in the paper's Table 1; GPS_SIGMA, HEADING_SIGMA, MAX_FEATURES and WORKSPACE as in Correct camera positions and headings; MAX_DISTANCE and SEED as in Geotag objects from detections.
 
-Outputs: CORRECTED_CAMERAS and CORRECTIONS (when a correction runs), NODES, ASSETS, REFINED_ASSETS (when roads or buildings are given) and ELLIPSES (the 95 % error ellipses of the final assets: the refined ones when there is a prior). Assets carry their class (with a class field in the detections) and their uncertainty (sd_major_m, sd_minor_m, orientation_deg, confidence). With GEOPACKAGE, every output layer is written to that one GeoPackage (tables cameras, corrections, nodes, sites, assets, prior, refined_assets, ellipses). Cancel stops the running step; the outputs of the steps already finished are kept.
+Outputs: CORRECTED_CAMERAS and CORRECTIONS (when a correction runs), NODES, SITES (one per ray with active nodes: what Refine assets, Image evidence of assets and the report's rays read), ASSETS, REFINED_ASSETS (when roads or buildings are given) and ELLIPSES (the 95 % error ellipses of the final assets: the refined ones when there is a prior). Assets carry their class (with a class field in the detections) and their uncertainty (sd_major_m, sd_minor_m, orientation_deg, confidence). With GEOPACKAGE, every output layer is written to that one GeoPackage (tables cameras, corrections, nodes, sites, assets, prior, refined_assets, ellipses). Cancel stops the running step; the outputs of the steps already finished are kept.
 """
 
 
@@ -52,6 +52,7 @@ class GeotagObjectsAlgorithm(GeotaggerAlgorithm):
     OUTPUTS = (("CORRECTED_CAMERAS", "Corrected cameras", QgsProcessing.TypeVectorPoint, "cameras"),
                ("CORRECTIONS", "Corrections", QgsProcessing.TypeVectorLine, "corrections"),
                ("NODES", "MRF nodes", QgsProcessing.TypeVectorPoint, "nodes"),
+               ("SITES", "Sites (one per ray; the rays of the assets)", QgsProcessing.TypeVectorPoint, "sites"),
                ("ASSETS", "Assets", QgsProcessing.TypeVectorPoint, "assets"),
                ("REFINED_ASSETS", "Assets refined by the map prior", QgsProcessing.TypeVectorPoint,
                 "refined_assets"),
@@ -137,14 +138,13 @@ class GeotagObjectsAlgorithm(GeotaggerAlgorithm):
         tri_params = {
             "INPUT": parameters[self.DETECTIONS], "CAMERAS": cameras,
             "MAX_DISTANCE": parameters.get(self.MAX_DISTANCE, 25.0), "SEED": parameters.get(self.SEED, 0),
-            "NODES": destination("NODES"), "SITES": destination("SITES", "sites") if gpkg else
-            QgsProcessing.TEMPORARY_OUTPUT, "ASSETS": destination("ASSETS")}
+            "NODES": destination("NODES"), "SITES": destination("SITES"), "ASSETS": destination("ASSETS")}
         if wants_ellipses and not has_prior:
             tri_params["ELLIPSES"] = destination("ELLIPSES")
         tri = child("geotagger:triangulate", tri_params)
         if tri is None:
             return results
-        results.update(NODES=tri["NODES"], ASSETS=tri["ASSETS"], ASSET_COUNT=tri["ASSET_COUNT"])
+        results.update(NODES=tri["NODES"], SITES=tri["SITES"], ASSETS=tri["ASSETS"], ASSET_COUNT=tri["ASSET_COUNT"])
         if "ELLIPSES" in tri:
             results["ELLIPSES"] = tri["ELLIPSES"]
         if has_prior:

@@ -61,7 +61,7 @@ def build(gpkg, heatmap, project_path):
         group.addLayer(layer)
         return layer
 
-    order = ("assets_osm_", "ellipses_", "assets_", "nodes_", "corrections_", "cameras_")
+    order = ("assets_evidence_", "assets_osm_", "ellipses_", "assets_", "nodes_", "corrections_", "cameras_")
     for k, (name, suffix) in enumerate(GROUPS):
         group = root.addGroup(name)
         for prefix in order:

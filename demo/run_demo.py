@@ -11,7 +11,7 @@ mapprior (with the heat map), geotagobjects with no correction,
 position only (τ) and position and heading (R and τ) — the structure from motion runs once,
 the second correction reuses its features and matches — and evaluate, with and without the OSM
 prior. Leaves demo/out/: moss_street.gpkg (every layer), moss_street.qgz (a QGIS project with
-every layer styled), report.html, table1.md and table1.json.
+every layer styled), evidence/ (the crops of every R and τ asset), report.html, table1.md and table1.json.
 """
 import argparse
 import json
@@ -108,7 +108,7 @@ def main():
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     gpkg = out / "moss_street.gpkg"
-    for old in (gpkg, out / "panoramas", out / "views", out / "yolo", out / "sfm_workspace"):
+    for old in (gpkg, out / "panoramas", out / "views", out / "yolo", out / "sfm_workspace", out / "evidence"):
         if old.is_dir():
             shutil.rmtree(old)
         elif old.exists():
@@ -147,7 +147,7 @@ def main():
     rows, timings = [], {}
     for mode, (key, label) in enumerate(CORRECTIONS):
         t0 = time.time()
-        outputs = {"NODES": layer(f"nodes_{key}"), "ASSETS": layer(f"assets_{key}"),
+        outputs = {"NODES": layer(f"nodes_{key}"), "SITES": layer(f"sites_{key}"), "ASSETS": layer(f"assets_{key}"),
                    "REFINED_ASSETS": layer(f"assets_osm_{key}"), "ELLIPSES": layer(f"ellipses_{key}")}
         if mode:
             outputs.update(CORRECTED_CAMERAS=layer(f"cameras_{key}"), CORRECTIONS=layer(f"corrections_{key}"))
@@ -166,12 +166,6 @@ def main():
                          "n_detected": int(ev["N_DETECTED"]), "tp": int(ev["TP"]),
                          "precision": ev["PRECISION"], "recall": ev["RECALL"], "f_measure": ev["F_MEASURE"],
                          "mean_error_m": ev["MEAN_ERROR_M"]})
-    qp.run("geotagger:report", ASSETS=table("assets_osm_rtau"), RAW_CAMERAS=table("cameras_raw"),
-           CAMERAS=table("cameras_rtau"), GROUND_TRUTH=table("ground_truth"),
-           HEATMAP=heatmap, OUTPUT=out / "report.html")
-    subprocess.run([sys.executable, str(Path(__file__).with_name("make_project.py")), str(gpkg), str(heatmap),
-                    str(out / "moss_street.qgz")], check=True)
-
     text = table1(rows)
     (out / "table1.md").write_text(text)
     (out / "table1.json").write_text(json.dumps({
@@ -179,6 +173,19 @@ def main():
         "gps_sd_m": args.gps_sd, "heading_sd_deg": args.heading_sd, "seed": args.seed, "boxes": n_boxes,
         "detections": int(imported["DETECTION_COUNT"]),
         "seconds": timings, "rows": rows}, indent=1))
+    # the image evidence of the R and τ assets (with the OSM prior), and the report of that run
+    evidence = qp.run("geotagger:evidence", ASSETS=table("assets_osm_rtau"), SITES=table("sites_rtau"),
+                      DETECTIONS=detections, IMAGES=table("views"), CAMERAS=table("cameras_raw"),
+                      FOLDER=out / "evidence",
+                      OUTPUT=layer("assets_evidence_rtau"))["results"]
+    qp.run("geotagger:report", ASSETS=table("assets_evidence_rtau"), SITES=table("sites_rtau"),
+           RAW_CAMERAS=table("cameras_raw"), CAMERAS=table("cameras_rtau"), GROUND_TRUTH=table("ground_truth"),
+           ROADS=roads, BUILDINGS=buildings, HEATMAP=heatmap, TABLE1=out / "table1.json",
+           OUTPUT=out / "report.html")
+    print(f"  image evidence: {evidence['CROP_COUNT']:.0f} crops in {out / 'evidence'}", flush=True)
+    subprocess.run([sys.executable, str(Path(__file__).with_name("make_project.py")), str(gpkg), str(heatmap),
+                    str(out / "moss_street.qgz")], check=True)
+
     print(f"\nTable 1 (threshold 6 m), Moss Street, {len(survey.pano_ids)} panoramas, seed {args.seed}:\n")
     print(text)
     print(f"{out}: moss_street.gpkg, moss_street.qgz, report.html, table1.md "

@@ -63,7 +63,8 @@ def test_geopackage_holds_every_layer(demo):
         assert {f"nodes_{key}", f"assets_{key}", f"assets_osm_{key}", f"ellipses_{key}", f"metrics_{key}",
                 f"metrics_osm_{key}"} <= tables
     assert {"cameras_tau", "corrections_tau", "cameras_rtau", "corrections_rtau", "cameras_raw", "views",
-            "detections", "ground_truth", "osm_roads", "osm_buildings", "osm_prior"} <= tables
+            "detections", "ground_truth", "osm_roads", "osm_buildings", "osm_prior", "sites_rtau",
+            "assets_evidence_rtau"} <= tables
     ds = ogr.Open(str(out / "moss_street.gpkg"))
     assert all(f["registered"] for f in ds.GetLayerByName("cameras_rtau"))
     assert ds.GetLayerByName("views").GetFeatureCount() == 80  # 10 panoramas × 8 views
@@ -124,7 +125,13 @@ def test_project_opens_with_every_layer_styled(demo, qgis_app, tmp_path):
 
 
 def test_report(demo):
+    """The report of the R and τ run: the interactive map with the image evidence of its assets."""
     out, _ = demo
     html = (out / "report.html").read_text()
-    assert len(re.findall(r"<img [^>]*src=\"data:image/png;base64,", html)) == 3
-    assert "precision" in html and "http" not in html  # self-contained: nothing to fetch
+    assert "Content-Security-Policy" in html and "default-src 'none'" in html
+    data = json.loads(re.search(r"<script type='application/json' id='report-data'>(.*?)</script>", html,
+                                re.S).group(1))
+    assert data["assets"] and sum(bool(a["crops"]) for a in data["assets"]) >= 0.8 * len(data["assets"])
+    assert data["roads"] and data["buildings"] and data["corrections"] and data["matches"]
+    assert "Table 1" in html and "R and τ" in html
+    assert len(list((out / "evidence").glob("a*_*.jpg"))) >= len(data["assets"])

@@ -37,13 +37,14 @@ def vector(path, name="layer"):
 @pytest.fixture(scope="module")
 def run(tmp_path_factory, qgis_plugin):
     """A small geotagging run with evidence: 6 rendered panoramas, a perfect detector's boxes
-    (class EVIL_CLASS; one panorama's image renamed QUOTED_IMAGE), triangulate with sites,
+    (class EVIL_CLASS; image names resolved through IMAGES, but for one panorama's image renamed
+    QUOTED_IMAGE and given as a path), triangulate with sites,
     then evidence; raw cameras = the GPS of the metadata, corrected = the true poses."""
     context = QgsProcessingContext()
     tmp = tmp_path_factory.mktemp("report")
     survey = render_survey(tmp / "panoramas", n=N_PANORAMAS, width=1024, gps_sd=0.5, heading_sd=1.0, seed=3)
     scene = render.default_scene(seed=0, length_m=5.0 * (N_PANORAMAS + 1))
-    images = dict(zip(survey.pano_ids, survey.images))
+    images = {p: p for p in survey.pano_ids}  # image names, as a detector's files give them: IMAGES has the paths
     quoted = tmp / "panoramas" / QUOTED_IMAGE
     shutil.copyfile(survey.images[0], quoted)
     images[survey.pano_ids[0]] = str(quoted)
@@ -66,7 +67,7 @@ def run(tmp_path_factory, qgis_plugin):
         "ASSETS": str(tmp / "assets.gpkg"), "ELLIPSES": "memory:"}, context=context)
     assert tri["ASSET_COUNT"] >= 3
     ev = processing.run("geotagger:evidence", {
-        "ASSETS": tri["ASSETS"], "SITES": tri["SITES"], "DETECTIONS": det, "CAMERAS": cameras,
+        "ASSETS": tri["ASSETS"], "SITES": tri["SITES"], "DETECTIONS": det, "IMAGES": cameras, "CAMERAS": cameras,
         "FOLDER": str(tmp / "evidence"), "OUTPUT": str(tmp / "assets_evidence.gpkg")}, context=context)
     lon, lat = FRAME.to_lonlat(survey.true_xy[:, 0], survey.true_xy[:, 1])
     corrected = point_layer("EPSG:4326", [("pano_id", str), ("shift_m", float), ("heading_delta_deg", float)],
@@ -112,6 +113,10 @@ def test_every_asset_has_its_crops_beside_the_layer(run):
     entry = next(a for a in index["assets"] if a["asset_id"] == assets[0]["asset_id"])
     assert entry["asset_class"] == EVIL_CLASS and entry["n_views"] == assets[0]["n_views"]
     assert all(s["residual_m"] < 1.0 for s in entry["supports"])  # the rays pass near their asset
+    # every detection's image name was found (through IMAGES, or as a path) and its box cut out
+    supports = [s for a in index["assets"] for s in a["supports"]]
+    assert all(Path(s["image"]).is_file() and s["box"] for s in supports)
+    assert any(Path(s["image"]).name == QUOTED_IMAGE and s["crop"] for s in supports)
     assert entry["confidence"] == pytest.approx(assets[0]["confidence"])
     # the page of an asset: the label and the quoted image name as text, never as markup
     pages = "".join(p.read_text() for p in run["evidence"].glob("asset_*.html"))
@@ -258,3 +263,20 @@ def test_the_map_tip_in_qgis_desktop(run, tmp_path):
     assert Path(result["action_file"]).is_file()
     ARTEFACTS.mkdir(parents=True, exist_ok=True)
     shutil.copyfile(out / "qgis_map_tip.png", ARTEFACTS / "qgis_map_tip.png")
+
+
+def test_crop_windows_and_a_crop_from_a_column_alone(tmp_path):
+    from PIL import Image
+
+    from street_asset_geotagger.core.evidence import crop_window, ray_residual, write_crop
+
+    assert crop_window(1000, 500, box=(100, 100, 110, 140)) == (45, 60, 165, 180)  # grown by its size, square
+    assert crop_window(1000, 500, box=(0, 0, 4, 4))[:2] == (0, 0)  # clipped to the image
+    assert crop_window(2048, 1024, column=1000.0) == (914, 204, 1086, 615)  # panorama: above the horizon
+    assert crop_window(100, 100) is None and crop_window(100, 100, box=(500, 500, 510, 510)) is None
+    assert ray_residual(3.0, 4.0, 0.0, 0.0, 1.0, 0.0) == 4.0
+    Image.new("RGB", (2048, 1024), (90, 120, 200)).save(tmp_path / "pano.jpg")
+    assert write_crop(str(tmp_path / "pano.jpg"), str(tmp_path / "c.jpg"), column=1000.0, size=120)
+    with Image.open(tmp_path / "c.jpg") as crop:
+        assert max(crop.size) == 120
+    assert not write_crop(str(tmp_path / "missing.jpg"), str(tmp_path / "d.jpg"), column=10.0)
