@@ -214,7 +214,7 @@ class EvidenceAlgorithm(GeotaggerAlgorithm):
             r = [s.residual_m for s in a.supports if s.residual_m is not None]
             a.residual_m = float(np.sqrt(np.mean(np.square(r)))) if r else None
 
-        folder = self.parameterAsString(parameters, self.FOLDER, context)
+        folder = self.parameterAsFileOutput(parameters, self.FOLDER, context)
         if not folder:
             raise QgsProcessingException("Give an evidence FOLDER.")
         n_crops = write_evidence(folder, evidence,

@@ -94,7 +94,7 @@ def run(tmp_path_factory, qgis_plugin):
         "TABLE1": str(tmp / "table1.json"), "OUTPUT": str(report)}, context=context)
     assert res["OUTPUT"] == str(report)
     return {"tmp": tmp, "assets": vector(ev["OUTPUT"], "assets"), "sites": vector(tri["SITES"], "sites"),
-            "report": report, "evidence": tmp / "evidence", "n_truth": len(seen), "context": context,
+            "report": report, "evidence": tmp / "evidence", "n_truth": len(seen), "context": context, "detections": det,
             "inputs": {"ASSETS": ev["OUTPUT"], "SITES": tri["SITES"], "RAW_CAMERAS": cameras, "CAMERAS": corrected,
                        "GROUND_TRUTH": truth}}
 
@@ -169,6 +169,23 @@ def test_a_cancelled_report_returns_without_a_traceback(run):
     res = processing.run("geotagger:report", {**run["inputs"], "OUTPUT": str(out)}, context=run["context"],
                          feedback=feedback)
     assert time.monotonic() - t0 < 2.0 and not out.exists() and "OUTPUT" not in res
+
+
+def test_evidence_into_temporary_outputs_and_a_cancelled_one(run):
+    res = processing.run("geotagger:evidence", {
+        "ASSETS": run["inputs"]["ASSETS"], "SITES": run["inputs"]["SITES"], "DETECTIONS": run["detections"],
+        "IMAGES": run["inputs"]["RAW_CAMERAS"], "FOLDER": "TEMPORARY_OUTPUT", "OUTPUT": "memory:"},
+        context=run["context"])
+    assert res["CROP_COUNT"] > 0 and Path(res["FOLDER"]).is_dir()
+    layer = res["OUTPUT"]  # processing.run gives the memory layer itself
+    assert all(Path(p).is_absolute() and Path(p).is_file() for f in layer.getFeatures()
+               for p in f["evidence"].split(";"))  # no folder beside a memory layer: absolute paths
+    feedback = QgsProcessingFeedback()
+    feedback.cancel()
+    res = processing.run("geotagger:evidence", {
+        "ASSETS": run["inputs"]["ASSETS"], "SITES": run["inputs"]["SITES"], "DETECTIONS": run["detections"],
+        "FOLDER": str(run["tmp"] / "cancelled"), "OUTPUT": "memory:"}, context=run["context"], feedback=feedback)
+    assert "OUTPUT" not in res
 
 
 def test_the_report_in_headless_chromium(run):
