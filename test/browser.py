@@ -192,7 +192,12 @@ def main(argv):
         sys.exit(__doc__.strip().splitlines()[-1].strip())
     with Chromium(width=1280, height=760) as browser:
         browser.open(argv[1])
-        browser.click_element("path.asset-marker")
+        # close in on the first asset of the table, then click it as a user would
+        browser.evaluate("(function () { var d = JSON.parse(document.getElementById('report-data').textContent);"
+                         " window.geotaggerReport.map.setView(d.assets[0].ll, 20, {animate: false}); })()")
+        time.sleep(0.5)
+        first = browser.evaluate("JSON.parse(document.getElementById('report-data').textContent).assets[0].id")
+        browser.click_element(f"path.asset-{first}")
         time.sleep(0.3)
         browser.screenshot(argv[2], "#layout")
     print(argv[2])

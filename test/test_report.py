@@ -5,7 +5,6 @@ draws the rays, no remote load, nothing from the inputs runs)."""
 import json
 import re
 import shutil
-import sys
 import time
 from pathlib import Path
 
@@ -228,6 +227,14 @@ def test_the_report_in_headless_chromium(run):
         errors = [e for e in browser.log_entries() if e.get("level") == "error"]
         assert not errors, errors
     assert (ARTEFACTS / "report_chromium.png").stat().st_size > 10_000
+    # the page the layer action opens: the crops, and each panorama shown at its detection
+    with Chromium(width=1000, height=800) as browser:
+        browser.open(run["tmp"] / first["evidence_page"])
+        images = browser.evaluate("Array.from(document.images).map(function (i) {"
+                                  " return [i.className || i.alt, i.naturalWidth]; })")
+        assert sum(1 for kind, w in images if kind == "crop" and w > 0) == first["n_evidence"]
+        assert sum(1 for kind, w in images if kind == "panorama" and w > 0) == n_rays
+        assert browser.evaluate("window.__csp") == [] and EVIL_CLASS in browser.evaluate("document.body.textContent")
 
 
 def expanded_map_tip(layer, feature):
