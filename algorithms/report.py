@@ -72,8 +72,6 @@ class ReportAlgorithm(GeotaggerAlgorithm):
         self.addParameter(QgsProcessingParameterNumber(
             self.THRESHOLD, self.tr("Match threshold (m)"), QgsProcessingParameterNumber.Double, 6.0,
             minValue=0.001))
-        self.addParameter(QgsProcessingParameterFileDestination(
-            self.OUTPUT, self.tr("Report"), "HTML files (*.html)"))
         self.addParameter(QgsProcessingParameterFeatureSource(
             self.SITES, self.tr("Sites (the assets' rays)"), point, optional=True))
         self.addParameter(QgsProcessingParameterFeatureSource(
@@ -82,6 +80,8 @@ class ReportAlgorithm(GeotaggerAlgorithm):
             self.BUILDINGS, self.tr("Buildings (polygons)"), [QgsProcessing.TypeVectorPolygon], optional=True))
         self.addParameter(QgsProcessingParameterFile(
             self.TABLE1, self.tr("Table 1 (JSON rows)"), extension="json", optional=True))
+        self.addParameter(QgsProcessingParameterFileDestination(
+            self.OUTPUT, self.tr("Report"), "HTML files (*.html)"))
 
     def _table(self, parameters, name, context, feedback, fields=()):
         """(PointTable, {field: index}) of an optional point source; (None, {}) when not given;
