@@ -38,6 +38,7 @@ class StreetAssetGeotaggerPlugin:
         from qgis.PyQt.QtWidgets import QApplication, QMessageBox
 
         from . import dependencies
+        from .compat import qt_enum
 
         window = self.iface.mainWindow()
         missing = dependencies.missing()
@@ -50,9 +51,9 @@ class StreetAssetGeotaggerPlugin:
                 f"\n\nThis will run pip to install, without their dependencies (QGIS's own numpy, scipy "
                 f"and GDAL stay in charge):\n  {', '.join(dependencies.pinned_requirements())}\n\n"
                 f"into the plugin's own folder:\n  {target}\n\nCommand:\n  {' '.join(command)}")
-        if QMessageBox.question(window, MENU, text) != QMessageBox.Yes:
+        if QMessageBox.question(window, MENU, text) != qt_enum(QMessageBox, "StandardButton", "Yes"):
             return
-        QApplication.setOverrideCursor(Qt.WaitCursor)
+        QApplication.setOverrideCursor(qt_enum(Qt, "CursorShape", "WaitCursor"))
         try:
             proc = dependencies.install(target)
         finally:

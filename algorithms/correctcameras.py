@@ -25,8 +25,8 @@ from qgis.core import (
     QgsProcessingUtils,
     QgsWkbTypes,
 )
-from qgis.PyQt.QtCore import QVariant
 
+from ..compat import FieldType
 from ..core import sfm
 from ..core.geodesy import LocalFrame, ellipsoidal_distance
 from ..core.metadata import EQUIRECTANGULAR, MetadataError, read_image_metadata
@@ -34,13 +34,13 @@ from ..dependencies import MissingDependency, python_executable, require, vendor
 from .base import CameraFields, GeotaggerAlgorithm, style_on_load
 from .layers import PointTable, from_wgs84, make_fields
 
-CAMERA_FIELDS = (("pano_id", QVariant.String), ("image", QVariant.String),
-                 ("heading", QVariant.Double), ("heading_raw", QVariant.Double),
-                 ("heading_delta_deg", QVariant.Double), ("shift_m", QVariant.Double),
-                 ("registered", QVariant.Bool), ("n_observations", QVariant.Int),
-                 ("reprojection_error_px", QVariant.Double))
-CORRECTION_FIELDS = (("pano_id", QVariant.String), ("shift_m", QVariant.Double),
-                     ("heading_delta_deg", QVariant.Double))
+CAMERA_FIELDS = (("pano_id", FieldType.String), ("image", FieldType.String),
+                 ("heading", FieldType.Double), ("heading_raw", FieldType.Double),
+                 ("heading_delta_deg", FieldType.Double), ("shift_m", FieldType.Double),
+                 ("registered", FieldType.Bool), ("n_observations", FieldType.Int),
+                 ("reprojection_error_px", FieldType.Double))
+CORRECTION_FIELDS = (("pano_id", FieldType.String), ("shift_m", FieldType.Double),
+                     ("heading_delta_deg", FieldType.Double))
 #: Share of the progress bar per worker stage.
 STAGE_SHARE = {"split": 0.08, "extract": 0.32, "match": 0.3, "map": 0.25, "register": 0.05}
 MODES = ("Position only (τ)", "Position and heading (R and τ)")

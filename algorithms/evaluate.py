@@ -12,8 +12,8 @@ from qgis.core import (
     QgsProcessingParameterNumber,
     QgsWkbTypes,
 )
-from qgis.PyQt.QtCore import QVariant
 
+from ..compat import FieldType
 from ..core.metrics import evaluate
 from .base import GeotaggerAlgorithm, run_core
 from .layers import from_wgs84, make_fields, null_if_nan, transform_arrays
@@ -28,9 +28,9 @@ Outputs
 """
 
 METRIC_FIELDS = (
-    ("n_actual", QVariant.Int), ("n_detected", QVariant.Int), ("tp", QVariant.Int),
-    ("precision", QVariant.Double), ("recall", QVariant.Double), ("f_measure", QVariant.Double),
-    ("mean_error_m", QVariant.Double), ("median_error_m", QVariant.Double),
+    ("n_actual", FieldType.Int), ("n_detected", FieldType.Int), ("tp", FieldType.Int),
+    ("precision", FieldType.Double), ("recall", FieldType.Double), ("f_measure", FieldType.Double),
+    ("mean_error_m", FieldType.Double), ("median_error_m", FieldType.Double),
 )
 
 
@@ -80,8 +80,8 @@ class EvaluateAlgorithm(GeotaggerAlgorithm):
         sink.addFeature(row, QgsFeatureSink.FastInsert)
 
         outputs = {self.METRICS: metrics_id}
-        match_fields = make_fields((("pred_fid", QVariant.LongLong), ("truth_fid", QVariant.LongLong),
-                                    ("error_m", QVariant.Double)))
+        match_fields = make_fields((("pred_fid", FieldType.LongLong), ("truth_fid", FieldType.LongLong),
+                                    ("error_m", FieldType.Double)))
         matches, matches_id = self.parameterAsSink(
             parameters, self.MATCHES, context, match_fields, QgsWkbTypes.LineString, pred.crs)
         if matches is not None:

@@ -19,16 +19,17 @@ from qgis.core import (
     QgsProviderRegistry,
     QgsWkbTypes,
 )
-from qgis.PyQt.QtCore import QUrl, QVariant
+from qgis.PyQt.QtCore import QUrl
 
+from ..compat import FieldType
 from ..core.metadata import EQUIRECTANGULAR, EXIF_HEADING, MetadataError, read_image_metadata, scan_folder
 from .base import GeotaggerAlgorithm, progress_bridge, run_core, style_on_load
 from .layers import WGS84, from_wgs84, make_fields, single_point, to_float, write_points
 
-CAMERA_FIELDS = (("pano_id", QVariant.String), ("image", QVariant.String),
-                 ("heading", QVariant.Double), ("altitude", QVariant.Double),
-                 ("captured_at", QVariant.String), ("projection", QVariant.String),
-                 ("width", QVariant.Int), ("height", QVariant.Int), ("focal_px", QVariant.Double))
+CAMERA_FIELDS = (("pano_id", FieldType.String), ("image", FieldType.String),
+                 ("heading", FieldType.Double), ("altitude", FieldType.Double),
+                 ("captured_at", FieldType.String), ("projection", FieldType.String),
+                 ("width", FieldType.Int), ("height", FieldType.Int), ("focal_px", FieldType.Double))
 #: Skip reasons quoted in the error when nothing could be imported.
 FIRST_REASONS = 5
 

@@ -10,7 +10,6 @@ from qgis.core import (
     QgsFeature,
     QgsFeatureRequest,
     QgsFeatureSink,
-    QgsField,
     QgsFields,
     QgsGeometry,
     QgsPointXY,
@@ -18,16 +17,18 @@ from qgis.core import (
     QgsWkbTypes,
 )
 
+from ..compat import make_field
+
 WGS84 = QgsCoordinateReferenceSystem("EPSG:4326")
 #: Features handled between two cancel checks.
 CHECK_EVERY = 1000
 
 
 def make_fields(spec):
-    """QgsFields from (name, QVariant type) pairs: the schema of an output, in one place."""
+    """QgsFields from (name, compat.FieldType) pairs: the schema of an output, in one place."""
     fields = QgsFields()
     for name, kind in spec:
-        fields.append(QgsField(name, kind))
+        fields.append(make_field(name, kind))
     return fields
 
 

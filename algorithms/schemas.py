@@ -1,33 +1,34 @@
 """The fields of the layers the algorithms write, and the rows that fill them: one place, so
 that triangulate and refineassets write the same assets and later steps can rely on them."""
 import numpy as np
-from qgis.PyQt.QtCore import QVariant
 
-NODE_FIELDS = (("node_id", QVariant.LongLong), ("ray_a", QVariant.LongLong),
-               ("ray_b", QVariant.LongLong), ("dist_a", QVariant.Double),
-               ("dist_b", QVariant.Double), ("label", QVariant.Int),
-               ("cluster_id", QVariant.LongLong))
-SITE_FIELDS = (("site_id", QVariant.LongLong), ("ray", QVariant.LongLong),
-               ("camera", QVariant.String), ("n_nodes", QVariant.Int),
-               ("cluster_id", QVariant.LongLong), ("weight", QVariant.Double),
-               ("class", QVariant.String), ("bearing", QVariant.Double),
-               ("range_m", QVariant.Double), ("depth", QVariant.Double))
-DETECTION_FIELDS = (("pano_id", QVariant.String), ("view", QVariant.Int), ("image", QVariant.String),
-                    ("column", QVariant.Double), ("bearing", QVariant.Double), ("class", QVariant.String),
-                    ("label", QVariant.String), ("score", QVariant.Double), ("depth", QVariant.Double),
-                    ("depth_source", QVariant.String), ("x_min", QVariant.Double), ("y_min", QVariant.Double),
-                    ("x_max", QVariant.Double), ("y_max", QVariant.Double), ("edge_cut", QVariant.Bool),
-                    ("merged", QVariant.Int))
-ASSET_FIELDS = (("asset_id", QVariant.LongLong), ("n_views", QVariant.Int),
-                ("n_sites", QVariant.Int), ("spread_m", QVariant.Double),
-                ("shift_m", QVariant.Double), ("weight_sum", QVariant.Double),
-                ("zero_weight", QVariant.Bool), ("class", QVariant.String),
-                ("sd_major_m", QVariant.Double), ("sd_minor_m", QVariant.Double),
-                ("orientation_deg", QVariant.Double), ("confidence", QVariant.Double))
-ELLIPSE_FIELDS = (("asset_id", QVariant.LongLong), ("class", QVariant.String),
-                  ("sd_major_m", QVariant.Double), ("sd_minor_m", QVariant.Double),
-                  ("orientation_deg", QVariant.Double), ("probability", QVariant.Double))
-PRIOR_FIELDS = (("kind", QVariant.String), ("sigma_m", QVariant.Double))
+from ..compat import FieldType
+
+NODE_FIELDS = (("node_id", FieldType.LongLong), ("ray_a", FieldType.LongLong),
+               ("ray_b", FieldType.LongLong), ("dist_a", FieldType.Double),
+               ("dist_b", FieldType.Double), ("label", FieldType.Int),
+               ("cluster_id", FieldType.LongLong))
+SITE_FIELDS = (("site_id", FieldType.LongLong), ("ray", FieldType.LongLong),
+               ("camera", FieldType.String), ("n_nodes", FieldType.Int),
+               ("cluster_id", FieldType.LongLong), ("weight", FieldType.Double),
+               ("class", FieldType.String), ("bearing", FieldType.Double),
+               ("range_m", FieldType.Double), ("depth", FieldType.Double))
+DETECTION_FIELDS = (("pano_id", FieldType.String), ("view", FieldType.Int), ("image", FieldType.String),
+                    ("column", FieldType.Double), ("bearing", FieldType.Double), ("class", FieldType.String),
+                    ("label", FieldType.String), ("score", FieldType.Double), ("depth", FieldType.Double),
+                    ("depth_source", FieldType.String), ("x_min", FieldType.Double), ("y_min", FieldType.Double),
+                    ("x_max", FieldType.Double), ("y_max", FieldType.Double), ("edge_cut", FieldType.Bool),
+                    ("merged", FieldType.Int))
+ASSET_FIELDS = (("asset_id", FieldType.LongLong), ("n_views", FieldType.Int),
+                ("n_sites", FieldType.Int), ("spread_m", FieldType.Double),
+                ("shift_m", FieldType.Double), ("weight_sum", FieldType.Double),
+                ("zero_weight", FieldType.Bool), ("class", FieldType.String),
+                ("sd_major_m", FieldType.Double), ("sd_minor_m", FieldType.Double),
+                ("orientation_deg", FieldType.Double), ("confidence", FieldType.Double))
+ELLIPSE_FIELDS = (("asset_id", FieldType.LongLong), ("class", FieldType.String),
+                  ("sd_major_m", FieldType.Double), ("sd_minor_m", FieldType.Double),
+                  ("orientation_deg", FieldType.Double), ("probability", FieldType.Double))
+PRIOR_FIELDS = (("kind", FieldType.String), ("sigma_m", FieldType.Double))
 
 ASSETS_HELP = ("one point per kept cluster: asset_id, n_views (distinct cameras), n_sites (rays), "
                "spread_m (RMS distance of its sites from their mean); with a map prior also "

@@ -10,8 +10,8 @@ from qgis.core import (
     QgsProcessingParameterNumber,
     QgsWkbTypes,
 )
-from qgis.PyQt.QtCore import QVariant
 
+from ..compat import FieldType
 from ..core.synthetic import SimulationOptions, simulate_detections
 from .base import GeotaggerAlgorithm, run_core
 from .layers import from_wgs84, make_fields, write_points
@@ -72,9 +72,9 @@ class SimulateDetectionsAlgorithm(GeotaggerAlgorithm):
         det = run_core(feedback, simulate_detections, cameras.lon, cameras.lat,
                        objects.lon, objects.lat, options)
 
-        fields = make_fields((("camera_id", QVariant.LongLong), ("bearing", QVariant.Double),
-                              ("depth", QVariant.Double), ("object_id", QVariant.LongLong),
-                              ("true_distance_m", QVariant.Double)))
+        fields = make_fields((("camera_id", FieldType.LongLong), ("bearing", FieldType.Double),
+                              ("depth", FieldType.Double), ("object_id", FieldType.LongLong),
+                              ("true_distance_m", FieldType.Double)))
         sink, dest = self.parameterAsSink(
             parameters, self.OUTPUT, context, fields, QgsWkbTypes.Point, cameras.crs)
         if sink is None:

@@ -18,8 +18,8 @@ from qgis.core import (
     QgsProcessingParameterNumber,
     QgsWkbTypes,
 )
-from qgis.PyQt.QtCore import QVariant
 
+from ..compat import FieldType
 from ..core import panorama
 from ..dependencies import MissingDependency, require
 from .base import CameraFields, GeotaggerAlgorithm
@@ -41,16 +41,16 @@ A panorama whose image is missing or unreadable, or not twice as wide as high (a
 """
 
 VIEW_FIELDS = (
-    ("pano_id", QVariant.String),
-    ("view_index", QVariant.Int),
-    ("yaw", QVariant.Double),
-    ("bearing", QVariant.Double),
-    ("fov_deg", QVariant.Double),
-    ("focal_px", QVariant.Double),
-    ("width", QVariant.Int),
-    ("height", QVariant.Int),
-    ("image", QVariant.String),
-    ("pano_width", QVariant.Int),
+    ("pano_id", FieldType.String),
+    ("view_index", FieldType.Int),
+    ("yaw", FieldType.Double),
+    ("bearing", FieldType.Double),
+    ("fov_deg", FieldType.Double),
+    ("focal_px", FieldType.Double),
+    ("width", FieldType.Int),
+    ("height", FieldType.Int),
+    ("image", FieldType.String),
+    ("pano_width", FieldType.Int),
 )
 
 _UNSAFE = re.compile(r"[^A-Za-z0-9._-]")

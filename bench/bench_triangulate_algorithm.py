@@ -21,11 +21,11 @@ os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
 
 def write_detections(det, path):
     from qgis.core import QgsFeature, QgsField, QgsGeometry, QgsPointXY, QgsVectorFileWriter, QgsVectorLayer
-    from qgis.PyQt.QtCore import QVariant
+    from street_asset_geotagger.compat import FieldType
 
     layer = QgsVectorLayer("Point?crs=EPSG:4326", "detections", "memory")
-    layer.dataProvider().addAttributes([QgsField("bearing", QVariant.Double), QgsField("depth", QVariant.Double),
-                                        QgsField("camera_id", QVariant.LongLong)])
+    layer.dataProvider().addAttributes([QgsField("bearing", FieldType.Double), QgsField("depth", FieldType.Double),
+                                        QgsField("camera_id", FieldType.LongLong)])
     layer.updateFields()
     feats = []
     for lon, lat, b, d, c in zip(det.lon.tolist(), det.lat.tolist(), det.bearing.tolist(),

@@ -10,12 +10,12 @@ from qgis.core import (
     QgsProject,
     QgsVectorLayer,
 )
-from qgis.PyQt.QtCore import QVariant
 
+from street_asset_geotagger.compat import FieldType
 from street_asset_geotagger.core.geodesy import LocalFrame
 
 WGS84 = QgsCoordinateReferenceSystem("EPSG:4326")
-KINDS = {float: QVariant.Double, int: QVariant.LongLong, str: QVariant.String}
+KINDS = {float: FieldType.Double, int: FieldType.LongLong, str: FieldType.String}
 
 
 def point_layer(crs, fields, rows, name="points"):

@@ -5,10 +5,10 @@ import numpy as np
 import pytest
 import processing
 from qgis.core import QgsFeature, QgsField, QgsGeometry, QgsPointXY, QgsVectorLayer
-from qgis.PyQt.QtCore import QVariant
 
 from conftest import TEST_DATA
 from helpers import layer_points_wgs84
+from street_asset_geotagger.compat import FieldType
 from street_asset_geotagger.core.geodesy import LocalFrame
 
 LUND = TEST_DATA / "lund"
@@ -24,7 +24,7 @@ def noisy_cameras(context, sigma, seed=0):
     rng = np.random.default_rng(seed)
     nlon, nlat = frame.to_lonlat(x + rng.normal(0, sigma, len(x)), y + rng.normal(0, sigma, len(y)))
     layer = QgsVectorLayer("Point?crs=EPSG:4326", "noisy", "memory")
-    layer.dataProvider().addAttributes([QgsField("pano_id", QVariant.String), QgsField("image", QVariant.String)])
+    layer.dataProvider().addAttributes([QgsField("pano_id", FieldType.String), QgsField("image", FieldType.String)])
     layer.updateFields()
     feats = []
     for a, lo, la in zip(attrs, nlon, nlat):

@@ -16,11 +16,11 @@ from qgis.core import (
     QgsRasterLayer,
     QgsVectorLayer,
 )
-from qgis.PyQt.QtCore import QVariant
 from shapely.geometry import LineString
 
 from conftest import SAMPLE
 from helpers import FRAME, layer_points_wgs84
+from street_asset_geotagger.compat import FieldType
 from street_asset_geotagger.core.geodesy import LocalFrame
 
 OSM_CLIP = SAMPLE / "osm" / "dublin_tl_osm.gpkg"
@@ -31,7 +31,7 @@ def local_layer(kind, crs, features, fields=(("highway", str),), frame=FRAME):
     """A memory layer of lines or polygons given as local (x, y) vertex lists in metres."""
     crs = QgsCoordinateReferenceSystem(crs)
     layer = QgsVectorLayer(f"{kind}?crs={crs.authid()}", kind, "memory")
-    kinds = {str: QVariant.String, int: QVariant.Int}
+    kinds = {str: FieldType.String, int: FieldType.Int}
     layer.dataProvider().addAttributes([QgsField(n, kinds[t]) for n, t in fields])
     layer.updateFields()
     to_crs = QgsCoordinateTransform(WGS84, crs, QgsProject.instance())
@@ -206,8 +206,8 @@ def _extent_string(xmin, ymin, xmax, ymax):
 def sites_layer(rows):
     """Sites as triangulate writes them: (x, y, cluster_id, camera) in local metres."""
     layer = QgsVectorLayer("Point?crs=EPSG:4326", "sites", "memory")
-    layer.dataProvider().addAttributes([QgsField("cluster_id", QVariant.LongLong),
-                                        QgsField("camera", QVariant.String)])
+    layer.dataProvider().addAttributes([QgsField("cluster_id", FieldType.LongLong),
+                                        QgsField("camera", FieldType.String)])
     layer.updateFields()
     feats = []
     for x, y, cluster, camera in rows:

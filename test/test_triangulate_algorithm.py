@@ -200,7 +200,7 @@ def _cameras_and_column_detections(heading_offset=0.0):
     """A cameras layer (pano_id, heading, width) and a table of detections (pano_id, column,
     depth) for the helpers' scene, seen in 2048-px panoramas with heading 30° + offset."""
     from qgis.core import QgsFeature, QgsField
-    from qgis.PyQt.QtCore import QVariant
+    from street_asset_geotagger.compat import FieldType
 
     from street_asset_geotagger.core.panorama import bearing_to_column
 
@@ -212,8 +212,8 @@ def _cameras_and_column_detections(heading_offset=0.0):
     cameras = point_layer("EPSG:4326", [("pano_id", str), ("heading", float), ("width", int)],
                           list(cam_rows.values()), "cameras")
     table = QgsVectorLayer("None", "detections", "memory")
-    table.dataProvider().addAttributes([QgsField("pano_id", QVariant.String), QgsField("column", QVariant.Double),
-                                        QgsField("depth", QVariant.Double)])
+    table.dataProvider().addAttributes([QgsField("pano_id", FieldType.String), QgsField("column", FieldType.Double),
+                                        QgsField("depth", FieldType.Double)])
     table.updateFields()
     feats = []
     for _, _, bearing, depth, cam in rows:
