@@ -9,6 +9,13 @@ PYTAG := $(shell $(PYTHON) -c 'import sys; print("python%d.%d" % sys.version_inf
 DEPS_DIR := .deps/$(PYTAG)
 # what only the tests use (requirements-test.txt); test/conftest.py puts it on GEOTAGGER_DEPS
 TEST_DEPS_DIR := .deps/test-$(PYTAG)
+# The pins for this Python, as dependencies.requirements_file picks them: requirements-pyXY.txt
+# where there is one (3.13: Debian 13, numpy 2), else requirements.txt (3.11: Debian 12, numpy 1.24).
+PYXY := $(subst .,,$(subst python,py,$(PYTAG)))
+REQUIREMENTS := $(firstword $(wildcard requirements-$(PYXY).txt) requirements.txt)
+TEST_REQUIREMENTS := $(firstword $(wildcard requirements-test-$(PYXY).txt) requirements-test.txt)
+# a pins file with --hash entries is installed in pip's hash-checking mode
+require_hashes = $(if $(shell grep -l -e '--hash=' $(1) 2>/dev/null),--require-hashes)
 BUILD := .build
 # Debian 12's /usr/bin/qgis_process wrapper passes --noversioncheck, which 3.22 rejects: use the binary.
 QGIS_PROCESS ?= $(shell command -v qgis_process.bin 2>/dev/null || command -v qgis_process 2>/dev/null || echo qgis_process.bin)
@@ -20,13 +27,13 @@ PYTEST_ARGS ?=
 
 export QT_QPA_PLATFORM ?= offscreen
 
-.PHONY: all system deps test-deps test demo bench package install-plugin uninstall-plugin clean
+.PHONY: all system deps test-deps test test-lts lts-rootfs demo bench package install-plugin uninstall-plugin clean
 
 all: test
 
 # System packages: QGIS and the scientific Python it is built with (never pip's numpy).
-system: $(BUILD)/system.stamp
-$(BUILD)/system.stamp:
+system: $(BUILD)/system-$(PYTAG).stamp
+$(BUILD)/system-$(PYTAG).stamp:
 	@mkdir -p $(BUILD)
 	@if $(PYTHON) -c 'import qgis.core, numpy, scipy, pyproj, shapely, pytest, pip, PIL' 2>/dev/null \
 	    && command -v $(QGIS_PROCESS) >/dev/null; then \
@@ -40,21 +47,29 @@ $(BUILD)/system.stamp:
 
 # Pinned pip packages, without dependencies, into the plugin's own folder.
 deps: $(DEPS_DIR)/.installed
-$(DEPS_DIR)/.installed: requirements.txt $(BUILD)/system.stamp
+$(DEPS_DIR)/.installed: $(REQUIREMENTS) $(BUILD)/system-$(PYTAG).stamp
 	$(PYTHON) -m pip install --quiet --disable-pip-version-check --no-deps --upgrade \
-	  --target $(DEPS_DIR) -r requirements.txt
+	  $(call require_hashes,$(REQUIREMENTS)) --target $(DEPS_DIR) -r $(REQUIREMENTS)
 	@touch $@
 
 # Optional packages the tests need (onnxruntime for detectobjects, onnx to build a test model).
 test-deps: $(TEST_DEPS_DIR)/.installed
-$(TEST_DEPS_DIR)/.installed: requirements-test.txt $(BUILD)/system.stamp
+$(TEST_DEPS_DIR)/.installed: $(TEST_REQUIREMENTS) $(BUILD)/system-$(PYTAG).stamp
 	$(PYTHON) -m pip install --quiet --disable-pip-version-check --no-deps --upgrade \
-	  --target $(TEST_DEPS_DIR) -r requirements-test.txt
+	  $(call require_hashes,$(TEST_REQUIREMENTS)) --target $(TEST_DEPS_DIR) -r $(TEST_REQUIREMENTS)
 	@touch $@
 
 test: system deps test-deps
 	@$(PYTHON) -m pytest -q -p no:cacheprovider test $(PYTEST_ARGS); rc=$$?; \
 	if [ $$rc -eq 5 ]; then echo "pytest collected no tests"; exit 0; fi; exit $$rc
+
+# The same suite on QGIS 3.40 LTR (Debian 13 "trixie", Python 3.13, numpy 2), in a chroot built
+# once with debootstrap under .build/trixie (needs root; see README for how long the first build
+# takes): `make test` runs inside it with Debian 13's /usr/bin/python3, its pins in .deps/python3.13.
+lts-rootfs:
+	tools/lts_chroot.sh build
+test-lts: lts-rootfs
+	tools/lts_chroot.sh run make test PYTHON=/usr/bin/python3 PYTEST_ARGS='$(PYTEST_ARGS)'
 
 demo: system deps
 	$(PYTHON) demo/run_demo.py --qgis-process "$(QGIS_PROCESS)"

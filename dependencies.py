@@ -46,13 +46,24 @@ def python_executable():
     raise FileNotFoundError(f"Cannot find the Python interpreter of this QGIS (looked in {sys.exec_prefix}).")
 
 
-REQUIREMENTS = os.path.join(PLUGIN_DIR, "requirements.txt")
+def requirements_file(version=None, stem="requirements"):
+    """The pins for this Python: requirements-pyXY.txt where the plugin has one (3.13: wheels
+    built for numpy 2, as Debian 13 / QGIS 3.40 ship), else requirements.txt (3.11, numpy 1.24)."""
+    major, minor = (version or sys.version_info)[:2]
+    specific = os.path.join(PLUGIN_DIR, f"{stem}-py{major}{minor}.txt")
+    return specific if os.path.isfile(specific) else os.path.join(PLUGIN_DIR, f"{stem}.txt")
+
+
+REQUIREMENTS = requirements_file()
 
 
 def pinned_requirements(path=REQUIREMENTS):
-    """The pinned requirement lines of requirements.txt (comments dropped)."""
+    """The pinned requirements ("name==version") of a requirements file, comments, line
+    continuations and per-requirement options (--hash=sha256:…) dropped."""
     with open(path, encoding="utf-8") as f:
-        return [line.split("#")[0].strip() for line in f if line.split("#")[0].strip()]
+        text = f.read().replace("\\\n", " ")
+    words = (line.split("#")[0].split() for line in text.splitlines())
+    return [w[0] for w in words if w and not w[0].startswith("-")]
 
 
 def missing():

@@ -18,7 +18,9 @@ def test_metadata_is_complete():
     meta.read(REPO / "metadata.txt")
     general = meta["general"]
     assert general["name"] == "Street Asset Geotagger"
-    assert general["qgisMinimumVersion"] == "3.22"
+    assert general["qgisMinimumVersion"] == "3.22"  # `make test`; 3.40 LTR: `make test-lts`
+    assert general["qgisMaximumVersion"] == "3.99"
+    assert general.getboolean("supportsQt6", fallback=False) is False  # not run on Qt 6 yet
     assert general["hasProcessingProvider"] == "yes"
     for key in ("description", "about", "version", "author", "email", "repository"):
         assert general[key].strip()
@@ -86,19 +88,44 @@ def test_plugin_loads_without_optional_dependencies_and_says_how_to_install():
 
 
 def test_pinned_requirements_are_importable_beside_debian_numpy(qgis_app):
-    """`make deps` put pycolmap and cv2 in the plugin's folder; numpy stays Debian's."""
+    """`make deps` put pycolmap and cv2 in the plugin's folder, from the pins for this Python;
+    numpy, scipy and GDAL stay Debian's (1.24 on Debian 12's 3.11, 2.x on Debian 13's 3.13)."""
     import numpy
+    import scipy
+    from osgeo import gdal
 
+    from street_asset_geotagger import dependencies
     from street_asset_geotagger.dependencies import require
 
     pycolmap = require("pycolmap")
     cv2 = require("cv2")
-    pinned = dict(line.split("==") for line in (REPO / "requirements.txt").read_text().split()
-                  if "==" in line)
+    pinned = dict(r.split("==") for r in dependencies.pinned_requirements())
     assert pycolmap.__version__ == pinned["pycolmap"]
     assert cv2.__version__ == pinned["opencv-python-headless"].rsplit(".", 1)[0]
-    assert numpy.__version__.startswith("1.")
-    assert Path(numpy.__file__).is_relative_to("/usr/lib/python3")
+    for module in (numpy, scipy, gdal):
+        assert Path(module.__file__).is_relative_to("/usr/lib/python3"), module
+    assert numpy.__version__.startswith("1." if sys.version_info < (3, 13) else "2.")
+    # the wheels work on Debian's numpy, not only import beside it
+    image = numpy.arange(48 * 64, dtype=numpy.uint8).reshape(48, 64)
+    assert cv2.resize(image, (32, 24)).shape == (24, 32)
+    assert pycolmap.Rotation3d(numpy.array([0.0, 0.0, 0.0, 1.0])).matrix().shape == (3, 3)
+
+
+def test_requirements_file_for_the_running_python():
+    """requirements-py313.txt on 3.13 (wheels for numpy 2), requirements.txt elsewhere; every pin
+    of a file with hashes has them (pip's --require-hashes)."""
+    from street_asset_geotagger import dependencies
+
+    assert Path(dependencies.requirements_file((3, 11))).name == "requirements.txt"
+    assert Path(dependencies.requirements_file((3, 13))).name == "requirements-py313.txt"
+    assert Path(dependencies.REQUIREMENTS) == Path(dependencies.requirements_file(sys.version_info))
+    for name in ("requirements-py313.txt", "requirements-test-py313.txt"):
+        text = (REPO / name).read_text().replace("\\\n", " ")
+        pins = [line.split("#")[0].split() for line in text.splitlines() if line.split("#")[0].strip()]
+        assert pins and all("==" in p[0] and any(w.startswith("--hash=sha256:") for w in p[1:])
+                            for p in pins), name
+    assert {r.split("==")[0] for r in dependencies.pinned_requirements(REPO / "requirements-py313.txt")} == \
+        {"pycolmap", "opencv-python-headless"}
 
 
 def test_dependency_installer_command_and_missing_report():
@@ -107,7 +134,8 @@ def test_dependency_installer_command_and_missing_report():
     cmd = dependencies.install_command("/some/where")
     assert Path(cmd[0]).name.startswith("python") and cmd[1:4] == ["-m", "pip", "install"]
     assert "--no-deps" in cmd and cmd[cmd.index("--target") + 1] == "/some/where"
-    assert cmd[-2:] == ["pycolmap==4.2.1", "opencv-python-headless==4.10.0.84"]
+    assert cmd[-2:] == dependencies.pinned_requirements() == \
+        dependencies.pinned_requirements(dependencies.requirements_file(sys.version_info))
     assert dependencies.missing() == []  # make deps installed both
     proc = _python(
         "import sys; sys.modules['cv2'] = None\n"

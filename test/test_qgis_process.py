@@ -1,4 +1,8 @@
 """The real qgis_process binary, as batch users run it."""
+import os
+import shutil
+import subprocess
+
 import pytest
 
 from street_asset_geotagger.headless import QgisProcess, gpkg_layer
@@ -115,3 +119,21 @@ def test_plugin_zip_installs_into_a_fresh_profile(tmp_path):
     listing = subprocess.run([qp, "list"], env=env, capture_output=True, text=True).stdout
     for alg in ("geotagger:triangulate", "geotagger:correctcameras", "geotagger:mapprior"):
         assert alg in listing
+
+
+@pytest.mark.skipif(not (shutil.which("qgis_process") and shutil.which("qgis_process.bin")),
+                    reason="no Debian qgis_process wrapper beside qgis_process.bin here")
+def test_debian_qgis_process_wrapper(qgis_app, tmp_path):
+    """Debian's /usr/bin/qgis_process passes QGIS_OPTS (--noversioncheck) to qgis_process.bin:
+    QGIS 3.22 rejects it, hence headless.find_qgis_process's qgis_process.bin; Debian 13's
+    wrapper (QGIS 3.40) drops it for qgis_process, so the wrapper works there as it is."""
+    from qgis.core import Qgis
+
+    env = dict(os.environ, QT_QPA_PLATFORM="offscreen", XDG_RUNTIME_DIR=str(tmp_path))
+    env.pop("QGIS_OPTS", None)
+    proc = subprocess.run(["qgis_process", "--version"], capture_output=True, text=True, env=env,
+                          stdin=subprocess.DEVNULL, timeout=120)
+    if Qgis.versionInt() >= 34000:
+        assert proc.returncode == 0 and "QGIS 3." in proc.stdout, proc.stdout + proc.stderr
+    else:
+        assert proc.returncode != 0 and "--noversioncheck" in proc.stdout + proc.stderr
