@@ -99,5 +99,7 @@ uninstall-plugin:
 	rm -f "$(QGIS_PROFILE_DIR)/python/plugins/$(PLUGIN)"
 
 clean:
-	rm -rf $(BUILD) demo/out dist .pytest_cache
+	@! grep -qs " $(CURDIR)/$(BUILD)/" /proc/mounts || \
+	  { echo "mounts under $(BUILD)/ (an interrupted make test-lts?): umount them first"; exit 1; }
+	rm -rf --one-file-system $(BUILD) demo/out dist .pytest_cache
 	find . -name __pycache__ -prune -exec rm -rf {} +
