@@ -9,6 +9,11 @@ PYTAG := $(shell $(PYTHON) -c 'import sys; print("python%d.%d" % sys.version_inf
 DEPS_DIR := .deps/$(PYTAG)
 # what only the tests use (requirements-test.txt); test/conftest.py puts it on GEOTAGGER_DEPS
 TEST_DEPS_DIR := .deps/test-$(PYTAG)
+# The pins for this Python, as dependencies.requirements_file picks them: requirements-pyXY.txt
+# where there is one (3.13: Debian 13, numpy 2), else requirements.txt (3.11: Debian 12, numpy 1.24).
+PYXY := $(subst .,,$(subst python,py,$(PYTAG)))
+REQUIREMENTS := $(firstword $(wildcard requirements-$(PYXY).txt) requirements.txt)
+TEST_REQUIREMENTS := $(firstword $(wildcard requirements-test-$(PYXY).txt) requirements-test.txt)
 BUILD := .build
 # Debian 12's /usr/bin/qgis_process wrapper passes --noversioncheck, which 3.22 rejects: use the binary.
 QGIS_PROCESS ?= $(shell command -v qgis_process.bin 2>/dev/null || command -v qgis_process 2>/dev/null || echo qgis_process.bin)
@@ -20,13 +25,13 @@ PYTEST_ARGS ?=
 
 export QT_QPA_PLATFORM ?= offscreen
 
-.PHONY: all system deps test-deps test demo bench mutation package install-plugin uninstall-plugin clean
+.PHONY: all system deps test-deps test test-lts lts-rootfs demo bench mutation package install-plugin uninstall-plugin clean
 
 all: test
 
 # System packages: QGIS and the scientific Python it is built with (never pip's numpy).
-system: $(BUILD)/system.stamp
-$(BUILD)/system.stamp:
+system: $(BUILD)/system-$(PYTAG).stamp
+$(BUILD)/system-$(PYTAG).stamp:
 	@mkdir -p $(BUILD)
 	@if $(PYTHON) -c 'import qgis.core, numpy, scipy, pyproj, shapely, pytest, pip, PIL' 2>/dev/null \
 	    && command -v $(QGIS_PROCESS) >/dev/null && command -v chromium >/dev/null; then \
@@ -41,26 +46,34 @@ $(BUILD)/system.stamp:
 # Pinned pip packages, hash-checked and without dependencies, into the checkout's .deps, unless
 # the folders named by GEOTAGGER_DEPS already hold them (a second clone, CI caches).
 deps: $(DEPS_DIR)/.installed
-$(DEPS_DIR)/.installed: requirements.txt $(BUILD)/system.stamp
+$(DEPS_DIR)/.installed: $(REQUIREMENTS) $(BUILD)/system-$(PYTAG).stamp
 	@mkdir -p $(DEPS_DIR)
 	@if [ -n "$$GEOTAGGER_DEPS" ] && $(PYTHON) -c 'import dependencies, sys; sys.exit(bool(dependencies.missing()))' 2>/dev/null; then \
 	  echo "The pinned packages are in GEOTAGGER_DEPS=$$GEOTAGGER_DEPS."; \
 	else \
 	  $(PYTHON) -m pip install --quiet --disable-pip-version-check --no-deps --upgrade --require-hashes \
-	    --target $(DEPS_DIR) -r requirements.txt; \
+	    --target $(DEPS_DIR) -r $(REQUIREMENTS); \
 	fi
 	@touch $@
 
 # Optional packages the tests need (onnxruntime for detectobjects, onnx to build a test model).
 test-deps: $(TEST_DEPS_DIR)/.installed
-$(TEST_DEPS_DIR)/.installed: requirements-test.txt $(BUILD)/system.stamp
+$(TEST_DEPS_DIR)/.installed: $(TEST_REQUIREMENTS) $(BUILD)/system-$(PYTAG).stamp
 	$(PYTHON) -m pip install --quiet --disable-pip-version-check --no-deps --upgrade --require-hashes \
-	  --target $(TEST_DEPS_DIR) -r requirements-test.txt
+	  --target $(TEST_DEPS_DIR) -r $(TEST_REQUIREMENTS)
 	@touch $@
 
 # pytest exits 5 when it ran no test: that fails here as any other failure does.
 test: system deps test-deps
 	$(PYTHON) -m pytest -q -p no:cacheprovider test $(PYTEST_ARGS)
+
+# The same suite on QGIS 3.40 LTR (Debian 13 "trixie", Python 3.13, numpy 2), in a chroot built
+# once with debootstrap under .build/trixie (needs root; see README for how long the first build
+# takes): `make test` runs inside it with Debian 13's /usr/bin/python3, its pins in .deps/python3.13.
+lts-rootfs:
+	tools/lts_chroot.sh build
+test-lts: lts-rootfs
+	tools/lts_chroot.sh run make test PYTHON=/usr/bin/python3 PYTEST_ARGS='$(PYTEST_ARGS)'
 
 # DEMO_ARGS: e.g. "--panoramas 6" for a shorter street (demo/run_demo.py --help).
 DEMO_ARGS ?=
@@ -100,5 +113,7 @@ uninstall-plugin:
 	rm -f "$(QGIS_PROFILE_DIR)/python/plugins/$(PLUGIN)"
 
 clean:
-	rm -rf $(BUILD) demo/out dist .pytest_cache
+	@! grep -qs " $(CURDIR)/$(BUILD)/" /proc/mounts || \
+	  { echo "mounts under $(BUILD)/ (an interrupted make test-lts?): umount them first"; exit 1; }
+	rm -rf --one-file-system $(BUILD) demo/out dist .pytest_cache
 	find . -name __pycache__ -prune -exec rm -rf {} +

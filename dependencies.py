@@ -142,11 +142,12 @@ def module_command(package_root, module, *args):
 # ----------------------------------------------------------------------------- pins and install
 
 
-def requirements_file():
-    """The pins for the running Python (requirements-pyXY.txt where one exists, else
-    requirements.txt: Python 3.11 beside numpy 1.24)."""
-    specific = os.path.join(PLUGIN_DIR, f"requirements-py{sys.version_info[0]}{sys.version_info[1]}.txt")
-    return specific if os.path.isfile(specific) else os.path.join(PLUGIN_DIR, "requirements.txt")
+def requirements_file(version=None, stem="requirements"):
+    """The pins for this Python: requirements-pyXY.txt where the plugin has one (3.13: wheels
+    built for numpy 2, as Debian 13 / QGIS 3.40 ship), else requirements.txt (3.11, numpy 1.24)."""
+    major, minor = (version or sys.version_info)[:2]
+    specific = os.path.join(PLUGIN_DIR, f"{stem}-py{major}{minor}.txt")
+    return specific if os.path.isfile(specific) else os.path.join(PLUGIN_DIR, f"{stem}.txt")
 
 
 REQUIREMENTS = requirements_file()

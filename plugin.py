@@ -38,6 +38,8 @@ class StreetAssetGeotaggerPlugin:
         """Say what is missing, what would be installed and where; install on confirmation."""
         from qgis.PyQt.QtWidgets import QMessageBox
 
+        from .compat import qt_enum
+
         window = self.iface.mainWindow()
         missing = dependencies.missing()
         if not missing:
@@ -53,8 +55,8 @@ class StreetAssetGeotaggerPlugin:
                 f"numpy, scipy and GDAL stay in charge):\n  {', '.join(dependencies.pinned_requirements())}\n\n"
                 f"into your QGIS profile, where upgrading the plugin leaves them:\n  {target}\n\n"
                 f"Command:\n  {' '.join(command)}")
-        buttons = QMessageBox.StandardButton
-        if QMessageBox.question(window, MENU, text, buttons.Yes | buttons.No) != buttons.Yes:
+        yes, no = (qt_enum(QMessageBox, "StandardButton", b) for b in ("Yes", "No"))
+        if QMessageBox.question(window, MENU, text, yes | no) != yes:
             return
         self.install_task = InstallTask(target, on_finished=self._installed)
         QgsApplication.taskManager().addTask(self.install_task)
