@@ -15,7 +15,7 @@ from qgis.core import (
     QgsProcessingParameterFolderDestination,
     QgsProcessingParameterNumber,
 )
-from qgis.PyQt.QtCore import QVariant
+from ..compat import FieldType
 
 from ..core.detections import image_key
 from ..core.evidence import AssetEvidence, Support, page_name, ray_residual, write_evidence
@@ -38,7 +38,7 @@ Output OUTPUT: the assets with every field they had and evidence (the crops' pat
 """
 
 #: The fields the evidence step adds to the assets.
-EVIDENCE_FIELDS = (("evidence", QVariant.String), ("evidence_page", QVariant.String), ("n_evidence", QVariant.Int))
+EVIDENCE_FIELDS = (("evidence", FieldType.String), ("evidence_page", FieldType.String), ("n_evidence", FieldType.Int))
 
 
 def layer_folder(destination):

@@ -21,7 +21,9 @@ from qgis.core import (
     QgsProcessingParameterString,
     QgsWkbTypes,
 )
-from qgis.PyQt.QtCore import QUrl, QVariant
+from qgis.PyQt.QtCore import QUrl
+
+from ..compat import FieldType
 from qgis.PyQt.QtNetwork import QNetworkRequest
 
 from ..core import mapillary as mly
@@ -35,16 +37,16 @@ from .layers import WGS84, from_wgs84, make_fields, write_points
 
 #: The cameras layer of importpanoramas, then what Mapillary adds.
 MAPILLARY_CAMERA_FIELDS = CAMERA_FIELDS + (
-    ("heading_raw", QVariant.Double), ("heading_computed", QVariant.Double), ("position_source", QVariant.String),
-    ("lon_raw", QVariant.Double), ("lat_raw", QVariant.Double), ("lon_computed", QVariant.Double),
-    ("lat_computed", QVariant.Double), ("shift_m", QVariant.Double), ("heading_delta_deg", QVariant.Double),
-    ("computed_altitude", QVariant.Double),
-    ("sequence", QVariant.String), ("camera_type", QVariant.String), ("k1", QVariant.Double), ("k2", QVariant.Double),
-    ("original_width", QVariant.Int), ("original_height", QVariant.Int), ("quality_score", QVariant.Double))
-MAP_FEATURE_FIELDS = (("feature_id", QVariant.String), ("object_value", QVariant.String),
-                      ("object_type", QVariant.String), ("class", QVariant.String),
-                      ("first_seen_at", QVariant.String), ("last_seen_at", QVariant.String),
-                      ("n_images", QVariant.Int), ("images", QVariant.String))
+    ("heading_raw", FieldType.Double), ("heading_computed", FieldType.Double), ("position_source", FieldType.String),
+    ("lon_raw", FieldType.Double), ("lat_raw", FieldType.Double), ("lon_computed", FieldType.Double),
+    ("lat_computed", FieldType.Double), ("shift_m", FieldType.Double), ("heading_delta_deg", FieldType.Double),
+    ("computed_altitude", FieldType.Double),
+    ("sequence", FieldType.String), ("camera_type", FieldType.String), ("k1", FieldType.Double), ("k2", FieldType.Double),
+    ("original_width", FieldType.Int), ("original_height", FieldType.Int), ("quality_score", FieldType.Double))
+MAP_FEATURE_FIELDS = (("feature_id", FieldType.String), ("object_value", FieldType.String),
+                      ("object_type", FieldType.String), ("class", FieldType.String),
+                      ("first_seen_at", FieldType.String), ("last_seen_at", FieldType.String),
+                      ("n_images", FieldType.Int), ("images", FieldType.String))
 TOKEN_VARIABLE = "MAPILLARY_ACCESS_TOKEN"
 
 HELP = """Imports street-level imagery from Mapillary (API v4): the images with their original GPS position and compass angle and Mapillary's own SfM-computed ones, the detections Mapillary made in them, and Mapillary's map features.

@@ -17,7 +17,7 @@ from qgis.core import (
     QgsProcessingFeedback,
     QgsVectorLayer,
 )
-from qgis.PyQt.QtCore import QVariant
+from street_asset_geotagger.compat import FieldType
 
 from helpers import FRAME, point_layer, scene_rows
 from street_asset_geotagger.core.panorama import bearing_to_column
@@ -67,8 +67,8 @@ def panoramas(folder):
 
 def detections(column_field="column"):
     table = QgsVectorLayer("None", "detections", "memory")
-    table.dataProvider().addAttributes([QgsField("pano_id", QVariant.String), QgsField(column_field, QVariant.Double),
-                                        QgsField("depth", QVariant.Double)])
+    table.dataProvider().addAttributes([QgsField("pano_id", FieldType.String), QgsField(column_field, FieldType.Double),
+                                        QgsField("depth", FieldType.Double)])
     table.updateFields()
     feats = []
     for _, _, bearing, depth, cam in scene_rows():

@@ -21,7 +21,7 @@ from qgis.core import (
     QgsProject,
     QgsVectorLayer,
 )
-from qgis.PyQt.QtCore import QVariant
+from street_asset_geotagger.compat import FieldType
 
 from helpers import FRAME, layer_points_wgs84, point_layer
 from street_asset_geotagger.algorithms.layers import is_null
@@ -201,8 +201,8 @@ def sites_layer(rows, crs="EPSG:4326"):
     """Sites as triangulate writes them: (x, y, cluster_id or None, camera), local metres."""
     crs = QgsCoordinateReferenceSystem(crs)
     layer = QgsVectorLayer(f"Point?crs={crs.authid()}", "sites", "memory")
-    layer.dataProvider().addAttributes([QgsField("cluster_id", QVariant.LongLong),
-                                        QgsField("camera", QVariant.String)])
+    layer.dataProvider().addAttributes([QgsField("cluster_id", FieldType.LongLong),
+                                        QgsField("camera", FieldType.String)])
     layer.updateFields()
     transform = QgsCoordinateTransform(WGS84, crs, QgsProject.instance())
     feats = []

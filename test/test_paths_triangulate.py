@@ -7,7 +7,7 @@ import numpy as np
 import processing
 import pytest
 from qgis.core import QgsFeature, QgsField, QgsProcessingFeedback, QgsVectorLayer
-from qgis.PyQt.QtCore import QVariant
+from street_asset_geotagger.compat import FieldType
 
 from helpers import FRAME, SCENE_FIELDS, layer_points_wgs84, objects_lonlat, point_layer, scene_rows
 from street_asset_geotagger.core.geodesy import WGS84_GEOD, ellipsoidal_distance
@@ -116,8 +116,8 @@ def cameras_layer(heading=None, width=None, image=None):
 def column_table(skip_camera=None):
     """The detections as a table (pano_id, column, depth) in WIDTH-px panoramas at HEADING."""
     table = QgsVectorLayer("None", "detections", "memory")
-    table.dataProvider().addAttributes([QgsField("pano_id", QVariant.String), QgsField("column", QVariant.Double),
-                                        QgsField("depth", QVariant.Double)])
+    table.dataProvider().addAttributes([QgsField("pano_id", FieldType.String), QgsField("column", FieldType.Double),
+                                        QgsField("depth", FieldType.Double)])
     table.updateFields()
     feats = []
     for _, _, bearing, depth, cam in scene_rows():
