@@ -1,5 +1,6 @@
 """geotagger:splitpanoramas through processing.run: real JPEG panoramas in a temporary folder,
 a cameras memory layer pointing at them, views written by OpenCV and read back."""
+import html
 import json
 import math
 import os
@@ -224,7 +225,7 @@ def test_missing_opencv_says_how_to_install(context, scene, monkeypatch):
 
 def test_help_states_the_conventions():
     alg = SplitPanoramasAlgorithm()
-    text = alg.shortHelpString()
+    text = html.unescape(alg.shortHelpString())  # the toolbox shows it as HTML
     assert len(text) > 300
     for phrase in ("clockwise from true north", "(x + 0.5)/W", "R_y(−yaw)", "(w/2)/tan(fov/2)",
                    "(0.5, 0.5)", "_v<i>.jpg"):
