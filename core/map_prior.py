@@ -69,6 +69,28 @@ def kernel_sum(prior: MapPrior, x, y, cutoff=DEFAULT_CUTOFF):
     return flat.reshape(x.shape)
 
 
+def kernel_sum_and_gradient(prior: MapPrior, x, y, cutoff=DEFAULT_CUTOFF):
+    """K = Σ exp(−d²/2σ²) over the map nodes within cutoff·σ of each point, and its gradient
+    (∂K/∂x, ∂K/∂y) = Σ −(x − μ)/σ² · exp(−d²/2σ²): the density of roads and walls, cheap in
+    value and slope, for a prior inside a least-squares objective."""
+    x = np.atleast_1d(np.asarray(x, float))
+    y = np.atleast_1d(np.asarray(y, float))
+    k, kx, ky = np.zeros(len(x)), np.zeros(len(x)), np.zeros(len(x))
+    if len(prior) == 0 or len(x) == 0:
+        return k, kx, ky
+    points = cKDTree(np.column_stack([x, y]))
+    for sigma, tree in prior.groups():
+        pairs = points.sparse_distance_matrix(tree, cutoff * sigma, output_type="ndarray")
+        if len(pairs):
+            i, j = pairs["i"], pairs["j"]
+            w = np.exp(-(pairs["v"] ** 2) / (2 * sigma * sigma))
+            nodes = tree.data
+            k += np.bincount(i, weights=w, minlength=len(x))
+            kx -= np.bincount(i, weights=w * (x[i] - nodes[j, 0]) / sigma ** 2, minlength=len(x))
+            ky -= np.bincount(i, weights=w * (y[i] - nodes[j, 1]) / sigma ** 2, minlength=len(x))
+    return k, kx, ky
+
+
 def weight(prior: MapPrior, x, y, cutoff=DEFAULT_CUTOFF):
     """W(x) in [0, 1]: 0 on a road or wall, 1 away from every map node."""
     return 1.0 - np.minimum(1.0, kernel_sum(prior, x, y, cutoff))

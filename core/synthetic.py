@@ -4,6 +4,13 @@ A realistic stand-in for a detector + depth network: each camera sees the object
 range (no occlusion), misses some, reports a few false ones, with noise on the bearing,
 the depth (relative, and an overall scale like a depth network's) and on the camera's GPS
 position (one error per camera, as all its detections share its metadata).
+
+What real surveys add, as knobs (all off by default): `false_rate`, a share of all detections
+that are false; `gps_correlation_m`, GPS errors correlated along the drive (a smooth random
+field of that correlation length per drive: neighbouring cameras of one drive are off alike,
+as a GNSS receiver's error drifts slowly; drives are independent); `twin_rate`, the share of
+objects that are two heads `twin_offset_m` (0.3 m) apart on one pole: both heads are seen and
+detected, and both count as the one object (the ground truth has one asset per pole).
 """
 from dataclasses import dataclass
 
@@ -23,13 +30,22 @@ class SimulationOptions:
     miss_rate: float = 0.1
     false_per_camera: float = 0.05  # mean number of false detections per camera
     seed: int = 0
+    false_rate: float = 0.0  # share of all detections that are false, on top of false_per_camera
+    gps_correlation_m: float = 0.0  # 0: independent per camera; else correlation length along a drive
+    twin_rate: float = 0.0  # share of objects with a second head beside the first (one asset)
+    twin_offset_m: float = 0.3
 
     def validate(self):
         if not 0 <= self.min_range_m < self.max_range_m:
             raise ValueError("the range must satisfy 0 ≤ minimum < maximum")
         if not 0 <= self.miss_rate <= 1:
             raise ValueError("the miss rate must lie in [0, 1]")
-        for name in ("bearing_sd_deg", "depth_sd_fraction", "gps_sd_m", "false_per_camera"):
+        if not 0 <= self.false_rate < 1:
+            raise ValueError("the false rate must lie in [0, 1)")
+        if not 0 <= self.twin_rate <= 1:
+            raise ValueError("the twin rate must lie in [0, 1]")
+        for name in ("bearing_sd_deg", "depth_sd_fraction", "gps_sd_m", "false_per_camera", "gps_correlation_m",
+                     "twin_offset_m"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} must not be negative")
         if not self.depth_scale > 0:
@@ -50,8 +66,25 @@ class SimulatedDetections:
         return len(self.camera)
 
 
+def correlated_gps_error(x, y, sd, length, drive, rng, n_waves=64):
+    """GPS errors (ex, ey) at camera positions (x, y): per drive, a stationary Gaussian random
+    field of marginal σ `sd` per axis and squared-exponential correlation of length `length`
+    (random Fourier features); different drives are independent."""
+    ex, ey = np.zeros(len(x)), np.zeros(len(x))
+    for d in np.unique(drive):
+        sel = drive == d
+        for out in (ex, ey):
+            omega = rng.normal(0.0, 1.0 / length, (n_waves, 2))
+            phase = rng.uniform(0.0, 2 * np.pi, n_waves)
+            out[sel] = sd * np.sqrt(2.0 / n_waves) * np.cos(
+                np.column_stack([x[sel], y[sel]]) @ omega.T + phase).sum(axis=1)
+    return ex, ey
+
+
 def simulate_detections(camera_lon, camera_lat, object_lon, object_lat,
-                        options: SimulationOptions = None) -> SimulatedDetections:
+                        options: SimulationOptions = None, camera_drive=None) -> SimulatedDetections:
+    """`camera_drive` (optional): the drive of each camera, for correlated GPS errors (one
+    drive for all when omitted)."""
     options = options or SimulationOptions()
     options.validate()
     rng = np.random.default_rng(options.seed)
@@ -63,6 +96,13 @@ def simulate_detections(camera_lon, camera_lat, object_lon, object_lat,
     cx, cy = frame.to_local(camera_lon, camera_lat)
     ox, oy = frame.to_local(object_lon, object_lat)
     n_cam = len(cx)
+    parent = np.arange(len(ox))
+    if options.twin_rate > 0 and len(ox):
+        twins = np.flatnonzero(rng.random(len(ox)) < options.twin_rate)
+        ang = rng.uniform(0, 2 * np.pi, len(twins))
+        ox = np.concatenate([ox, ox[twins] + options.twin_offset_m * np.sin(ang)])
+        oy = np.concatenate([oy, oy[twins] + options.twin_offset_m * np.cos(ang)])
+        parent = np.concatenate([parent, twins])
 
     from scipy.spatial import cKDTree
     if len(ox):
@@ -77,7 +117,10 @@ def simulate_detections(camera_lon, camera_lat, object_lon, object_lat,
     true_dx, true_dy = ox[obj] - cx[cam], oy[obj] - cy[cam]
 
     # false detections: random direction and distance within range
-    n_false = rng.poisson(options.false_per_camera, n_cam)
+    rate = options.false_per_camera
+    if options.false_rate > 0:
+        rate = rate + options.false_rate / (1.0 - options.false_rate) * np.bincount(cam, minlength=n_cam)
+    n_false = rng.poisson(rate, n_cam)
     f_cam = np.repeat(np.arange(n_cam), n_false)
     f_dist = rng.uniform(options.min_range_m, options.max_range_m, len(f_cam))
     f_ang = rng.uniform(0, 2 * np.pi, len(f_cam))
@@ -98,10 +141,15 @@ def simulate_detections(camera_lon, camera_lat, object_lon, object_lat,
     depth = dist * options.depth_scale * np.exp(rng.normal(0, options.depth_sd_fraction, len(cam)))
 
     # GPS error of each camera, shared by its detections
-    gx = cx + rng.normal(0, options.gps_sd_m, n_cam)
-    gy = cy + rng.normal(0, options.gps_sd_m, n_cam)
+    if options.gps_correlation_m > 0 and options.gps_sd_m > 0:
+        drive = np.zeros(n_cam, np.int64) if camera_drive is None else np.asarray(camera_drive)
+        ex, ey = correlated_gps_error(cx, cy, options.gps_sd_m, options.gps_correlation_m, drive, rng)
+        gx, gy = cx + ex, cy + ey
+    else:
+        gx = cx + rng.normal(0, options.gps_sd_m, n_cam)
+        gy = cy + rng.normal(0, options.gps_sd_m, n_cam)
     rep_lon, rep_lat = frame.to_lonlat(gx, gy)
     return SimulatedDetections(
         camera=cam, lon=rep_lon[cam], lat=rep_lat[cam], bearing=bearing, depth=depth,
-        object=obj, true_distance_m=dist,
+        object=np.where(obj >= 0, parent[np.maximum(obj, 0)], -1), true_distance_m=dist,
     )

@@ -10,8 +10,9 @@ import numpy as np
 
 from .clustering import Objects, Sites, cluster_sites, node_objects, ray_sites
 from .geodesy import LocalFrame
-from .map_prior import DEFAULT_CUTOFF, MapPrior, Refinement, refine_objects
-from .mrf import MRFOptions, Nodes, admissible_intersections, icm
+from .map_prior import DEFAULT_CUTOFF, MapPrior, Refinement, refine_objects, weight
+from .mrf import MRFOptions, Nodes, admissible_intersections, icm, intersect
+from .multiview import MultiviewOptions, MultiviewResult, multiview
 from .rays import Rays, camera_index, rays_from_detections
 from .uncertainty import Uncertainty, UncertaintyOptions, object_uncertainty
 
@@ -31,6 +32,8 @@ class TriangulationResult:
     energy_history: List[float] = field(default_factory=list)
     refinement: Optional[Refinement] = None
     uncertainty: Optional[Uncertainty] = None
+    method: str = "paper"
+    multiview: Optional[MultiviewResult] = None  # the track formation's own result (method multiview)
 
     def objects_xy(self):
         """The objects' positions in the local frame: refined by the map prior when one was given."""
@@ -59,10 +62,14 @@ def _stage(progress, lo, span):
     return lambda f: progress(lo + span * f)
 
 
+METHODS = ("multiview", "paper")
+
+
 def triangulate(lon, lat, bearing_deg, depth_m, camera_key, options: MRFOptions = None,
                 cluster_distance=1.0, min_views=2, progress: Callable = None,
                 prior=None, kernel_cutoff=DEFAULT_CUTOFF,
-                uncertainty: UncertaintyOptions = None) -> TriangulationResult:
+                uncertainty: UncertaintyOptions = None, method="paper",
+                multiview_options: MultiviewOptions = None) -> TriangulationResult:
     """Geotag objects from detections given as camera lon/lat, bearing and depth in metres.
 
     `camera_key` identifies the camera of each detection (ids, or an (n, 2) array of
@@ -70,7 +77,18 @@ def triangulate(lon, lat, bearing_deg, depth_m, camera_key, options: MRFOptions 
     then placed at the W-weighted mean of their sites. `progress(fraction)` may return False
     to cancel (raises progress.Cancelled). Each object gets its covariance (core.uncertainty)
     under the noise model `uncertainty` (defaults: 1°, 1 m, 20 %).
+
+    `method` "paper" is the Krylov MRF as above; "multiview" forms the objects by greedy
+    multi-view track formation over the rays (core.multiview), with the map prior inside the
+    least-squares fit and the noise estimated from the data; its noise model is `uncertainty`,
+    its geometry limits those of `options`, `cluster_distance` merges tracks (two heads on one
+    pole) and `multiview_options` overrides the rest.
     """
+    if method not in METHODS:
+        raise ValueError(f"unknown method {method!r}: one of {', '.join(METHODS)}")
+    if method == "multiview":
+        return _triangulate_multiview(lon, lat, bearing_deg, depth_m, camera_key, options, cluster_distance,
+                                      min_views, progress, prior, kernel_cutoff, uncertainty, multiview_options)
     options = options or MRFOptions()
     options.validate()
     if cluster_distance <= 0:
@@ -101,6 +119,73 @@ def triangulate(lon, lat, bearing_deg, depth_m, camera_key, options: MRFOptions 
     if progress is not None:
         progress(1.0)
     return result
+
+
+def _triangulate_multiview(lon, lat, bearing_deg, depth_m, camera_key, options, cluster_distance, min_views,
+                           progress, prior, kernel_cutoff, uncertainty, multiview_options):
+    uncertainty = uncertainty or UncertaintyOptions()
+    uncertainty.validate()
+    mrf = options or MRFOptions()
+    mv = multiview_options or MultiviewOptions(
+        max_distance=mrf.max_distance, min_camera_separation=mrf.min_camera_separation,
+        max_camera_separation=mrf.max_camera_separation, bearing_sd_deg=uncertainty.bearing_sd_deg,
+        camera_sd_m=uncertainty.camera_sd_m, depth_sd_fraction=uncertainty.depth_sd_fraction,
+        merge_distance=cluster_distance, min_views=min_views)
+    mv.validate()
+    lon = np.asarray(lon, float)
+    lat = np.asarray(lat, float)
+    if lon.size == 0:
+        raise ValueError("there are no detections")
+    frame = LocalFrame.around(lon, lat)
+    rays = rays_from_detections(frame, lon, lat, bearing_deg, depth_m, camera_index(camera_key))
+    map_prior = None
+    if prior is not None:
+        map_prior = MapPrior(*frame.to_local(prior[0], prior[1]), prior[2])
+    mv_result = multiview(rays, mv, map_prior, kernel_cutoff, _stage(progress, 0.0, 0.95))
+    n = len(mv_result)
+    member = np.flatnonzero(mv_result.ray_asset >= 0)
+    asset = mv_result.ray_asset[member]
+    # a site per member ray: the foot of its asset on the ray
+    t = (mv_result.x[asset] - rays.x[member]) * rays.dx[member] + (mv_result.y[asset] - rays.y[member]) * rays.dy[member]
+    sx, sy = rays.point_at(member, t)
+    nodes = _asset_nodes(rays, mv_result, mrf)
+    per_ray = np.bincount(np.concatenate([nodes.ray_a, nodes.ray_b]), minlength=len(rays))
+    sites = Sites(ray=member, x=sx, y=sy, camera=rays.camera[member], n_nodes=per_ray[member])
+    spread = np.sqrt(np.bincount(asset, weights=(sx - mv_result.x[asset]) ** 2 + (sy - mv_result.y[asset]) ** 2,
+                                 minlength=n) / np.maximum(mv_result.n_rays, 1))
+    objects = Objects(x=mv_result.x, y=mv_result.y, n_views=mv_result.n_views, n_sites=mv_result.n_rays,
+                      spread_m=spread, site_object=asset)
+    refinement = None
+    if map_prior is not None:
+        w = weight(map_prior, sx, sy, kernel_cutoff)
+        refinement = Refinement(x=mv_result.x, y=mv_result.y, unweighted_x=mv_result.unrefined_x,
+                                unweighted_y=mv_result.unrefined_y,
+                                weight_sum=np.bincount(asset, weights=w, minlength=n),
+                                zero_weight=np.zeros(n, bool), shift_m=mv_result.prior_shift_m, site_weight=w)
+    ray_asset = mv_result.ray_asset
+    node_object = ray_asset[nodes.ray_a]
+    result = TriangulationResult(frame, rays, nodes, np.ones(len(nodes), np.uint8), sites, objects, node_object,
+                                 [], refinement, method="multiview", multiview=mv_result)
+    used = mv_result.noise_used
+    noise = UncertaintyOptions(bearing_sd_deg=max(float(np.degrees(used.bearing_sd)), uncertainty.bearing_sd_deg), camera_sd_m=used.camera_sd,
+                               depth_sd_fraction=used.depth_sd, scale_by_residuals=uncertainty.scale_by_residuals)
+    result.uncertainty = object_uncertainty(mv_result.x, mv_result.y, sx, sy, rays.dx[member], rays.dy[member], t,
+                                            rays.depth[member] * np.exp(used.depth_bias), asset, objects.n_views,
+                                            noise)
+    if progress is not None:
+        progress(1.0)
+    return result
+
+
+def _asset_nodes(rays, mv_result, options: MRFOptions):
+    """The intersections of two rays of the same asset (different cameras, in front of both
+    within the maximum distance): what NODES holds for the multiview method."""
+    ra, rb = mv_result.candidate_a, mv_result.candidate_b
+    same = (mv_result.ray_asset[ra] >= 0) & (mv_result.ray_asset[ra] == mv_result.ray_asset[rb])
+    ra, rb = ra[same], rb[same]
+    t_a, t_b = intersect(rays, ra, rb)
+    x, y = rays.point_at(ra, t_a)
+    return Nodes(ray_a=ra, ray_b=rb, dist_a=t_a, dist_b=t_b, x=x, y=y)
 
 
 def triangulate_by_class(lon, lat, bearing_deg, depth_m, camera_key, classes, priors=None, progress=None,

@@ -1,0 +1,177 @@
+#!/usr/bin/python3
+"""Accuracy of both methods (paper: the Krylov MRF; multiview: track formation) on the
+DublinTL simulation over a grid of noise, and on the 100k-detection city.
+
+DublinTL: the real 1,307 panorama positions and 192 real lights (resources/sample/dublin_tl),
+simulated detections (core.synthetic: 10 % missed, 0.05 false per camera, plus the grid's
+false rate, correlated GPS along each drive — a drive = the panoramas of one capture month —
+and two heads 0.3 m apart on a share of the poles, counted as one light). Each method runs
+with the noise it is told (BEARING_SD, CAMERA_SD, DEPTH_SD = the simulation's), through
+core.triangulation.triangulate: the code the algorithm runs. P/R/F at 6 m (one-to-one),
+mean and median error of the matches, and the 95 % ellipse coverage of the matched assets.
+
+The city: bench_triangulate.py's synthetic city at ~100k detections (1 m GPS, 1° bearing),
+through the real qgis_process (`--city`): wall time and peak RSS of geotagger:triangulate,
+then P/R/F against the city's objects.
+
+Usage: /usr/bin/python3 bench/bench_accuracy.py [--seeds 3] [--quick] [--city] [--prior]
+  --quick: the grid's corners only (GPS 0.5/2 m × bearing 1/4° × depth 10/30 %, no correlation) and 1 seed
+  default grid: GPS 0.5/1/2 m × bearing 1/2/4° × depth 10/30 % × GPS independent/correlated
+  (30 m) × seeds: 36 × seeds runs of each method, about 6 s per run pair here (2 cores), so
+  ~11 minutes for 3 seeds.
+"""
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from benchlib import import_package, machine_line  # noqa: E402
+
+REPO = Path(__file__).resolve().parents[1]
+SAMPLE = REPO / "resources" / "sample" / "dublin_tl"
+THRESHOLD = 6.0
+
+
+def points(path):
+    feats = json.loads(Path(path).read_text())["features"]
+    xy = np.array([f["geometry"]["coordinates"][:2] for f in feats], float)
+    return xy[:, 0], xy[:, 1], feats
+
+
+def dublin():
+    lights = points(SAMPLE / "traffic_lights_2015.geojson")
+    cams = points(SAMPLE / "panoramas_2015.geojson")
+    drive = np.array([f["properties"].get("year", 0) * 100 + f["properties"].get("month", 0) for f in cams[2]])
+    return (lights[0], lights[1]), (cams[0], cams[1]), drive
+
+
+def simulate(scene, gps, bearing, depth, seed, correlated=False, false_rate=0.05, twin_rate=0.1):
+    from street_asset_geotagger.core.synthetic import SimulationOptions, simulate_detections
+
+    (olon, olat), (clon, clat), drive = scene
+    return simulate_detections(clon, clat, olon, olat, SimulationOptions(
+        gps_sd_m=gps, bearing_sd_deg=bearing, depth_sd_fraction=depth, seed=seed, miss_rate=0.1,
+        false_per_camera=0.05, false_rate=false_rate, gps_correlation_m=30.0 if correlated else 0.0,
+        twin_rate=twin_rate), camera_drive=drive)
+
+
+def run_method(det, method, gps, bearing, depth, prior=None):
+    from street_asset_geotagger.core.triangulation import triangulate
+    from street_asset_geotagger.core.uncertainty import UncertaintyOptions
+
+    noise = UncertaintyOptions(bearing_sd_deg=bearing, camera_sd_m=max(gps, 0.1), depth_sd_fraction=depth)
+    t0 = time.perf_counter()
+    res = triangulate(det.lon, det.lat, det.bearing, det.depth, det.camera, method=method, uncertainty=noise,
+                      prior=prior)
+    return res, time.perf_counter() - t0
+
+
+def score(res, truth_lon, truth_lat):
+    from street_asset_geotagger.core.metrics import evaluate
+    from street_asset_geotagger.core.uncertainty import CHI2_95_2D, mahalanobis2
+
+    lon, lat = res.objects_lonlat()
+    ev = evaluate(lon, lat, truth_lon, truth_lat, THRESHOLD)
+    coverage = float("nan")
+    if ev.tp:
+        tx, ty = res.frame.to_local(np.asarray(truth_lon)[ev.truth_index], np.asarray(truth_lat)[ev.truth_index])
+        px, py = res.objects_xy()
+        cov = res.uncertainty.cov[ev.pred_index]
+        m2 = mahalanobis2(cov, tx - px[ev.pred_index], ty - py[ev.pred_index])
+        coverage = float(np.mean(np.nan_to_num(m2, nan=np.inf) <= CHI2_95_2D))
+    return ev, coverage
+
+
+def grid(quick, seeds):
+    if quick:
+        return [(g, b, d, False, s) for g in (0.5, 2.0) for b in (1.0, 4.0) for d in (0.1, 0.3) for s in range(seeds)]
+    return [(g, b, d, c, s) for c in (False, True) for g in (0.5, 1.0, 2.0) for b in (1.0, 2.0, 4.0)
+            for d in (0.1, 0.3) for s in range(seeds)]
+
+
+def dublin_grid(args):
+    scene = dublin()
+    truth = scene[0]
+    rows = []
+    cases = grid(args.quick, args.seeds)
+    started = time.time()
+    for gps, bearing, depth, corr, seed in cases:
+        det = simulate(scene, gps, bearing, depth, seed, corr)
+        out = {"gps": gps, "bearing": bearing, "depth": depth, "correlated": corr, "seed": seed,
+               "detections": len(det)}
+        for method in ("paper", "multiview"):
+            res, secs = run_method(det, method, gps, bearing, depth)
+            ev, coverage = score(res, *truth)
+            out[method] = dict(p=ev.precision, r=ev.recall, f=ev.f_measure, mean=ev.mean_error_m,
+                               median=ev.median_error_m, n=ev.n_detected, coverage=coverage, s=secs)
+        rows.append(out)
+        if args.verbose:
+            print(json.dumps(out), flush=True)
+    return rows, time.time() - started
+
+
+def summarise(rows):
+    """Mean over seeds per (gps, bearing, depth, correlated) and method."""
+    keys = sorted({(r["correlated"], r["gps"], r["bearing"], r["depth"]) for r in rows})
+    lines = ["| GPS σ | bearing σ | depth σ | GPS along drive | method | P | R | F | mean error (m) "
+             "| median error (m) | 95 % ellipse coverage |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for corr, gps, bearing, depth in keys:
+        sel = [r for r in rows if (r["correlated"], r["gps"], r["bearing"], r["depth"]) == (corr, gps, bearing, depth)]
+        for method in ("paper", "multiview"):
+            m = {k: float(np.nanmean([r[method][k] for r in sel])) for k in ("p", "r", "f", "mean", "median",
+                                                                            "coverage")}
+            lines.append(f"| {gps:g} m | {bearing:g}° | {depth:.0%} | {'correlated' if corr else 'independent'} "
+                         f"| {method} | {m['p']:.2f} | {m['r']:.2f} | {m['f']:.2f} | {m['mean']:.2f} "
+                         f"| {m['median']:.2f} | {m['coverage']:.0%} |")
+    for method in ("paper", "multiview"):
+        cov = [r[method]["coverage"] for r in rows]
+        lines.append(f"\n{method}: F mean {np.mean([r[method]['f'] for r in rows]):.3f}, "
+                     f"mean error {np.nanmean([r[method]['mean'] for r in rows]):.3f} m, 95 % ellipse coverage "
+                     f"{np.nanmin(cov):.0%}–{np.nanmax(cov):.0%} (min–max over runs), "
+                     f"{np.mean([r[method]['s'] for r in rows]):.2f} s a run")
+    return "\n".join(lines)
+
+
+def target_row(seeds):
+    """The issue's target scenario: GPS 1 m, bearing 2°, depth 20 %, both methods."""
+    scene = dublin()
+    lines = ["| method | seed | detections | assets | P | R | F | mean error (m) | median error (m) | coverage |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    for seed in range(seeds):
+        det = simulate(scene, 1.0, 2.0, 0.2, seed, False, false_rate=0.0, twin_rate=0.0)
+        for method in ("paper", "multiview"):
+            res, _ = run_method(det, method, 1.0, 2.0, 0.2)
+            ev, cov = score(res, *scene[0])
+            lines.append(f"| {method} | {seed} | {len(det)} | {ev.n_detected} | {ev.precision:.2f} | {ev.recall:.2f} "
+                         f"| {ev.f_measure:.2f} | {ev.mean_error_m:.2f} | {ev.median_error_m:.2f} | {cov:.0%} |")
+            if method == "multiview" and res.multiview.log:
+                lines.append("|  | " + "; ".join(res.multiview.log) + " |||||||||")
+    return "\n".join(lines)
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seeds", type=int, default=3)
+    parser.add_argument("--quick", action="store_true", help="the grid's corners, 1 seed unless --seeds")
+    parser.add_argument("--target-only", action="store_true", help="only the target scenario rows")
+    parser.add_argument("--city", action="store_true", help="also the 100k city through qgis_process")
+    parser.add_argument("--verbose", action="store_true")
+    args = parser.parse_args()
+    import_package()
+    print(machine_line(), flush=True)
+    print("\nDublinTL simulation at GPS 1 m, bearing 2°, depth 20 % (10 % missed, 0.05 false per camera):\n")
+    print(target_row(args.seeds), flush=True)
+    if args.target_only:
+        return
+    rows, secs = dublin_grid(args)
+    print(f"\nDublinTL grid ({len(rows)} simulations, {secs:.0f} s; plus false rate 5 %, 10 % of lights "
+          "two heads 0.3 m apart; correlated = 30 m correlation length per drive):\n")
+    print(summarise(rows), flush=True)
+
+
+if __name__ == "__main__":
+    main()

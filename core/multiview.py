@@ -1,0 +1,638 @@
+"""Multi-view track formation: one asset per real object, placed by all its rays.
+
+The MRF of Krylov et al. (core.mrf) pairs rays off almost one to one, so an object seen by
+six cameras leaves several coincident pairs that clustering cannot fuse well. Here objects
+are formed directly over the rays:
+
+1. Candidates: the admissible intersections of two rays of different cameras (as the MRF's
+   nodes, core.mrf.admissible_intersections) whose depths agree with the intersection.
+2. Support of a candidate point p: the rays consistent with it, at most one per camera (the
+   best). A ray from camera o with unit direction u and normal n is consistent when
+       z² = ((p − o)·n)² / ((t σ_b)² + σ_c²)  +  (ln(t / d) − b)² / (σ_d² + (σ_c / t)²)
+   (t = (p − o)·u its range, d its depth, b the log-bias of the depths) lies within the gate
+   G_k = χ²_k(gate_probability), k = 2 with a depth, 1 without: a bearing error σ_b (radians)
+   moves the ray sideways by t σ_b at range t, the camera's GPS error σ_c by σ_c, and a
+   relative depth error σ_d is an error σ_d of ln d. So gates and scores are in units of the
+   noise, whatever the unit of the depths. Score = Σ (1 − z²/G_k) over the support.
+3. Greedy: the best candidate is taken, refitted by weighted least squares over its support,
+   rays failing the gate are dropped (worst first, refitting after each), and the track is
+   accepted when ≥ min_views cameras remain; its rays are used up and the others rescored.
+   Run as rounds: every candidate that is the best of all candidates sharing any of its rays
+   is taken in the same round (scores only fall as rays are used up, so this picks exactly
+   what the sequential lazy greedy picks), which keeps the work vectorised.
+4. Tracks closer than merge_distance (one pole, two heads) are one asset, refitted over all
+   their rays; the map prior (core.map_prior) then enters the final fit as a term of the
+   same objective, −2 ln of a density ∝ 1 / (1 + K(p)), K the kernel sum of the road and wall
+   nodes; prior_shift_m says how far it moved each asset.
+
+Noise from the data: run once with the noise given, estimate σ_d and b from the log-depth
+residuals and σ_b from the lateral residuals of tracks with ≥ 4 cameras (robust: medians),
+then run again with the estimates.
+"""
+from dataclasses import dataclass, field, replace
+from typing import Callable, Optional
+
+import numpy as np
+from scipy.spatial import cKDTree
+from scipy.stats import chi2
+
+from .clustering import single_linkage
+from .map_prior import DEFAULT_CUTOFF, MapPrior, kernel_sum_and_gradient
+from .mrf import MRFOptions, Nodes, admissible_intersections
+from .progress import report
+from .rays import Rays
+
+#: Smallest range used in a residual's variance (m): a point on a camera has no bearing.
+_MIN_RANGE = 0.5
+#: Candidate × camera pairs handled per vectorised chunk when building the supports.
+_SUPPORT_CHUNK = 1 << 21
+#: Tracks need this many cameras to take part in the noise estimate.
+_ESTIMATE_MIN_VIEWS = 4
+#: Median of χ²(1): the median of a squared standard normal.
+_CHI2_1_MEDIAN = 0.45493642311957283
+#: Rays the first pass (the noise estimate) runs on at most, about: a random set of tiles.
+_ESTIMATE_RAYS = 20000
+
+
+@dataclass
+class MultiviewOptions:
+    max_distance: float = 25.0
+    min_camera_separation: float = 0.5
+    max_camera_separation: Optional[float] = None  # None: 1.5 × max_distance
+    bearing_sd_deg: float = 1.0
+    camera_sd_m: float = 1.0
+    depth_sd_fraction: float = 0.2
+    gate_probability: float = 0.99
+    merge_distance: float = 1.0
+    min_views: int = 2
+    estimate_noise: bool = True
+    max_rejections: int = 3
+    reassign_rounds: int = 2
+
+    def validate(self):
+        self.mrf_options().validate()
+        for name in ("bearing_sd_deg", "camera_sd_m", "depth_sd_fraction"):
+            if not getattr(self, name) >= 0:
+                raise ValueError(f"{name} must not be negative")
+        if self.bearing_sd_deg == 0 and self.camera_sd_m == 0:
+            raise ValueError("the bearing and camera noise cannot both be 0")
+        if not 0 < self.gate_probability < 1:
+            raise ValueError("the gate probability must lie in (0, 1)")
+        if self.merge_distance < 0:
+            raise ValueError("the merge distance must not be negative")
+        if self.min_views < 1:
+            raise ValueError("an asset needs at least one camera")
+
+    def mrf_options(self):
+        return MRFOptions(max_distance=self.max_distance, min_camera_separation=self.min_camera_separation,
+                          max_camera_separation=self.max_camera_separation)
+
+    def noise(self):
+        return Noise(np.radians(self.bearing_sd_deg), self.camera_sd_m, max(self.depth_sd_fraction, 1e-3))
+
+
+@dataclass(frozen=True)
+class Noise:
+    """The noise model: bearing σ (radians), camera σ per axis (m), σ of ln(depth), and the
+    mean of ln(range / depth) (0 when the depths are in metres)."""
+
+    bearing_sd: float
+    camera_sd: float
+    depth_sd: float
+    depth_bias: float = 0.0
+
+    def lateral_var(self, t):
+        return (np.maximum(t, _MIN_RANGE) * self.bearing_sd) ** 2 + self.camera_sd ** 2
+
+    def log_depth_var(self, t):
+        return self.depth_sd ** 2 + (self.camera_sd / np.maximum(t, _MIN_RANGE)) ** 2
+
+    def as_dict(self):
+        return {"bearing_sd_deg": float(np.degrees(self.bearing_sd)), "camera_sd_m": float(self.camera_sd),
+                "depth_sd_fraction": float(self.depth_sd), "depth_scale": float(np.exp(-self.depth_bias))}
+
+
+@dataclass
+class MultiviewResult:
+    x: np.ndarray  # asset positions, local frame
+    y: np.ndarray
+    ray_asset: np.ndarray  # asset of each ray, −1 for none
+    n_views: np.ndarray
+    n_rays: np.ndarray
+    residual: np.ndarray  # RMS normalised residual of the asset's rays (√(χ²/terms))
+    prior_shift_m: Optional[np.ndarray]  # how far the map prior moved each asset (None without one)
+    unrefined_x: np.ndarray  # positions before the map prior
+    unrefined_y: np.ndarray
+    candidate_a: np.ndarray  # the candidate intersections (ray pairs) considered
+    candidate_b: np.ndarray
+    noise_given: Noise
+    noise_used: Noise
+    noise_estimated: Optional[Noise] = None
+    rounds: int = 0
+    log: list = field(default_factory=list)
+
+    def __len__(self):
+        return len(self.x)
+
+
+def _ray_frame(rays: Rays):
+    return rays.x, rays.y, rays.dx, rays.dy, np.log(np.where(rays.depth > 0, rays.depth, np.nan))
+
+
+def residuals(rays: Rays, ray, px, py, noise: Noise):
+    """Per (ray, point): range t, lateral z², log-depth z² (0 without depth), has_depth."""
+    vx, vy = px - rays.x[ray], py - rays.y[ray]
+    ux, uy = rays.dx[ray], rays.dy[ray]
+    t = vx * ux + vy * uy
+    lat = vx * uy - vy * ux
+    zl2 = lat ** 2 / noise.lateral_var(t)
+    d = rays.depth[ray]
+    has = np.isfinite(d)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        a = np.log(np.maximum(t, 1e-3) / np.where(has, d, 1.0)) - noise.depth_bias
+    za2 = np.where(has, a ** 2 / noise.log_depth_var(t), 0.0)
+    return t, lat, zl2, za2, has
+
+
+class _Gates:
+    def __init__(self, probability):
+        self.g1 = float(chi2.ppf(probability, 1))
+        self.g2 = float(chi2.ppf(probability, 2))
+
+    def of(self, has_depth):
+        return np.where(has_depth, self.g2, self.g1)
+
+
+def _sorted_by_angle(rays: Rays):
+    """Rays sorted by (camera, grid angle), the angle repeated at +2π and +4π so that any
+    window of width < 2π around an angle in [2π, 4π) is one contiguous run."""
+    theta = np.mod(np.arctan2(rays.dx, rays.dy), 2 * np.pi)
+    key = rays.camera * 16.0 + theta
+    order = np.argsort(key, kind="stable")
+    n = len(order)
+    per_cam = np.bincount(rays.camera[order], minlength=rays.n_cameras)
+    # for each camera its run of rays, three times: angles θ, θ + 2π, θ + 4π
+    start = np.concatenate([[0], np.cumsum(per_cam)[:-1]])
+    cam_sorted = rays.camera[order]
+    pos_in_cam = np.arange(n) - start[cam_sorted]
+    keys = np.empty(3 * n)
+    rays_out = np.empty(3 * n, np.int64)
+    # layout: camera c occupies [3·start[c], 3·start[c] + 3·per_cam[c])
+    for copy in range(3):
+        slot = 3 * start[cam_sorted] + copy * per_cam[cam_sorted] + pos_in_cam
+        keys[slot] = cam_sorted * 16.0 + theta[order] + copy * 2 * np.pi
+        rays_out[slot] = order
+    return keys, rays_out
+
+
+def supports(rays: Rays, px, py, noise: Noise, gates: _Gates, max_distance, cam_tree=None, cam_xy=None):
+    """Sparse (candidate, ray, z²/G) of every ray within the gate of every point, sorted by
+    (candidate, camera, z²/G)."""
+    n_pts = len(px)
+    empty = (np.empty(0, np.int64), np.empty(0, np.int64), np.empty(0))
+    if n_pts == 0 or len(rays) == 0:
+        return empty
+    if cam_tree is None:
+        cam_xy = np.column_stack(rays.camera_positions())
+        cam_tree = cKDTree(cam_xy)
+    keys, sorted_rays = _sorted_by_angle(rays)
+    reach = max_distance + 3.0 * noise.camera_sd + 1.0
+    out_c, out_r, out_z = [], [], []
+    pts_per_chunk = max(1, _SUPPORT_CHUNK // 32)
+    for s in range(0, n_pts, pts_per_chunk):
+        e = min(n_pts, s + pts_per_chunk)
+        pt_tree = cKDTree(np.column_stack([px[s:e], py[s:e]]))
+        pairs = pt_tree.sparse_distance_matrix(cam_tree, reach, output_type="ndarray")
+        ci, cam, rho = pairs["i"].astype(np.int64) + s, pairs["j"].astype(np.int64), pairs["v"]
+        phi = np.mod(np.arctan2(px[ci] - cam_xy[cam, 0], py[ci] - cam_xy[cam, 1]), 2 * np.pi)
+        half = np.sqrt(gates.g2 * noise.lateral_var(rho))
+        w = np.where(rho > half, np.arcsin(np.minimum(1.0, half / np.maximum(rho, 1e-9))) * 1.5, np.pi)
+        w = np.minimum(w, np.pi - 1e-9)
+        centre = cam * 16.0 + phi + 2 * np.pi
+        lo = np.searchsorted(keys, centre - w, side="left")
+        hi = np.searchsorted(keys, centre + w, side="right")
+        cnt = hi - lo
+        own = np.repeat(np.arange(len(ci)), cnt)
+        k = np.arange(int(cnt.sum())) - np.repeat(np.cumsum(cnt) - cnt, cnt)
+        ray = sorted_rays[lo[own] + k]
+        cand = ci[own]
+        t, _, zl2, za2, has = residuals(rays, ray, px[cand], py[cand], noise)
+        zn = (zl2 + za2) / gates.of(has)
+        ok = (t > 0) & (t <= max_distance) & (zn <= 1.0)
+        out_c.append(cand[ok])
+        out_r.append(ray[ok])
+        out_z.append(zn[ok])
+    cand, ray, zn = (np.concatenate(a) for a in (out_c, out_r, out_z))
+    order = np.lexsort((zn, rays.camera[ray], cand))
+    return cand[order], ray[order], zn[order]
+
+
+def _first_of_groups(*keys):
+    """Mask of the first element of each run of equal key tuples (arrays already sorted)."""
+    n = len(keys[0])
+    first = np.ones(n, bool)
+    if n > 1:
+        same = np.ones(n - 1, bool)
+        for k in keys:
+            same &= k[1:] == k[:-1]
+        first[1:] = ~same
+    return first
+
+
+def _group_min(r, c, rank, order, n_rays, n_cand):
+    """Per ray, the smallest rank of the candidates whose entries (c, r) hold it; entries are
+    sorted by candidate and `order` lists the candidates by rank. No sort, no ufunc.at: the
+    entries are laid out worst rank first, so that the last (best) write wins."""
+    counts = np.bincount(c, minlength=n_cand)
+    start = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    worst_first = order[::-1]
+    g = counts[worst_first]
+    idx = np.repeat(start[worst_first], g) + (np.arange(int(g.sum())) - np.repeat(np.cumsum(g) - g, g))
+    best = np.full(n_rays, n_cand, np.int64)
+    best[r[idx]] = rank[c[idx]]
+    return best
+
+
+def normal_equations(rays: Rays, track, ray, x, y, noise: Noise, n_tracks):
+    """The Gauss–Newton normal matrix (jxx, jxy, jyy) of each track's rays at (x, y) — its
+    inverse is the covariance of the position — and half the gradient (gx, gy) of Σ z²."""
+    ux, uy = rays.dx[ray], rays.dy[ray]
+    has = np.isfinite(rays.depth[ray])
+    logd = np.log(np.where(has, rays.depth[ray], 1.0))
+    vx, vy = x[track] - rays.x[ray], y[track] - rays.y[ray]
+    t = np.maximum(vx * ux + vy * uy, _MIN_RANGE)
+    lat = vx * uy - vy * ux  # along the normal (uy, −ux)
+    wl = 1.0 / noise.lateral_var(t)
+    a = np.where(has, np.log(t) - logd - noise.depth_bias, 0.0)
+    wa = np.where(has, 1.0 / (noise.log_depth_var(t) * t * t), 0.0)
+    nx, ny = uy, -ux
+
+    def acc(w):
+        return np.bincount(track, weights=w, minlength=n_tracks)
+
+    return (acc(wl * nx * nx + wa * ux * ux), acc(wl * nx * ny + wa * ux * uy), acc(wl * ny * ny + wa * uy * uy),
+            acc(wl * lat * nx + wa * a * t * ux), acc(wl * lat * ny + wa * a * t * uy))
+
+
+def fit(rays: Rays, track, ray, x0, y0, noise: Noise, n_tracks, prior: MapPrior = None,
+        cutoff=DEFAULT_CUTOFF, iterations=6):
+    """Weighted least squares of each track's position over its rays (Gauss–Newton on the
+    lateral and log-depth residuals; with a prior, its −2 ln density term too, with a
+    backtracking step). Returns x, y."""
+    x, y = np.array(x0, float), np.array(y0, float)
+    use_prior = prior is not None and len(prior) > 0
+    active = np.ones(n_tracks, bool)  # tracks still moving: the work shrinks with them
+
+    def objective(sel_tracks, sel_members, x, y):
+        tr = track[sel_members]
+        _, _, zl2, za2, _ = residuals(rays, ray[sel_members], x[tr], y[tr], noise)
+        phi = np.bincount(tr, weights=zl2 + za2, minlength=n_tracks)[sel_tracks]
+        if use_prior:
+            k, _, _ = kernel_sum_and_gradient(prior, x[sel_tracks], y[sel_tracks], cutoff)
+            phi = phi + 2.0 * np.log1p(k)
+        return phi
+
+    for _ in range(iterations):
+        act = np.flatnonzero(active)
+        if not len(act):
+            break
+        mem = active[track]
+        jxx, jxy, jyy, gx, gy = (v[act] for v in normal_equations(rays, track[mem], ray[mem], x, y, noise, n_tracks))
+        if use_prior:
+            k, kx, ky = kernel_sum_and_gradient(prior, x[act], y[act], cutoff)
+            gx = gx + kx / (1.0 + k)  # ½ ∇ 2 ln(1 + K)
+            gy = gy + ky / (1.0 + k)
+        det = jxx * jyy - jxy ** 2
+        ok = det > 1e-12 * np.maximum(jxx + jyy, 1e-12) ** 2
+        det = np.where(ok, det, 1.0)
+        dx = np.where(ok, -(jyy * gx - jxy * gy) / det, 0.0)
+        dy = np.where(ok, -(jxx * gy - jxy * gx) / det, 0.0)
+        # backtracking: Gauss–Newton steps on nearly parallel rays (or the prior's slope) can overshoot
+        phi0 = objective(act, mem, x, y)
+        step = np.ones(len(act))
+        trial_x, trial_y = x.copy(), y.copy()
+        check = np.ones(len(act), bool)
+        for _ in range(8):
+            trial_x[act[check]] = x[act[check]] + step[check] * dx[check]
+            trial_y[act[check]] = y[act[check]] + step[check] * dy[check]
+            in_check = np.zeros(n_tracks, bool)
+            in_check[act[check]] = True
+            worse = objective(act[check], mem & in_check[track], trial_x, trial_y) > phi0[check] + 1e-12
+            if not worse.any():
+                break
+            idx = np.flatnonzero(check)
+            step[idx[worse]] *= 0.5
+            check = np.zeros(len(act), bool)
+            check[idx[worse]] = True
+        dx, dy = dx * step, dy * step
+        x[act] += dx
+        y[act] += dy
+        active[act[np.hypot(dx, dy) < 1e-4]] = False
+    return x, y
+
+
+def _fit_robust(rays: Rays, track, ray, x0, y0, noise: Noise, gates: _Gates, n_tracks, max_rejections):
+    """Fit, then drop each track's worst ray while it fails the gate (refitting after each).
+    Returns x, y and the mask of the members kept."""
+    keep = np.ones(len(track), bool)
+    x, y = fit(rays, track, ray, x0, y0, noise, n_tracks)
+    for _ in range(max_rejections):
+        t, _, zl2, za2, has = residuals(rays, ray, x[track], y[track], noise)
+        zn = np.where(keep, (zl2 + za2) / gates.of(has), -1.0)
+        zn = np.where(t > 0, zn, np.where(keep, 2.0, -1.0))
+        worst = np.full(n_tracks, -1.0)
+        np.maximum.at(worst, track, zn)
+        bad = (zn > 1.0) & (zn == worst[track])
+        if not bad.any():
+            break
+        # one per track (ties: the first)
+        first = np.zeros(len(track), bool)
+        idx = np.flatnonzero(bad)
+        _, u = np.unique(track[idx], return_index=True)
+        first[idx[u]] = True
+        keep &= ~first
+        sel = keep
+        xs, ys = fit(rays, track[sel], ray[sel], x, y, noise, n_tracks)
+        changed = np.zeros(n_tracks, bool)
+        changed[track[first]] = True
+        x, y = np.where(changed, xs, x), np.where(changed, ys, y)
+    return x, y, keep
+
+
+def form_tracks(rays: Rays, options: MultiviewOptions, noise: Noise, candidates=None, progress: Callable = None):
+    """One pass of greedy track formation. Returns (track x, y, ray → track, candidate rays a, b, rounds)."""
+    gates = _Gates(options.gate_probability)
+    n_rays = len(rays)
+    if candidates is None:
+        candidates = admissible_intersections(rays, options.mrf_options())
+    ca, cb = candidates.ray_a, candidates.ray_b
+    # a candidate's own two rays must pass the gate at it (the lateral residual is 0 there)
+    cx, cy = candidates.x, candidates.y
+    ok = np.ones(len(ca), bool)
+    for r in (ca, cb):
+        t, _, zl2, za2, has = residuals(rays, r, cx, cy, noise)
+        ok &= (zl2 + za2) / gates.of(has) <= 1.0
+    ca, cb, cx, cy = ca[ok], cb[ok], cx[ok], cy[ok]
+    # one candidate per cell of half the camera noise: the k(k − 1)/2 intersections of an object's k rays
+    # scatter over about σ_c, and a candidate only chooses the support that the fit then places
+    cell = 0.5 * max(noise.camera_sd, 0.2)
+    if len(cx):
+        ix, iy = np.floor(cx / cell).astype(np.int64), np.floor(cy / cell).astype(np.int64)
+        _, first = np.unique((ix - ix.min()) * (iy.max() - iy.min() + 1) + (iy - iy.min()), return_index=True)
+        first = np.sort(first)
+        ca, cb, cx, cy = ca[first], cb[first], cx[first], cy[first]
+    report(progress, 0.2)
+    cam_xy = np.column_stack(rays.camera_positions()) if n_rays else np.empty((0, 2))
+    cand, ray, zn = supports(rays, cx, cy, noise, gates, options.max_distance,
+                             cKDTree(cam_xy) if n_rays else None, cam_xy)
+    report(progress, 0.5)
+    camera = rays.camera
+    used = np.zeros(n_rays, bool)
+    dead = np.zeros(len(cx), bool)
+    tracks_x, tracks_y, ray_track = [], [], np.full(n_rays, -1, np.int64)
+    n_tracks = 0
+    rounds = 0
+    n_entries0 = max(len(cand), 1)
+    while len(cand):
+        rounds += 1
+        alive = ~used[ray] & ~dead[cand]
+        cand, ray, zn = cand[alive], ray[alive], zn[alive]
+        if not len(cand):
+            break
+        best = _first_of_groups(cand, camera[ray])  # best ray per (candidate, camera)
+        c, r, z = cand[best], ray[best], zn[best]
+        views = np.bincount(c, minlength=len(cx))
+        viable = views >= options.min_views
+        dead |= ~viable
+        keep = viable[c]
+        c, r, z = c[keep], r[keep], z[keep]
+        if not len(c):
+            break
+        score = np.bincount(c, weights=1.0 - z, minlength=len(cx))
+        order = np.lexsort((np.arange(len(cx)), -score))
+        rank = np.empty(len(cx), np.int64)
+        rank[order] = np.arange(len(cx))
+        ray_best = _group_min(r, c, rank, order, n_rays, len(cx))
+        lose = np.bincount(c, weights=(ray_best[r] != rank[c]).astype(float), minlength=len(cx))
+        picked = viable & (lose == 0) & (views > 0) & ~dead
+        members = picked[c]
+        mc, mr = c[members], r[members]
+        cands, local = np.unique(mc, return_inverse=True)
+        x, y, kept = _fit_robust(rays, local, mr, cx[cands], cy[cands], noise, gates, len(cands),
+                                 options.max_rejections)
+        n_cam = np.bincount(local[kept], minlength=len(cands))  # one ray per camera: rays = cameras
+        accept = n_cam >= options.min_views
+        new_id = np.full(len(cands), -1, np.int64)
+        new_id[accept] = n_tracks + np.arange(int(accept.sum()))
+        take = kept & accept[local]
+        ray_track[mr[take]] = new_id[local[take]]
+        used[mr[take]] = True
+        tracks_x.append(x[accept])
+        tracks_y.append(y[accept])
+        n_tracks += int(accept.sum())
+        dead[cands] = True
+        report(progress, 0.5 + 0.5 * (1.0 - len(cand) / n_entries0))
+    tx = np.concatenate(tracks_x) if tracks_x else np.empty(0)
+    ty = np.concatenate(tracks_y) if tracks_y else np.empty(0)
+    return tx, ty, ray_track, ca, cb, rounds
+
+
+def estimate_noise(rays: Rays, tx, ty, ray_track, noise: Noise, min_views=_ESTIMATE_MIN_VIEWS):
+    """The noise of the data from tracks seen by ≥ min_views cameras: the log-depth bias
+    (median) and σ (MAD), corrected for the camera noise's share; the bearing σ that makes
+    the median normalised lateral residual that of χ²(1), corrected for the 2 fitted
+    coordinates. None when fewer than 10 such tracks exist."""
+    members = np.flatnonzero(ray_track >= 0)
+    tr = ray_track[members]
+    views = np.bincount(tr, minlength=len(tx))
+    good = views[tr] >= min_views
+    members, tr = members[good], tr[good]
+    if len(np.unique(tr)) < 10:
+        return None
+    m = views[tr].astype(float)
+    t, lat, _, _, has = residuals(rays, members, tx[tr], ty[tr], replace(noise, depth_bias=0.0))
+    t = np.maximum(t, _MIN_RANGE)
+    # a track fitted to m rays leaves residuals shrunk by about (m − 2)/m in variance (2 unknowns of 2m terms
+    # with depth, of m without): inflate them back
+    inflate = np.sqrt(m / np.maximum(m - 1.0, 1.0))
+    bias, depth_sd = noise.depth_bias, noise.depth_sd
+    dh = has & (rays.depth[members] > 0)
+    if dh.sum() >= 20:
+        a = np.log(t[dh] / rays.depth[members][dh])
+        bias = float(np.median(a))
+        mad = 1.4826 * float(np.median(np.abs(a - bias))) * float(np.median(inflate[dh]))
+        cam_part = float(np.median((noise.camera_sd / t[dh]) ** 2))
+        depth_sd = float(np.sqrt(max(mad ** 2 - cam_part, (0.02) ** 2)))
+    # lateral: var(t) = σ_c² + t² σ_b²; in range bins, the median of lat² / median of χ²(1) is the variance
+    # there; a least-squares line in t² (both terms ≥ 0) gives σ_c and σ_b
+    lat2 = (lat * inflate) ** 2
+    edges = np.quantile(t, np.linspace(0.0, 1.0, 9))
+    b_idx = np.clip(np.searchsorted(edges, t, side="right") - 1, 0, 7)
+    tb = np.array([np.median(t[b_idx == k] ** 2) for k in range(8) if (b_idx == k).sum() >= 10])
+    vb = np.array([np.median(lat2[b_idx == k]) / _CHI2_1_MEDIAN for k in range(8) if (b_idx == k).sum() >= 10])
+    bearing_sd, camera_sd = noise.bearing_sd, noise.camera_sd
+    if len(tb) >= 3:
+        from scipy.optimize import nnls
+
+        (c2, b2), _ = nnls(np.column_stack([np.ones(len(tb)), tb]), vb)
+        bearing_sd, camera_sd = float(np.sqrt(b2)), float(np.sqrt(c2))
+    return Noise(bearing_sd, camera_sd, depth_sd, bias)
+
+
+def merge_tracks(rays: Rays, tx, ty, ray_track, noise: Noise, gates: _Gates, distance):
+    """Track → asset. Tracks closer than `distance` are one asset (two heads on one pole are
+    seen by the same cameras); so are tracks with no camera in common whose positions agree
+    within the gate (χ²₂ of their difference under the sum of their covariances): one object
+    whose rays fell into two tracks. Returns the asset of each track and of each ray."""
+    n = len(tx)
+    if n == 0:
+        return np.arange(0), ray_track.copy()
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    members = np.flatnonzero(ray_track >= 0)
+    tr = ray_track[members]
+    jxx, jxy, jyy, _, _ = normal_equations(rays, tr, members, tx, ty, noise, n)
+    det = np.maximum(jxx * jyy - jxy ** 2, 1e-300)
+    cxx, cxy, cyy = jyy / det, -jxy / det, jxx / det
+    sd = np.sqrt(np.maximum(cxx + cyy, 0.0))
+    reach = max(distance, float(np.sqrt(gates.g2) * 2.0 * np.quantile(sd, 0.99)))
+    pairs = cKDTree(np.column_stack([tx, ty])).query_pairs(reach, output_type="ndarray")
+    if len(pairs) == 0:
+        return np.arange(n), ray_track.copy()
+    i, j = pairs[:, 0], pairs[:, 1]
+    dx, dy = tx[i] - tx[j], ty[i] - ty[j]
+    near = np.hypot(dx, dy) < distance
+    a, b, c = cxx[i] + cxx[j], cxy[i] + cxy[j], cyy[i] + cyy[j]
+    m2 = (c * dx * dx - 2 * b * dx * dy + a * dy * dy) / np.maximum(a * c - b * b, 1e-300)
+    incidence = coo_matrix((np.ones(len(tr)), (tr, rays.camera[members])), shape=(n, rays.n_cameras)).tocsr()
+    shared = np.asarray(incidence[i].multiply(incidence[j]).sum(axis=1)).ravel() > 0
+    join = near | (~shared & (m2 <= gates.g2))
+    graph = coo_matrix((np.ones(int(join.sum())), (i[join], j[join])), shape=(n, n))
+    _, asset = connected_components(graph, directed=False)
+    return asset, np.where(ray_track >= 0, asset[np.maximum(ray_track, 0)], -1)
+
+
+def reassign(rays: Rays, ax, ay, ray_asset, noise: Noise, gates: _Gates, max_distance, min_views, rounds=2):
+    """Each ray to the asset it fits best (within the gate; at most one ray per camera and
+    asset, the best), assets refitted, those left with < min_views cameras dropped; repeated.
+    Rays may change assets: a track formed early may have taken a ray of a neighbour."""
+    for _ in range(rounds):
+        if len(ax) == 0:
+            break
+        cand, ray, zn = supports(rays, ax, ay, noise, gates, max_distance)
+        # per ray its best asset
+        order = np.lexsort((zn, ray))
+        first = _first_of_groups(ray[order])
+        best = order[first]
+        cand, ray, zn = cand[best], ray[best], zn[best]
+        # per (asset, camera) its best ray
+        order = np.lexsort((zn, rays.camera[ray], cand))
+        keep = order[_first_of_groups(cand[order], rays.camera[ray[order]])]
+        cand, ray = cand[keep], ray[keep]
+        views = np.bincount(cand, minlength=len(ax))
+        ok = views[cand] >= min_views
+        cand, ray = cand[ok], ray[ok]
+        kept_assets, new = np.unique(cand, return_inverse=True)
+        x, y = fit(rays, new, ray, ax[kept_assets], ay[kept_assets], noise, len(kept_assets))
+        ax, ay = x, y
+        ray_asset = np.full(len(rays), -1, np.int64)
+        ray_asset[ray] = new
+    return ax, ay, ray_asset
+
+
+def _estimation_sample(rays: Rays, candidates, target=_ESTIMATE_RAYS, tile=200.0):
+    """For large inputs, the rays (and their candidates) of a random set of square tiles
+    holding about `target` rays: enough for the noise estimate at a fraction of the work.
+    None when the input is small enough to use whole."""
+    n = len(rays)
+    if n <= 1.5 * target:
+        return None
+    ix = np.floor(rays.x / tile).astype(np.int64)
+    iy = np.floor(rays.y / tile).astype(np.int64)
+    key = (ix - ix.min()) * (iy.max() - iy.min() + 1) + (iy - iy.min())
+    tiles, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
+    order = np.random.default_rng(0).permutation(len(tiles))
+    take = order[:int(np.searchsorted(np.cumsum(counts[order]), target)) + 1]
+    chosen = np.zeros(len(tiles), bool)
+    chosen[take] = True
+    keep = chosen[inverse]
+    new_index = np.full(n, -1, np.int64)
+    new_index[keep] = np.arange(int(keep.sum()))
+    _, cam = np.unique(rays.camera[keep], return_inverse=True)
+    sub = Rays(x=rays.x[keep], y=rays.y[keep], dx=rays.dx[keep], dy=rays.dy[keep], depth=rays.depth[keep],
+               camera=cam.astype(np.int64))
+    both = keep[candidates.ray_a] & keep[candidates.ray_b]
+    sub_candidates = Nodes(ray_a=new_index[candidates.ray_a[both]], ray_b=new_index[candidates.ray_b[both]],
+                           dist_a=candidates.dist_a[both], dist_b=candidates.dist_b[both], x=candidates.x[both],
+                           y=candidates.y[both])
+    return sub, sub_candidates
+
+
+def multiview(rays: Rays, options: MultiviewOptions = None, prior: MapPrior = None, cutoff=DEFAULT_CUTOFF,
+              progress: Callable = None) -> MultiviewResult:
+    """Assets from rays by greedy multi-view track formation (see the module's text)."""
+    options = options or MultiviewOptions()
+    options.validate()
+    given = options.noise()
+    log = []
+    candidates = admissible_intersections(rays, options.mrf_options())
+    noise, estimated = given, None
+
+    def stage(lo, span):
+        return None if progress is None else (lambda f: progress(lo + span * f))
+
+    if options.estimate_noise:
+        sample = _estimation_sample(rays, candidates)
+        if sample is None:
+            tx, ty, rt, _, _, rounds = form_tracks(rays, options, given, candidates, stage(0.0, 0.45))
+            estimated = estimate_noise(rays, tx, ty, rt, given)
+        else:
+            sub_rays, sub_candidates = sample
+            tx, ty, rt, _, _, rounds = form_tracks(sub_rays, options, given, sub_candidates, stage(0.0, 0.45))
+            estimated = estimate_noise(sub_rays, tx, ty, rt, given)
+        if estimated is not None:
+            noise = Noise(max(estimated.bearing_sd, 0.25 * given.bearing_sd), given.camera_sd,
+                          max(estimated.depth_sd, 0.02), estimated.depth_bias)
+            log.append("noise estimated from {} track(s) with ≥ {} cameras: bearing {:.2f}°, camera {:.2f} m, "
+                       "depth {:.0%}, depth scale {:.3f} (given: bearing {:.2f}°, camera {:.2f} m, depth {:.0%})".format(
+                           int((np.bincount(rt[rt >= 0]) >= _ESTIMATE_MIN_VIEWS).sum()), _ESTIMATE_MIN_VIEWS,
+                           np.degrees(estimated.bearing_sd), estimated.camera_sd, estimated.depth_sd,
+                           np.exp(-estimated.depth_bias), np.degrees(given.bearing_sd), given.camera_sd,
+                           given.depth_sd))
+        else:
+            log.append("too few tracks with ≥ 4 cameras to estimate the noise: the given noise is used")
+        second = stage(0.45, 0.45)
+    else:
+        second = stage(0.0, 0.9)
+    tx, ty, ray_track, ca, cb, rounds = form_tracks(rays, options, noise, candidates, second)
+    gates = _Gates(options.gate_probability)
+    asset, ray_asset = merge_tracks(rays, tx, ty, ray_track, noise, gates, options.merge_distance)
+    n_assets = int(asset.max()) + 1 if len(asset) else 0
+    members = np.flatnonzero(ray_asset >= 0)
+    a = ray_asset[members]
+    # start of each asset: the mean of its tracks
+    cnt = np.maximum(np.bincount(asset, minlength=n_assets), 1)
+    x0 = np.bincount(asset, weights=tx, minlength=n_assets) / cnt
+    y0 = np.bincount(asset, weights=ty, minlength=n_assets) / cnt
+    ux, uy = fit(rays, a, members, x0, y0, noise, n_assets)
+    if options.reassign_rounds:
+        ux, uy, ray_asset = reassign(rays, ux, uy, ray_asset, noise, gates, options.max_distance, options.min_views,
+                                     options.reassign_rounds)
+        n_assets = len(ux)
+        members = np.flatnonzero(ray_asset >= 0)
+        a = ray_asset[members]
+    px, py, shift = ux, uy, None
+    if prior is not None:
+        px, py = fit(rays, a, members, ux, uy, noise, n_assets, prior, cutoff)
+        shift = np.hypot(px - ux, py - uy)
+    _, _, zl2, za2, has = residuals(rays, members, px[a], py[a], noise)
+    terms = np.bincount(a, weights=1.0 + has, minlength=n_assets)
+    residual = np.sqrt(np.bincount(a, weights=zl2 + za2, minlength=n_assets) / np.maximum(terms, 1.0))
+    n_rays = np.bincount(a, minlength=n_assets)
+    views = np.unique(np.column_stack([a, rays.camera[members]]), axis=0) if len(a) else np.empty((0, 2), np.int64)
+    n_views = np.bincount(views[:, 0], minlength=n_assets) if len(views) else np.zeros(n_assets, np.int64)
+    report(progress, 1.0)
+    return MultiviewResult(x=px, y=py, ray_asset=ray_asset, n_views=n_views, n_rays=n_rays, residual=residual,
+                           prior_shift_m=shift, unrefined_x=ux, unrefined_y=uy, candidate_a=ca, candidate_b=cb,
+                           noise_given=given, noise_used=noise, noise_estimated=estimated, rounds=rounds, log=log)
