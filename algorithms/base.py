@@ -126,6 +126,7 @@ class ClassesAndNoise:
     and the noise model of the assets' uncertainty (mixed into a GeotaggerAlgorithm)."""
 
     CLASS_PRIOR = "CLASS_PRIOR"
+    METHOD = "METHOD"
     BEARING_SD = "BEARING_SD"
     CAMERA_SD = "CAMERA_SD"
     DEPTH_SD = "DEPTH_SD"
@@ -142,6 +143,20 @@ class ClassesAndNoise:
                                     (self.DEPTH_SD, "Depth noise (fraction of the depth)", 0.2)):
             self.addParameter(QgsProcessingParameterNumber(
                 name, self.tr(text), QgsProcessingParameterNumber.Double, default, minValue=0.0))
+
+    def add_method_parameter(self):
+        """METHOD: 0 multiview (the default), 1 paper (core.triangulation.METHODS)."""
+        from qgis.core import QgsProcessingParameterEnum
+
+        self.addParameter(QgsProcessingParameterEnum(
+            self.METHOD, self.tr("Method"), [self.tr("Multi-view tracks, least squares (multiview)"),
+                                             self.tr("The paper's MRF and weighted means (paper)")],
+            defaultValue=0))
+
+    def method(self, parameters, context):
+        from ..core.triangulation import METHODS
+
+        return METHODS[self.parameterAsEnum(parameters, self.METHOD, context)]
 
     def add_ellipses_sink(self):
         from qgis.core import QgsProcessing, QgsProcessingParameterFeatureSink

@@ -15,6 +15,7 @@ from qgis.core import (
 from .base import GeotaggerAlgorithm
 
 CORRECTIONS = ("None (raw metadata)", "Position only (τ)", "Position and heading (R and τ)")
+METHODS = ("Multi-view tracks, least squares (multiview)", "The paper's MRF and weighted means (paper)")
 
 HELP = """Geotags objects from street-view panoramas in one step: the chain correctcameras → triangulate → mapprior → refineassets, run as child algorithms.
 
@@ -22,7 +23,7 @@ Inputs
 - CAMERAS: the panoramas' cameras (pano_id, image, heading), e.g. from Import panoramas.
 - DETECTIONS: a table of detections with pano_id, column (the pixel column x of the object in its W-wide equirectangular panorama; it looks at heading + ((x + 0.5)/W − 0.5)·360 degrees clockwise from north) and optionally depth (metres).
 - ROADS and BUILDINGS (optional): OpenStreetMap lines and polygons (an OSM file's lines and multipolygons layers are enough) for the map prior.
-- CORRECTION: none (the raw GPS and headings), position only (τ) or position and heading (R and τ), as in the paper's Table 1; GPS_SIGMA, HEADING_SIGMA, MAX_FEATURES and WORKSPACE as in Correct camera positions and headings; MAX_DISTANCE and SEED as in Geotag objects from detections.
+- CORRECTION: none (the raw GPS and headings), position only (τ) or position and heading (R and τ), as in the paper's Table 1; GPS_SIGMA, HEADING_SIGMA, MAX_FEATURES and WORKSPACE as in Correct camera positions and headings; MAX_DISTANCE, SEED and METHOD (multiview, the default, or paper) as in Geotag objects from detections; METHOD also chooses how refineassets applies the prior.
 
 Outputs: CORRECTED_CAMERAS and CORRECTIONS (when a correction runs), NODES, ASSETS, REFINED_ASSETS (when roads or buildings are given) and ELLIPSES (the 95 % error ellipses of the final assets: the refined ones when there is a prior). Assets carry their class (with a class field in the detections) and their uncertainty (sd_major_m, sd_minor_m, orientation_deg, confidence). With GEOPACKAGE, every output layer is written to that one GeoPackage (tables cameras, corrections, nodes, sites, assets, prior, refined_assets, ellipses). Cancel stops the running step; the outputs of the steps already finished are kept.
 """
@@ -48,6 +49,7 @@ class GeotagObjectsAlgorithm(GeotaggerAlgorithm):
     WORKSPACE = "WORKSPACE"
     MAX_DISTANCE = "MAX_DISTANCE"
     SEED = "SEED"
+    METHOD = "METHOD"
     GEOPACKAGE = "GEOPACKAGE"
     OUTPUTS = (("CORRECTED_CAMERAS", "Corrected cameras", QgsProcessing.TypeVectorPoint, "cameras"),
                ("CORRECTIONS", "Corrections", QgsProcessing.TypeVectorLine, "corrections"),
@@ -84,6 +86,7 @@ class GeotagObjectsAlgorithm(GeotaggerAlgorithm):
             self.MAX_DISTANCE, self.tr("Maximum distance from a camera to an object (m)"), double, 25.0,
             minValue=0.01))
         self.addParameter(QgsProcessingParameterNumber(self.SEED, self.tr("Random seed"), integer, 0, minValue=0))
+        self.addParameter(QgsProcessingParameterEnum(self.METHOD, self.tr("Method"), list(METHODS), defaultValue=0))
         self.addParameter(QgsProcessingParameterFileDestination(
             self.GEOPACKAGE, self.tr("Write every layer to this GeoPackage"), "GeoPackage (*.gpkg)",
             optional=True, createByDefault=False))
@@ -137,6 +140,7 @@ class GeotagObjectsAlgorithm(GeotaggerAlgorithm):
         tri_params = {
             "INPUT": parameters[self.DETECTIONS], "CAMERAS": cameras,
             "MAX_DISTANCE": parameters.get(self.MAX_DISTANCE, 25.0), "SEED": parameters.get(self.SEED, 0),
+            "METHOD": self.parameterAsEnum(parameters, self.METHOD, context),
             "NODES": destination("NODES"), "SITES": destination("SITES", "sites") if gpkg else
             QgsProcessing.TEMPORARY_OUTPUT, "ASSETS": destination("ASSETS")}
         if wants_ellipses and not has_prior:
@@ -153,7 +157,8 @@ class GeotagObjectsAlgorithm(GeotaggerAlgorithm):
                 "PRIOR": gpkg_table(gpkg, "prior") if gpkg else QgsProcessing.TEMPORARY_OUTPUT})
             if prior is None:
                 return results
-            ref_params = {"SITES": tri["SITES"], "PRIOR": prior["PRIOR"], "ASSETS": destination("REFINED_ASSETS")}
+            ref_params = {"SITES": tri["SITES"], "PRIOR": prior["PRIOR"], "ASSETS": destination("REFINED_ASSETS"),
+                          "METHOD": self.parameterAsEnum(parameters, self.METHOD, context)}
             if wants_ellipses:
                 ref_params["ELLIPSES"] = destination("ELLIPSES")
             ref = child("geotagger:refineassets", ref_params)

@@ -12,7 +12,9 @@ from qgis.core import (
 
 from ..core.clustering import cluster_summary
 from ..core.geodesy import LocalFrame
-from ..core.map_prior import DEFAULT_CUTOFF, MapPrior, Refinement, refine_objects
+from ..core.map_prior import DEFAULT_CUTOFF, MapPrior, Refinement, refine_objects, weight
+from ..core.multiview import Noise, place
+from ..core.rays import Rays
 from ..core.uncertainty import object_uncertainty
 from .base import ClassesAndNoise, GeotaggerAlgorithm, run_core, style_on_load
 from .layers import (PointTable, class_priors, compass_from_grid, from_wgs84, is_null, make_fields, read_prior,
@@ -26,7 +28,9 @@ Inputs
 - PRIOR: the map-prior nodes of "Build a map prior" (geotagger:mapprior), each with its sigma_m.
 - KERNEL_CUTOFF (4): prior nodes farther than this many σ from a site are ignored.
 
-Each site x gets the weight W(x) = 1 − min(1, Σ exp(−|x − μ|²/2σ²)) over the nearby prior nodes μ, and each asset is placed at the W-weighted mean of its sites. An asset whose sites all have W = 0 is neither lost nor moved: it keeps the plain mean and zero_weight is true.
+METHOD multiview (the default): each asset is placed by weighted least squares over its sites' rays (each site gives its ray: the camera at range_m back along bearing, and its depth) with the map prior as a term of the same objective, 2·ln(1 + K(p)), K(p) = Σ exp(−|p − μ|²/2σ²) over the nearby prior nodes μ: −2 ln of a prior density ∝ 1/(1 + K), in the χ² units of the rays' residuals under BEARING_SD, CAMERA_SD and DEPTH_SD (as in triangulate), minimised with its gradient. shift_m and prior_shift_m: how far the prior moved the asset from its least-squares place without the prior. Needs the sites' bearing and range_m fields (triangulate writes them); without them, paper is used.
+
+METHOD paper: each site x gets the weight W(x) = 1 − min(1, K(x)), and each asset is placed at the W-weighted mean of its sites. An asset whose sites all have W = 0 is neither lost nor moved: it keeps the plain mean and zero_weight is true.
 
 With a class field in the sites (triangulate writes one), each class is refined with its own prior: CLASS_PRIOR (a table of class and node kinds, as in triangulate, e.g. pole | building) chooses the kinds of prior nodes acting on a class; classes not in it use every node.
 
@@ -56,6 +60,7 @@ class RefineAssetsAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
         self.addParameter(QgsProcessingParameterNumber(
             self.KERNEL_CUTOFF, self.tr("Kernel cut-off (σ)"), QgsProcessingParameterNumber.Double,
             DEFAULT_CUTOFF, minValue=0.5))
+        self.add_method_parameter()
         self.add_class_prior_and_noise_parameters()
         self.addParameter(QgsProcessingParameterFeatureSink(
             self.ASSETS, self.tr("Refined assets"), QgsProcessing.TypeVectorPoint))
@@ -81,6 +86,12 @@ class RefineAssetsAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
             return {}
         cutoff = self.parameterAsDouble(parameters, self.KERNEL_CUTOFF, context)
         noise = self.noise_options(parameters, context)
+        method = self.method(parameters, context)
+        has_rays = all(idx[n] >= 0 for n in ("bearing", "range_m"))
+        if method == "multiview" and not has_rays:
+            feedback.reportError("The sites have no bearing and range_m fields (older triangulate output): "
+                                 "the paper's weighted mean is used.")
+            method = "paper"
 
         cluster = sites.numbers(idx["cluster_id"])
         keep = np.isfinite(cluster)
@@ -121,7 +132,12 @@ class RefineAssetsAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
         priors = class_priors(prior, self.parameterAsMatrix(parameters, self.CLASS_PRIOR, context),
                               names + ([None] if any(c is None for c in asset_class.tolist()) else []))
         rx, ry = mean_x.copy(), mean_y.copy()
+        ux, uy = mean_x.copy(), mean_y.copy()
         shift, wsum, zero = np.zeros(len(ids)), np.zeros(len(ids)), np.zeros(len(ids), bool)
+        residual = None
+        if method == "multiview":
+            rays = self._site_rays(sites, idx, keep, frame, lon, lat, x, y, camera)
+            residual = np.full(len(ids), np.nan)
         # every class has prior nodes here: the prior is required and class_priors rejects kinds it lacks
         for name, node_set in priors.items():
             members = np.flatnonzero(np.array([c == name for c in asset_class.tolist()], bool))
@@ -131,17 +147,29 @@ class RefineAssetsAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
             local[members] = np.arange(len(members))
             in_class = local[obj] >= 0
             map_prior = MapPrior(*frame.to_local(node_set[0], node_set[1]), node_set[2])
+            if method == "multiview":
+                ray = np.flatnonzero(in_class)
+                out = run_core(feedback, place, rays, local[obj][in_class], ray, mean_x[members], mean_y[members],
+                               Noise(np.radians(noise.bearing_sd_deg), noise.camera_sd_m,
+                                     max(noise.depth_sd_fraction, 1e-3)), len(members), map_prior, cutoff)
+                if out is None:
+                    return {}
+                ux[members], uy[members], rx[members], ry[members], residual[members] = out
+                shift[members] = np.hypot(rx[members] - ux[members], ry[members] - uy[members])
+                wsum[members] = np.bincount(local[obj][in_class], weights=weight(map_prior, x[in_class], y[in_class],
+                                                                                  cutoff), minlength=len(members))
+                continue
             ref = run_core(feedback, refine_objects, map_prior, x[in_class], y[in_class], local[obj][in_class],
                            len(members), cutoff)
             if ref is None:
                 return {}
             rx[members], ry[members] = ref.x, ref.y
             shift[members], wsum[members], zero[members] = ref.shift_m, ref.weight_sum, ref.zero_weight
-        refinement = Refinement(x=rx, y=ry, unweighted_x=mean_x, unweighted_y=mean_y, weight_sum=wsum,
+        refinement = Refinement(x=rx, y=ry, unweighted_x=ux, unweighted_y=uy, weight_sum=wsum,
                                 zero_weight=zero, shift_m=shift, site_weight=np.full(len(x), np.nan))
         out_lon, out_lat = frame.to_lonlat(rx, ry)
         unc = orientation = None
-        if all(idx[n] >= 0 for n in ("bearing", "range_m")):
+        if has_rays:
             bearing = sites.numbers(idx["bearing"])[keep]
             grid = np.radians(bearing - np.degrees(frame.north_angle(lon, lat)))
             unc = object_uncertainty(rx, ry, x, y, np.sin(grid), np.cos(grid), sites.numbers(idx["range_m"])[keep],
@@ -150,7 +178,7 @@ class RefineAssetsAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
         elif ellipses:
             feedback.reportError("The sites have no bearing and range_m fields (older triangulate output): "
                                  "no uncertainty, no ellipses.")
-        rows = asset_rows(ids, n_views, n_sites, spread, refinement, asset_class.tolist(), unc, orientation)
+        rows = asset_rows(ids, n_views, n_sites, spread, refinement, asset_class.tolist(), unc, orientation, residual)
         transform = from_wgs84(sites.crs, context)
         if not write_points(sink, out_fields, out_lon, out_lat, rows, transform, feedback, (60.0, 95.0)):
             return {}
@@ -160,6 +188,18 @@ class RefineAssetsAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
                 return {}
         style_on_load(context, dest, "assets")
         outputs.update(MEAN_SHIFT_M=float(shift.mean()), ZERO_WEIGHT_COUNT=int(zero.sum()))
-        feedback.pushInfo(f"{len(ids)} asset(s) refined: mean shift {outputs['MEAN_SHIFT_M']:.2f} m, "
+        feedback.pushInfo(f"{len(ids)} asset(s) refined ({method}): mean shift {outputs['MEAN_SHIFT_M']:.2f} m, "
                           f"{outputs['ZERO_WEIGHT_COUNT']} with all site weights 0.")
         return outputs
+
+    @staticmethod
+    def _site_rays(sites, idx, keep, frame, lon, lat, x, y, camera):
+        """The ray of each kept site: its camera range_m back along its bearing, its depth."""
+        bearing = sites.numbers(idx["bearing"])[keep]
+        grid = np.radians(bearing - np.degrees(frame.north_angle(lon, lat)))
+        dx, dy = np.sin(grid), np.cos(grid)
+        rng = sites.numbers(idx["range_m"])[keep]
+        depth = sites.numbers(idx["depth"])[keep] if idx["depth"] >= 0 else np.full(len(x), np.nan)
+        depth = np.where(np.isfinite(depth) & (depth > 0), depth, np.nan)
+        _, cam = np.unique(camera.astype(str), return_inverse=True)
+        return Rays(x=x - rng * dx, y=y - rng * dy, dx=dx, dy=dy, depth=depth, camera=cam.astype(np.int64))

@@ -23,7 +23,8 @@ ASSET_FIELDS = (("asset_id", QVariant.LongLong), ("n_views", QVariant.Int),
                 ("shift_m", QVariant.Double), ("weight_sum", QVariant.Double),
                 ("zero_weight", QVariant.Bool), ("class", QVariant.String),
                 ("sd_major_m", QVariant.Double), ("sd_minor_m", QVariant.Double),
-                ("orientation_deg", QVariant.Double), ("confidence", QVariant.Double))
+                ("orientation_deg", QVariant.Double), ("confidence", QVariant.Double),
+                ("n_rays", QVariant.Int), ("residual", QVariant.Double), ("prior_shift_m", QVariant.Double))
 ELLIPSE_FIELDS = (("asset_id", QVariant.LongLong), ("class", QVariant.String),
                   ("sd_major_m", QVariant.Double), ("sd_minor_m", QVariant.Double),
                   ("orientation_deg", QVariant.Double), ("probability", QVariant.Double))
@@ -37,11 +38,13 @@ ASSETS_HELP = ("one point per kept cluster: asset_id, n_views (distinct cameras)
                "(standard deviations along the axes of its error ellipse, from the geometry of its "
                "rays under the noise model and the spread of its sites), orientation_deg (compass "
                "bearing of the major axis, [0, 180)), confidence (a score in [0, 1]: "
-               "(1 − 2^−(n_views − 1)) / (1 + sd_major_m))")
+               "(1 − 2^−(n_views − 1)) / (1 + sd_major_m)); n_rays (the detections placing it); residual "
+               "(multiview: RMS of its rays' residuals in units of the noise model, about 1 when the model "
+               "holds; NULL for paper); prior_shift_m (how far the map prior moved it; NULL without a prior)")
 
 
 def asset_rows(asset_id, n_views, n_sites, spread_m, refinement=None, asset_class=None, uncertainty=None,
-               orientation_deg=None):
+               orientation_deg=None, residual=None):
     """Attribute rows of ASSET_FIELDS (refinement: a core.map_prior.Refinement or None;
     uncertainty: a core.uncertainty.Uncertainty or None; orientation_deg: its major axes as
     compass bearings)."""
@@ -59,6 +62,8 @@ def asset_rows(asset_id, n_views, n_sites, spread_m, refinement=None, asset_clas
             uncertainty.sd_major_m.tolist(), uncertainty.sd_minor_m.tolist(), np.asarray(orientation).tolist(),
             uncertainty.confidence.tolist())]
     classes = [asset_class] * n if asset_class is None or isinstance(asset_class, str) else list(asset_class)
-    return [(int(a), int(v), int(s), float(sp), *e, c, *u) for a, v, s, sp, e, c, u in zip(
+    res = [None] * n if residual is None else [None if v != v else float(v) for v in np.asarray(residual).tolist()]
+    shift = [None] * n if refinement is None else refinement.shift_m.tolist()
+    return [(int(a), int(v), int(s), float(sp), *e, c, *u, int(s), r, sh) for a, v, s, sp, e, c, u, r, sh in zip(
         np.asarray(asset_id).tolist(), np.asarray(n_views).tolist(), np.asarray(n_sites).tolist(),
-        np.asarray(spread_m).tolist(), extra, classes, unc)]
+        np.asarray(spread_m).tolist(), extra, classes, unc, res, shift)]

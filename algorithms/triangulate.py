@@ -5,6 +5,7 @@ from qgis.core import (
     QgsProcessing,
     QgsProcessingException,
     QgsProcessingOutputNumber,
+    QgsProcessingOutputString,
     QgsProcessingParameterFeatureSink,
     QgsProcessingParameterFeatureSource,
     QgsProcessingParameterField,
@@ -32,7 +33,9 @@ Input: a point layer of detections in any CRS; each point is the position of the
 
 Or, with a CAMERAS layer (pano_id, heading and width fields — or an image field to read the width from — as written by Import panoramas and by Correct camera positions and headings): the detections are a table whose panorama id field (pano_id) names a camera and whose pixel column field (column) gives the detection's column x in that W-pixel-wide equirectangular panorama. The ray then starts at the camera's (corrected) position and looks at bearing heading + ((x + 0.5)/W − 0.5)·360, so a corrected heading turns the rays. Detections naming an unknown panorama, or without a column, are skipped and counted.
 
-Method (Krylov et al. 2018): every pair of rays from two cameras between the minimum and maximum camera separation that cross in front of both cameras within the maximum distance gives an MRF node. Iterated conditional modes labels the nodes (1 = object) by minimising, over rays, α·Σ|distance − depth| + β·(spread of a ray's active distances), or 1 − α − β for a ray left unexplained. Each ray with active nodes gives a site (their mean); sites closer than the cluster distance are merged by single linkage, and clusters seen from at least the minimum number of cameras become assets.
+METHOD multiview (the default): assets from all their rays by greedy multi-view track formation. Candidates are the admissible intersections of two rays of different cameras (cameras between the minimum and maximum separation, in front of both within the maximum distance). A ray from camera o (unit direction u, normal n) is consistent with a point p when z² = ((p − o)·n)² / ((t·σb)² + σc²) + ln(t/d)² / (σd² + (σc/t)²) lies within the gate, χ² at 99 % (9.21 with a depth, 6.63 without), where t = (p − o)·u is the range, d the ray's depth, σb = BEARING_SD in radians (a bearing error moves the ray sideways by t·σb), σc = CAMERA_SD (a GPS error moves it by σc) and σd = DEPTH_SD (a relative depth error is an error of ln d): every gate and score is in units of the noise, whatever the unit of the depths. A candidate's support is the consistent rays, at most one per camera; its score Σ (1 − z²/gate). The best candidate is taken, its position fitted by weighted least squares over its support (Gauss–Newton on the same z²), rays failing the gate dropped worst first, and it becomes an asset when at least MIN_VIEWS cameras remain; its rays are used up and the other candidates rescored (scores only fall). Tracks closer than CLUSTER_DISTANCE (two heads on one pole) are one asset, and so are tracks with no camera in common whose positions agree within the gate; each ray then goes to the asset it fits best and the assets are refitted. The noise is estimated from the data: a first pass with the noise given, then from the assets seen by ≥ 4 cameras the depth noise and scale (median and MAD of ln(range/depth)) and the bearing noise (the lateral residuals' variance against range, σc² + t²σb²), reported in the log and as BEARING_SD_ESTIMATED, CAMERA_SD_ESTIMATED, DEPTH_SD_ESTIMATED, DEPTH_SCALE_ESTIMATED; the second pass uses the estimated bearing and depth noise and the given camera noise. Set BEARING_SD, CAMERA_SD and DEPTH_SD to what you know of your data: they are the only tuning. DEPTH_WEIGHT, MULTIVIEW_WEIGHT, ICM_ITERATIONS and SEED are not used.
+
+METHOD paper (Krylov et al. 2018, as in the paper): every admissible intersection gives an MRF node. Iterated conditional modes labels the nodes (1 = object) by minimising, over rays, α·Σ|distance − depth| + β·(spread of a ray's active distances), or 1 − α − β for a ray left unexplained. Each ray with active nodes gives a site (their mean); sites closer than the cluster distance are merged by single linkage, and clusters seen from at least the minimum number of cameras become assets, placed at the mean of their sites.
 
 Classes (optional CLASS_FIELD, default 'class' when the input has it, as Import detections writes it): rays of different classes never intersect; each class gets its own MRF, clusters and assets, and each asset carries its class. CLASS_PRIOR, a table of class and node kinds, chooses per class which kinds of map-prior nodes (road, building; several separated by spaces) act on it (e.g. pole | building lets poles stand on carriageway edges, traffic_light | road building); classes not in the table use every node. With qgis_process: CLASS_PRIOR="pole,building,traffic_light,road building".
 
@@ -41,12 +44,12 @@ Uncertainty: every asset gets sd_major_m, sd_minor_m, orientation_deg and a conf
 All geometry is computed in a local metric frame (azimuthal equidistant, centred on the data); outputs are in the input CRS. The same input and seed give the same output.
 
 Outputs
-- Nodes: every admissible intersection: node_id, ray_a and ray_b (feature ids of the two detections), dist_a and dist_b (metres along each ray), label (0/1), cluster_id (the asset_id it belongs to; NULL when the label is 0 or its cluster was not kept).
-- Sites (optional): one point per ray with active nodes (the mean of them): site_id, ray (the detection's feature id), camera, n_nodes, cluster_id (NULL when its cluster was not kept), weight (W of the map prior, NULL without one), class, bearing (of the ray, compass degrees), range_m (distance from the camera along the ray), depth (the ray's, metres; NULL when unknown). Refine assets (geotagger:refineassets) takes this layer.
+- Nodes: paper: every admissible intersection: node_id, ray_a and ray_b (feature ids of the two detections), dist_a and dist_b (metres along each ray), label (0/1), cluster_id (the asset_id it belongs to; NULL when the label is 0 or its cluster was not kept). multiview: the admissible intersections of two rays of the same asset (label 1, cluster_id that asset): the geometry each asset rests on.
+- Sites (optional): paper: one point per ray with active nodes (the mean of them); multiview: one point per ray of an asset (the foot of the asset on the ray): site_id, ray (the detection's feature id), camera, n_nodes, cluster_id (NULL when its cluster was not kept), weight (W of the map prior, NULL without one), class, bearing (of the ray, compass degrees), range_m (distance from the camera along the ray), depth (the ray's, metres; NULL when unknown). Refine assets (geotagger:refineassets) takes this layer.
 - Ellipses (optional): the 95 % error ellipse of each asset (polygons): asset_id, class, sd_major_m, sd_minor_m, orientation_deg, probability (0.95).
 - Assets: """ + ASSETS_HELP + """.
 
-Map prior (optional): with a PRIOR layer from "Build a map prior" (geotagger:mapprior), each asset is placed at the W-weighted mean of its sites, W(x) = 1 − min(1, Σ exp(−|x − μ|²/2σ²)) over the prior nodes μ within the kernel cut-off (4 σ): in one step what refineassets does on its own.
+Map prior (optional): a PRIOR layer from "Build a map prior" (geotagger:mapprior), with K(x) = Σ exp(−|x − μ|²/2σ²) over the prior nodes μ within the kernel cut-off (4 σ), the density of roads and walls. multiview: the prior is a term of the least-squares objective, 2·ln(1 + K(p)) (−2 ln of a prior density ∝ 1/(1 + K), in the same χ² units as the rays' z²), minimised with its gradient; prior_shift_m says how far it moved each asset. paper: each asset is placed at the W-weighted mean of its sites, W(x) = 1 − min(1, K(x)). In one step what refineassets does on its own.
 """
 
 
@@ -95,6 +98,7 @@ class TriangulateAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
         self.addParameter(QgsProcessingParameterField(
             self.CAMERA_FIELD, self.tr("Camera id field"), "camera_id", self.INPUT,
             QgsProcessingParameterField.Any, optional=True))
+        self.add_method_parameter()
         double = QgsProcessingParameterNumber.Double
         integer = QgsProcessingParameterNumber.Integer
         self.addParameter(QgsProcessingParameterNumber(
@@ -151,8 +155,13 @@ class TriangulateAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
         self.add_ellipses_sink()
         for name, text in (("DETECTIONS", "Detections used"), ("SKIPPED", "Detections skipped"),
                            ("NODE_COUNT", "Admissible nodes"), ("POSITIVE_NODES", "Positive nodes"),
-                           ("ASSET_COUNT", "Assets")):
+                           ("ASSET_COUNT", "Assets"),
+                           ("BEARING_SD_ESTIMATED", "Bearing noise estimated from the data (degrees; multiview)"),
+                           ("CAMERA_SD_ESTIMATED", "Camera position noise estimated from the data (m; multiview)"),
+                           ("DEPTH_SD_ESTIMATED", "Depth noise estimated from the data (fraction; multiview)"),
+                           ("DEPTH_SCALE_ESTIMATED", "Scale of the depths estimated from the data (multiview)")):
             self.addOutput(QgsProcessingOutputNumber(name, self.tr(text)))
+        self.addOutput(QgsProcessingOutputString("METHOD_USED", self.tr("Method")))
 
     def processAlgorithm(self, parameters, context, feedback):  # noqa: N802
         source = self.source_or_raise(parameters, self.INPUT, context)
@@ -171,6 +180,7 @@ class TriangulateAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
             seed=self.parameterAsInt(parameters, self.SEED, context),
         )
         noise = self.noise_options(parameters, context)
+        method = self.method(parameters, context)
         depth_scale = self.parameterAsDouble(parameters, self.DEPTH_SCALE, context)
         cluster_distance = self.parameterAsDouble(parameters, self.CLUSTER_DISTANCE, context)
         min_views = self.parameterAsInt(parameters, self.MIN_VIEWS, context)
@@ -213,7 +223,8 @@ class TriangulateAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
             results = run_core(
                 feedback, triangulate_by_class, det["lon"][sel], det["lat"][sel], det["bearing"][sel], depth[sel],
                 keys[sel], labels, per_class, progress_bridge(feedback, 10.0, 80.0), options=options,
-                cluster_distance=cluster_distance, min_views=min_views, kernel_cutoff=cutoff, uncertainty=noise)
+                cluster_distance=cluster_distance, min_views=min_views, kernel_cutoff=cutoff, uncertainty=noise,
+                method=method)
             if results is None:
                 return {}
             n_cameras = int(camera_index(keys[sel]).max()) + 1
@@ -237,7 +248,16 @@ class TriangulateAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
                 sinks[name] = (sink, dest, fields)
 
         counts = {"DETECTIONS": n_used, "SKIPPED": skipped, "NODE_COUNT": 0,
-                  "POSITIVE_NODES": 0, "ASSET_COUNT": 0}
+                  "POSITIVE_NODES": 0, "ASSET_COUNT": 0, "METHOD_USED": method}
+        estimates = [r.multiview.noise_estimated for _, _, r in results or [] if r.multiview is not None
+                     and r.multiview.noise_estimated is not None]
+        weights = [len(idx) for _, idx, r in results or [] if r.multiview is not None
+                   and r.multiview.noise_estimated is not None]
+        for key, attr in (("BEARING_SD_ESTIMATED", "bearing_sd_deg"), ("CAMERA_SD_ESTIMATED", "camera_sd_m"),
+                          ("DEPTH_SD_ESTIMATED", "depth_sd_fraction"), ("DEPTH_SCALE_ESTIMATED", "depth_scale")):
+            # over classes: weighted by their detections
+            counts[key] = (float(np.average([e.as_dict()[attr] for e in estimates], weights=weights))
+                           if estimates else None)
         if results:
             offsets = [0, 0, 0]
             transform = from_wgs84(crs, context)
@@ -343,9 +363,19 @@ class TriangulateAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
         (offsets: nodes, sites, assets so far; updated); False when cancelled."""
         nodes, sites, objects, refinement = result.nodes, result.sites, result.objects, result.refinement
         label = f"{asset_class}: " if asset_class is not None else ""
-        feedback.pushInfo(f"{label}{len(nodes)} admissible node(s), {int(result.labels.sum())} positive, "
-                          f"{len(objects)} asset(s); energy {result.energy_history[0]:.2f} → "
-                          f"{result.energy_history[-1]:.2f}.")
+        if result.multiview is None:
+            feedback.pushInfo(f"{label}{len(nodes)} admissible node(s), {int(result.labels.sum())} positive, "
+                              f"{len(objects)} asset(s); energy {result.energy_history[0]:.2f} → "
+                              f"{result.energy_history[-1]:.2f}.")
+        else:
+            mv = result.multiview
+            for line in mv.log:
+                feedback.pushInfo(f"{label}{line}.")
+            used = mv.noise_used.as_dict()
+            feedback.pushInfo(f"{label}{len(mv.candidate_a)} candidate intersection(s), {mv.rounds} greedy round(s), "
+                              f"{len(objects)} asset(s) from {int(objects.n_sites.sum())} ray(s) (noise used: "
+                              f"bearing {used['bearing_sd_deg']:.2f}°, camera {used['camera_sd_m']:.2f} m, "
+                              f"depth {used['depth_sd_fraction']:.0%}); {len(nodes)} node(s) within assets.")
         if refinement is not None and len(objects):
             feedback.pushInfo(f"{label}map prior: mean shift {refinement.shift_m.mean():.2f} m, "
                               f"{int(refinement.zero_weight.sum())} asset(s) with all site weights 0.")
@@ -377,7 +407,7 @@ class TriangulateAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
         orientation = compass_from_grid(frame, lon, lat, unc.orientation_deg) % 180.0
         ids = np.arange(a0 + 1, a0 + len(objects) + 1)
         rows = asset_rows(ids, objects.n_views, objects.n_sites, objects.spread_m, refinement, asset_class, unc,
-                          orientation)
+                          orientation, None if result.multiview is None else result.multiview.residual)
         if not write_points(sink, fields, lon, lat, rows, transform, feedback, (99.0, 100.0)):
             return False
         if TriangulateAlgorithm.ELLIPSES in sinks:

@@ -541,6 +541,23 @@ def reassign(rays: Rays, ax, ay, ray_asset, noise: Noise, gates: _Gates, max_dis
     return ax, ay, ray_asset
 
 
+def place(rays: Rays, asset, ray, x0, y0, noise: Noise, n_assets, prior: MapPrior = None, cutoff=DEFAULT_CUTOFF):
+    """Each asset's least-squares position over its rays, without and (when given) with the
+    map prior's term; and the RMS of its rays' normalised residuals there (√(Σ z² / terms)).
+    Returns ux, uy (without the prior), px, py (with it; the same without one), residual."""
+    ux, uy = fit(rays, asset, ray, x0, y0, noise, n_assets)
+    px, py = ux, uy
+    if prior is not None and len(prior):
+        k, _, _ = kernel_sum_and_gradient(prior, ux, uy, cutoff)
+        px, py = fit(rays, asset, ray, ux, uy, noise, n_assets, prior, cutoff)
+        # no prior node within the cut-off: the prior has neither value nor slope there
+        px, py = np.where(k > 0, px, ux), np.where(k > 0, py, uy)
+    _, _, zl2, za2, has = residuals(rays, ray, px[asset], py[asset], noise)
+    terms = np.bincount(asset, weights=1.0 + has, minlength=n_assets)
+    residual = np.sqrt(np.bincount(asset, weights=zl2 + za2, minlength=n_assets) / np.maximum(terms, 1.0))
+    return ux, uy, px, py, residual
+
+
 def _estimation_sample(rays: Rays, candidates, target=_ESTIMATE_RAYS, tile=200.0):
     """For large inputs, the rays (and their candidates) of a random set of square tiles
     holding about `target` rays: enough for the noise estimate at a fraction of the work.
@@ -622,13 +639,8 @@ def multiview(rays: Rays, options: MultiviewOptions = None, prior: MapPrior = No
         n_assets = len(ux)
         members = np.flatnonzero(ray_asset >= 0)
         a = ray_asset[members]
-    px, py, shift = ux, uy, None
-    if prior is not None:
-        px, py = fit(rays, a, members, ux, uy, noise, n_assets, prior, cutoff)
-        shift = np.hypot(px - ux, py - uy)
-    _, _, zl2, za2, has = residuals(rays, members, px[a], py[a], noise)
-    terms = np.bincount(a, weights=1.0 + has, minlength=n_assets)
-    residual = np.sqrt(np.bincount(a, weights=zl2 + za2, minlength=n_assets) / np.maximum(terms, 1.0))
+    ux, uy, px, py, residual = place(rays, a, members, ux, uy, noise, n_assets, prior, cutoff)
+    shift = None if prior is None else np.hypot(px - ux, py - uy)
     n_rays = np.bincount(a, minlength=n_assets)
     views = np.unique(np.column_stack([a, rays.camera[members]]), axis=0) if len(a) else np.empty((0, 2), np.int64)
     n_views = np.bincount(views[:, 0], minlength=n_assets) if len(views) else np.zeros(n_assets, np.int64)

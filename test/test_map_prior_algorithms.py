@@ -318,13 +318,15 @@ def test_dublin_scenario_prior_does_not_increase_the_error(context, dublin_prior
         det = processing.run("geotagger:simulatedetections", {
             "OBJECTS": lights, "CAMERAS": cameras, "GPS_SD": 2.0, "BEARING_SD": 2.0, "SEED": seed,
             "OUTPUT": "memory:"}, context=context)["OUTPUT"]
+        # METHOD paper (1): the weighted mean of sites, today's results
         plain = processing.run("geotagger:triangulate", {
-            "INPUT": det, "NODES": "memory:", "SITES": "memory:", "ASSETS": "memory:"}, context=context)
+            "INPUT": det, "NODES": "memory:", "SITES": "memory:", "ASSETS": "memory:", "METHOD": 1}, context=context)
         with_prior = processing.run("geotagger:triangulate", {
-            "INPUT": det, "PRIOR": dublin_prior["PRIOR"], "NODES": "memory:", "ASSETS": "memory:"},
+            "INPUT": det, "PRIOR": dublin_prior["PRIOR"], "NODES": "memory:", "ASSETS": "memory:", "METHOD": 1},
             context=context)
         two_step = processing.run("geotagger:refineassets", {
-            "SITES": plain["SITES"], "PRIOR": dublin_prior["PRIOR"], "ASSETS": "memory:"}, context=context)
+            "SITES": plain["SITES"], "PRIOR": dublin_prior["PRIOR"], "ASSETS": "memory:", "METHOD": 1},
+            context=context)
         errors = []
         for assets in (plain["ASSETS"], with_prior["ASSETS"], two_step["ASSETS"]):
             ev = processing.run("geotagger:evaluate", {"PREDICTED": assets, "GROUND_TRUTH": lights,

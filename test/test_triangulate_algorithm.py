@@ -17,7 +17,7 @@ from street_asset_geotagger.core.geodesy import ellipsoidal_distance
 
 
 def run(params, context, feedback=None):
-    base = {"NODES": "memory:", "ASSETS": "memory:"}
+    base = {"NODES": "memory:", "ASSETS": "memory:", "METHOD": 1}  # paper: today's results, reproduced
     base.update(params)
     return processing.run("geotagger:triangulate", base, context=context, feedback=feedback)
 
@@ -34,7 +34,7 @@ def test_scene_gives_both_objects_with_documented_fields(context):
     assert nodes.fields().names() == ["node_id", "ray_a", "ray_b", "dist_a", "dist_b", "label", "cluster_id"]
     assert assets.fields().names() == ["asset_id", "n_views", "n_sites", "spread_m", "shift_m",
                                        "weight_sum", "zero_weight", "class", "sd_major_m", "sd_minor_m",
-                                       "orientation_deg", "confidence"]
+                                       "orientation_deg", "confidence", "n_rays", "residual", "prior_shift_m"]
     assert assets.wkbType() == QgsWkbTypes.Point and nodes.crs().authid() == "EPSG:4326"
     assert res["DETECTIONS"] == 8 and res["SKIPPED"] == 0
     assert res["ASSET_COUNT"] == assets.featureCount() == 2
