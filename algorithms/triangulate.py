@@ -44,7 +44,7 @@ Uncertainty: every asset gets sd_major_m, sd_minor_m, orientation_deg and a conf
 All geometry is computed in a local metric frame (azimuthal equidistant, centred on the data); outputs are in the input CRS. The same input and seed give the same output.
 
 Outputs
-- Nodes: paper: every admissible intersection: node_id, ray_a and ray_b (feature ids of the two detections), dist_a and dist_b (metres along each ray), label (0/1), cluster_id (the asset_id it belongs to; NULL when the label is 0 or its cluster was not kept). multiview: the admissible intersections of two rays of the same asset (label 1, cluster_id that asset): the geometry each asset rests on.
+- Nodes: paper: every admissible intersection: node_id, ray_a and ray_b (feature ids of the two detections), dist_a and dist_b (metres along each ray), label (0/1), cluster_id (the asset_id it belongs to; NULL when the label is 0 or its cluster was not kept). multiview: one node per asset (label 1, cluster_id that asset), the intersection of the two of its rays that cross most squarely (its ray nearest to it and the ray of another camera most nearly perpendicular to that one): its best-conditioned pair; the Sites output holds every ray of every asset.
 - Sites (optional): paper: one point per ray with active nodes (the mean of them); multiview: one point per ray of an asset (the foot of the asset on the ray): site_id, ray (the detection's feature id), camera, n_nodes, cluster_id (NULL when its cluster was not kept), weight (W of the map prior, NULL without one), class, bearing (of the ray, compass degrees), range_m (distance from the camera along the ray), depth (the ray's, metres; NULL when unknown). Refine assets (geotagger:refineassets) takes this layer.
 - Ellipses (optional): the 95 % error ellipse of each asset (polygons): asset_id, class, sd_major_m, sd_minor_m, orientation_deg, probability (0.95).
 - Assets: """ + ASSETS_HELP + """.
@@ -375,7 +375,7 @@ class TriangulateAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
             feedback.pushInfo(f"{label}{len(mv.candidate_a)} candidate intersection(s), {mv.rounds} greedy round(s), "
                               f"{len(objects)} asset(s) from {int(objects.n_sites.sum())} ray(s) (noise used: "
                               f"bearing {used['bearing_sd_deg']:.2f}°, camera {used['camera_sd_m']:.2f} m, "
-                              f"depth {used['depth_sd_fraction']:.0%}); {len(nodes)} node(s) within assets.")
+                              f"depth {used['depth_sd_fraction']:.0%}); {len(nodes)} node(s) (one per asset).")
         if refinement is not None and len(objects):
             feedback.pushInfo(f"{label}map prior: mean shift {refinement.shift_m.mean():.2f} m, "
                               f"{int(refinement.zero_weight.sum())} asset(s) with all site weights 0.")

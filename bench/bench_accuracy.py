@@ -22,6 +22,7 @@ Usage: /usr/bin/python3 bench/bench_accuracy.py [--seeds 3] [--quick] [--city] [
 """
 import argparse
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -153,16 +154,115 @@ def target_row(seeds):
     return "\n".join(lines)
 
 
+def write_points_gpkg(path, lon, lat, fields):
+    """Points (EPSG:4326) with numeric fields into a GeoPackage, through GDAL's ogr."""
+    from osgeo import ogr, osr
+
+    ogr.UseExceptions()
+    ds = ogr.GetDriverByName("GPKG").CreateDataSource(str(path))
+    srs = osr.SpatialReference()
+    srs.ImportFromEPSG(4326)
+    srs.SetAxisMappingStrategy(osr.OAMS_TRADITIONAL_GIS_ORDER)
+    layer = ds.CreateLayer("detections", srs, ogr.wkbPoint)
+    for name, values in fields.items():
+        layer.CreateField(ogr.FieldDefn(name, ogr.OFTInteger64 if values.dtype.kind in "iu" else ogr.OFTReal))
+    layer.StartTransaction()
+    defn = layer.GetLayerDefn()
+    cols = {k: v.tolist() for k, v in fields.items()}
+    for i, (x, y) in enumerate(zip(lon.tolist(), lat.tolist())):
+        f = ogr.Feature(defn)
+        for k, v in cols.items():
+            f.SetField(k, v[i])
+        f.SetGeometry(ogr.CreateGeometryFromWkt(f"POINT ({x!r} {y!r})"))
+        layer.CreateFeature(f)
+    layer.CommitTransaction()
+    ds = None
+
+
+def read_points_gpkg(path, name):
+    from osgeo import ogr
+
+    ds = ogr.Open(str(path))
+    layer = ds.GetLayerByName(name)
+    pts = [f.GetGeometryRef().GetPoint_2D() for f in layer]
+    xy = np.array(pts, float).reshape(-1, 2)
+    return xy[:, 0], xy[:, 1]
+
+
+def city(args):
+    """The 100k-detection city of bench_triangulate.py through the real qgis_process."""
+    import resource
+    import subprocess
+    import tempfile
+
+    import bench_triangulate as C
+    from street_asset_geotagger.core.geodesy import LocalFrame
+    from street_asset_geotagger.core.metrics import evaluate
+    from street_asset_geotagger.headless import QgisProcess
+
+    pilot = C.simulate(4, 4, 0)[0]
+    det, n_cam, n_obj, nx, ny = C.city_for(args.city_size, 0, len(pilot) / C._n_segments(4, 4))
+    cams, objs = C.city(nx, ny, 0)
+    frame = LocalFrame(lon0=C.LON0, lat0=C.LAT0)
+    centre = [nx * C.BLOCK_M / 2, ny * C.BLOCK_M / 2]
+    olon, olat = frame.to_lonlat(objs[:, 0] - centre[0], objs[:, 1] - centre[1])
+    seen = {}
+    for o, c in zip(det.object.tolist(), det.camera.tolist()):
+        if o >= 0:
+            seen.setdefault(o, set()).add(c)
+    visible = np.array(sorted(k for k, v in seen.items() if len(v) >= 2))
+    tmp = Path(tempfile.mkdtemp(prefix="bench_accuracy_"))
+    src = tmp / "detections.gpkg"
+    write_points_gpkg(src, det.lon, det.lat, {"bearing": det.bearing, "depth": det.depth,
+                                              "camera_id": det.camera.astype(np.int64)})
+    qp = QgisProcess(REPO / ".build" / "bench-qgis")
+    lines = [f"{len(det):,} detections from {n_cam:,} cameras, {len(visible):,} objects seen by ≥ 2 cameras "
+             f"(GPS 1 m, bearing 1°, depth 15 %, 10 % missed, 0.05 false per camera)", "",
+             "| method | wall time (s) | CPU time (s) | peak RSS (MB) | assets | P | R | F | mean error (m) "
+             "| median error (m) |", "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    for code, method in ((1, "paper"), (0, "multiview")):
+        out = tmp / f"out_{method}.gpkg"
+        # each run in a fresh child: its own peak RSS (the largest child so far, so paper runs first)
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
+        t0 = time.perf_counter()
+        proc = subprocess.run([qp.executable, "--json", "run", "geotagger:triangulate", "--", f"INPUT={src}",
+                               f"METHOD={code}", f"NODES=ogr:dbname='{out}' table=\"nodes\" (geom)",
+                               f"ASSETS=ogr:dbname='{out}' table=\"assets\" (geom)"],
+                              env=qp.env, capture_output=True, text=True, stdin=subprocess.DEVNULL)
+        wall = time.perf_counter() - t0
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        rss = after.ru_maxrss / 1024.0
+        cpu = (after.ru_utime + after.ru_stime) - (before.ru_utime + before.ru_stime)
+        if proc.returncode:
+            lines.append(f"| {method} | failed: {proc.stderr[-300:]} |")
+            continue
+        lon, lat = read_points_gpkg(out, "assets")
+        ev = evaluate(lon, lat, olon[visible], olat[visible], THRESHOLD)
+        lines.append(f"| {method} | {wall:.1f} | {cpu:.1f} | {rss:.0f} | {ev.n_detected:,} | {ev.precision:.3f} | {ev.recall:.3f} "
+                     f"| {ev.f_measure:.3f} | {ev.mean_error_m:.2f} | {ev.median_error_m:.2f} |")
+        print(lines[-1], flush=True)
+    lines.append("\nCPU time: user + system of the qgis_process child (the wall time depends on the machine's load); "
+                 f"load average at the end: {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
+    return "\n".join(lines)
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=3)
     parser.add_argument("--quick", action="store_true", help="the grid's corners, 1 seed unless --seeds")
     parser.add_argument("--target-only", action="store_true", help="only the target scenario rows")
     parser.add_argument("--city", action="store_true", help="also the 100k city through qgis_process")
+    parser.add_argument("--city-only", action="store_true", help="only the 100k city")
+    parser.add_argument("--city-size", type=int, default=100000)
     parser.add_argument("--verbose", action="store_true")
     args = parser.parse_args()
     import_package()
     print(machine_line(), flush=True)
+    if args.city or args.city_only:
+        print("\nThe city through qgis_process (geotagger:triangulate, GeoPackage in and out):\n")
+        print(city(args), flush=True)
+        if args.city_only:
+            return
     print("\nDublinTL simulation at GPS 1 m, bearing 2°, depth 20 % (10 % missed, 0.05 false per camera):\n")
     print(target_row(args.seeds), flush=True)
     if args.target_only:

@@ -67,7 +67,8 @@ class MultiviewOptions:
     min_views: int = 2
     estimate_noise: bool = True
     max_rejections: int = 3
-    reassign_rounds: int = 2
+    reassign_rounds: int = 1
+    merge_fragments: bool = True
 
     def validate(self):
         self.mrf_options().validate()
@@ -94,7 +95,8 @@ class MultiviewOptions:
 @dataclass(frozen=True)
 class Noise:
     """The noise model: bearing σ (radians), camera σ per axis (m), σ of ln(depth), and the
-    mean of ln(range / depth) (0 when the depths are in metres)."""
+    mean of ln(range / depth) (0 when the depths are in metres; exp of it, depth_scale, is
+    what the depths must be multiplied by to be metres, as triangulate's DEPTH_SCALE)."""
 
     bearing_sd: float
     camera_sd: float
@@ -109,7 +111,7 @@ class Noise:
 
     def as_dict(self):
         return {"bearing_sd_deg": float(np.degrees(self.bearing_sd)), "camera_sd_m": float(self.camera_sd),
-                "depth_sd_fraction": float(self.depth_sd), "depth_scale": float(np.exp(-self.depth_bias))}
+                "depth_sd_fraction": float(self.depth_sd), "depth_scale": float(np.exp(self.depth_bias))}
 
 
 @dataclass
@@ -120,6 +122,7 @@ class MultiviewResult:
     n_views: np.ndarray
     n_rays: np.ndarray
     residual: np.ndarray  # RMS normalised residual of the asset's rays (√(χ²/terms))
+    inflation: np.ndarray  # jackknife / noise-model covariance (trace ratio, ≥ 1)
     prior_shift_m: Optional[np.ndarray]  # how far the map prior moved each asset (None without one)
     unrefined_x: np.ndarray  # positions before the map prior
     unrefined_y: np.ndarray
@@ -223,8 +226,15 @@ def supports(rays: Rays, px, py, noise: Noise, gates: _Gates, max_distance, cam_
         out_r.append(ray[ok])
         out_z.append(zn[ok])
     cand, ray, zn = (np.concatenate(a) for a in (out_c, out_r, out_z))
-    order = np.lexsort((zn, rays.camera[ray], cand))
+    order = _sort_groups(cand, rays.camera[ray], rays.n_cameras, zn)
     return cand[order], ray[order], zn[order]
+
+
+def _sort_groups(major, minor, n_minor, within):
+    """The order sorting by (major, minor, within) for integer keys and `within` in [0, 1]:
+    one argsort of a float key (exact while major × n_minor < 2**42, far beyond city scale)."""
+    key = (major.astype(np.float64) * n_minor + minor) * 2.0 + np.clip(within, 0.0, 1.0)
+    return np.argsort(key, kind="stable")
 
 
 def _first_of_groups(*keys):
@@ -441,13 +451,13 @@ def estimate_noise(rays: Rays, tx, ty, ray_track, noise: Noise, min_views=_ESTIM
     """The noise of the data from tracks seen by ≥ min_views cameras: the log-depth bias
     (median) and σ (MAD), corrected for the camera noise's share; the bearing σ that makes
     the median normalised lateral residual that of χ²(1), corrected for the 2 fitted
-    coordinates. None when fewer than 10 such tracks exist."""
+    coordinates. None when fewer than 5 such tracks exist."""
     members = np.flatnonzero(ray_track >= 0)
     tr = ray_track[members]
     views = np.bincount(tr, minlength=len(tx))
     good = views[tr] >= min_views
     members, tr = members[good], tr[good]
-    if len(np.unique(tr)) < 10:
+    if len(np.unique(tr)) < 5:
         return None
     m = views[tr].astype(float)
     t, lat, _, _, has = residuals(rays, members, tx[tr], ty[tr], replace(noise, depth_bias=0.0))
@@ -479,7 +489,7 @@ def estimate_noise(rays: Rays, tx, ty, ray_track, noise: Noise, min_views=_ESTIM
     return Noise(bearing_sd, camera_sd, depth_sd, bias)
 
 
-def merge_tracks(rays: Rays, tx, ty, ray_track, noise: Noise, gates: _Gates, distance):
+def merge_tracks(rays: Rays, tx, ty, ray_track, noise: Noise, gates: _Gates, distance, fragments=True):
     """Track → asset. Tracks closer than `distance` are one asset (two heads on one pole are
     seen by the same cameras); so are tracks with no camera in common whose positions agree
     within the gate (χ²₂ of their difference under the sum of their covariances): one object
@@ -507,7 +517,7 @@ def merge_tracks(rays: Rays, tx, ty, ray_track, noise: Noise, gates: _Gates, dis
     m2 = (c * dx * dx - 2 * b * dx * dy + a * dy * dy) / np.maximum(a * c - b * b, 1e-300)
     incidence = coo_matrix((np.ones(len(tr)), (tr, rays.camera[members])), shape=(n, rays.n_cameras)).tocsr()
     shared = np.asarray(incidence[i].multiply(incidence[j]).sum(axis=1)).ravel() > 0
-    join = near | (~shared & (m2 <= gates.g2))
+    join = near | (~shared & (m2 <= gates.g2) & fragments)
     graph = coo_matrix((np.ones(int(join.sum())), (i[join], j[join])), shape=(n, n))
     _, asset = connected_components(graph, directed=False)
     return asset, np.where(ray_track >= 0, asset[np.maximum(ray_track, 0)], -1)
@@ -522,12 +532,12 @@ def reassign(rays: Rays, ax, ay, ray_asset, noise: Noise, gates: _Gates, max_dis
             break
         cand, ray, zn = supports(rays, ax, ay, noise, gates, max_distance)
         # per ray its best asset
-        order = np.lexsort((zn, ray))
+        order = _sort_groups(ray, np.zeros(len(ray), np.int64), 1, zn)
         first = _first_of_groups(ray[order])
         best = order[first]
         cand, ray, zn = cand[best], ray[best], zn[best]
         # per (asset, camera) its best ray
-        order = np.lexsort((zn, rays.camera[ray], cand))
+        order = _sort_groups(cand, rays.camera[ray], rays.n_cameras, zn)
         keep = order[_first_of_groups(cand[order], rays.camera[ray[order]])]
         cand, ray = cand[keep], ray[keep]
         views = np.bincount(cand, minlength=len(ax))
@@ -539,6 +549,28 @@ def reassign(rays: Rays, ax, ay, ray_asset, noise: Noise, gates: _Gates, max_dis
         ray_asset = np.full(len(rays), -1, np.int64)
         ray_asset[ray] = new
     return ax, ay, ray_asset
+
+
+def jackknife_inflation(rays: Rays, asset, ray, x, y, noise: Noise, n_assets):
+    """Per asset, how much larger than the noise model's covariance J⁻¹ its jackknife
+    covariance is (trace ratio, ≥ 1; 1 below 3 rays): leaving each ray out moves the
+    least-squares position by about (J − Jᵢ)⁻¹ gᵢ (one Gauss–Newton step, gᵢ = ½∇zᵢ²), and
+    (m − 1)/m Σ of those moves' outer products estimates the covariance without trusting the
+    noise model or the assignment of rays — a ray of a neighbouring object shows up here."""
+    one = np.arange(len(ray))
+    jxx, jxy, jyy, _, _ = normal_equations(rays, asset, ray, x, y, noise, n_assets)
+    ixx, ixy, iyy, gx, gy = normal_equations(rays, one, ray, x[asset], y[asset], noise, len(ray))
+    axx, axy, ayy = jxx[asset] - ixx, jxy[asset] - ixy, jyy[asset] - iyy
+    det = axx * ayy - axy ** 2
+    ok = det > 1e-12 * np.maximum(axx + ayy, 1e-12) ** 2
+    det = np.where(ok, det, 1.0)
+    dx = np.where(ok, (ayy * gx - axy * gy) / det, 0.0)
+    dy = np.where(ok, (axx * gy - axy * gx) / det, 0.0)
+    m = np.bincount(asset, minlength=n_assets).astype(float)
+    tr_j = (m - 1) / np.maximum(m, 1) * np.bincount(asset, weights=dx * dx + dy * dy, minlength=n_assets)
+    d = jxx * jyy - jxy ** 2
+    tr_model = np.where(d > 0, (jxx + jyy) / np.where(d > 0, d, 1.0), np.inf)
+    return np.where(m >= 3, np.maximum(1.0, tr_j / tr_model), 1.0)
 
 
 def place(rays: Rays, asset, ray, x0, y0, noise: Noise, n_assets, prior: MapPrior = None, cutoff=DEFAULT_CUTOFF):
@@ -594,6 +626,14 @@ def multiview(rays: Rays, options: MultiviewOptions = None, prior: MapPrior = No
     given = options.noise()
     log = []
     candidates = admissible_intersections(rays, options.mrf_options())
+    # the depths' unit first: the median of ln(range/depth) over every candidate's two rays (ghost candidates
+    # bias it a little, so it is used only when it says the unit is off by more than twice the depth noise),
+    # so that even the first pass's depth gates mean the same whatever the unit
+    log_ratio = np.concatenate([np.log(candidates.dist_a / rays.depth[candidates.ray_a]),
+                                np.log(candidates.dist_b / rays.depth[candidates.ray_b])])
+    log_ratio = log_ratio[np.isfinite(log_ratio)]
+    if options.estimate_noise and len(log_ratio) >= 20 and abs(np.median(log_ratio)) > 2 * given.depth_sd:
+        given = replace(given, depth_bias=float(np.median(log_ratio)))
     noise, estimated = given, None
 
     def stage(lo, span):
@@ -615,7 +655,7 @@ def multiview(rays: Rays, options: MultiviewOptions = None, prior: MapPrior = No
                        "depth {:.0%}, depth scale {:.3f} (given: bearing {:.2f}°, camera {:.2f} m, depth {:.0%})".format(
                            int((np.bincount(rt[rt >= 0]) >= _ESTIMATE_MIN_VIEWS).sum()), _ESTIMATE_MIN_VIEWS,
                            np.degrees(estimated.bearing_sd), estimated.camera_sd, estimated.depth_sd,
-                           np.exp(-estimated.depth_bias), np.degrees(given.bearing_sd), given.camera_sd,
+                           np.exp(estimated.depth_bias), np.degrees(given.bearing_sd), given.camera_sd,
                            given.depth_sd))
         else:
             log.append("too few tracks with ≥ 4 cameras to estimate the noise: the given noise is used")
@@ -624,7 +664,8 @@ def multiview(rays: Rays, options: MultiviewOptions = None, prior: MapPrior = No
         second = stage(0.0, 0.9)
     tx, ty, ray_track, ca, cb, rounds = form_tracks(rays, options, noise, candidates, second)
     gates = _Gates(options.gate_probability)
-    asset, ray_asset = merge_tracks(rays, tx, ty, ray_track, noise, gates, options.merge_distance)
+    asset, ray_asset = merge_tracks(rays, tx, ty, ray_track, noise, gates, options.merge_distance,
+                                    options.merge_fragments)
     n_assets = int(asset.max()) + 1 if len(asset) else 0
     members = np.flatnonzero(ray_asset >= 0)
     a = ray_asset[members]
@@ -645,6 +686,8 @@ def multiview(rays: Rays, options: MultiviewOptions = None, prior: MapPrior = No
     views = np.unique(np.column_stack([a, rays.camera[members]]), axis=0) if len(a) else np.empty((0, 2), np.int64)
     n_views = np.bincount(views[:, 0], minlength=n_assets) if len(views) else np.zeros(n_assets, np.int64)
     report(progress, 1.0)
+    inflation = jackknife_inflation(rays, a, members, px, py, noise, n_assets)
     return MultiviewResult(x=px, y=py, ray_asset=ray_asset, n_views=n_views, n_rays=n_rays, residual=residual,
+                           inflation=inflation,
                            prior_shift_m=shift, unrefined_x=ux, unrefined_y=uy, candidate_a=ca, candidate_b=cb,
                            noise_given=given, noise_used=noise, noise_estimated=estimated, rounds=rounds, log=log)

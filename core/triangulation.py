@@ -14,7 +14,7 @@ from .map_prior import DEFAULT_CUTOFF, MapPrior, Refinement, refine_objects, wei
 from .mrf import MRFOptions, Nodes, admissible_intersections, icm, intersect
 from .multiview import MultiviewOptions, MultiviewResult, multiview
 from .rays import Rays, camera_index, rays_from_detections
-from .uncertainty import Uncertainty, UncertaintyOptions, object_uncertainty
+from .uncertainty import Uncertainty, UncertaintyOptions, object_uncertainty, summarise
 
 #: Share of the progress bar for each stage (intersections, ICM, clustering).
 _STAGES = (0.3, 0.65, 0.05)
@@ -148,7 +148,7 @@ def _triangulate_multiview(lon, lat, bearing_deg, depth_m, camera_key, options, 
     # a site per member ray: the foot of its asset on the ray
     t = (mv_result.x[asset] - rays.x[member]) * rays.dx[member] + (mv_result.y[asset] - rays.y[member]) * rays.dy[member]
     sx, sy = rays.point_at(member, t)
-    nodes = _asset_nodes(rays, mv_result, mrf)
+    nodes = _asset_nodes(rays, mv_result)
     per_ray = np.bincount(np.concatenate([nodes.ray_a, nodes.ray_b]), minlength=len(rays))
     sites = Sites(ray=member, x=sx, y=sy, camera=rays.camera[member], n_nodes=per_ray[member])
     spread = np.sqrt(np.bincount(asset, weights=(sx - mv_result.x[asset]) ** 2 + (sy - mv_result.y[asset]) ** 2,
@@ -172,17 +172,41 @@ def _triangulate_multiview(lon, lat, bearing_deg, depth_m, camera_key, options, 
     result.uncertainty = object_uncertainty(mv_result.x, mv_result.y, sx, sy, rays.dx[member], rays.dy[member], t,
                                             rays.depth[member] * np.exp(used.depth_bias), asset, objects.n_views,
                                             noise)
+    # the noise model trusts the rays' assignment; the jackknife does not (a neighbour's ray in an asset)
+    result.uncertainty = summarise(result.uncertainty.cov * mv_result.inflation[:, None, None], objects.n_views)
     if progress is not None:
         progress(1.0)
     return result
 
 
-def _asset_nodes(rays, mv_result, options: MRFOptions):
-    """The intersections of two rays of the same asset (different cameras, in front of both
-    within the maximum distance): what NODES holds for the multiview method."""
-    ra, rb = mv_result.candidate_a, mv_result.candidate_b
-    same = (mv_result.ray_asset[ra] >= 0) & (mv_result.ray_asset[ra] == mv_result.ray_asset[rb])
-    ra, rb = ra[same], rb[same]
+def _asset_nodes(rays, mv_result):
+    """What NODES holds for the multiview method: one node per asset, the intersection of the
+    two of its rays that cross most squarely (its ray nearest to it, and the ray of another
+    camera most nearly perpendicular to that one): the asset's best-conditioned pair. Assets
+    whose rays are all parallel have none."""
+    member = np.flatnonzero(mv_result.ray_asset >= 0)
+    asset = mv_result.ray_asset[member]
+    n = len(mv_result)
+    empty = Nodes(*(np.empty(0, np.int64),) * 2, *(np.empty(0),) * 4)
+    if not len(member):
+        return empty
+    t = (mv_result.x[asset] - rays.x[member]) * rays.dx[member] + (mv_result.y[asset] - rays.y[member]) * rays.dy[member]
+    order = np.lexsort((t, asset))
+    first = np.ones(len(order), bool)
+    first[1:] = asset[order][1:] != asset[order][:-1]
+    ref = np.full(n, -1, np.int64)
+    ref[asset[order][first]] = member[order][first]
+    r0 = ref[asset]
+    sin = np.abs(rays.dx[r0] * rays.dy[member] - rays.dy[r0] * rays.dx[member])
+    sin = np.where(rays.camera[r0] != rays.camera[member], sin, -1.0)
+    order = np.lexsort((-sin, asset))
+    first = np.ones(len(order), bool)
+    first[1:] = asset[order][1:] != asset[order][:-1]
+    pick = order[first]
+    ok = sin[pick] > 1e-3
+    ra, rb = r0[pick][ok], member[pick][ok]
+    swap = ra > rb
+    ra, rb = np.where(swap, rb, ra), np.where(swap, ra, rb)
     t_a, t_b = intersect(rays, ra, rb)
     x, y = rays.point_at(ra, t_a)
     return Nodes(ray_a=ra, ray_b=rb, dist_a=t_a, dist_b=t_b, x=x, y=y)
