@@ -493,7 +493,8 @@ def merge_tracks(rays: Rays, tx, ty, ray_track, noise: Noise, gates: _Gates, dis
     """Track → asset. Tracks closer than `distance` are one asset (two heads on one pole are
     seen by the same cameras); so are tracks with no camera in common whose positions agree
     within the gate (χ²₂ of their difference under the sum of their covariances): one object
-    whose rays fell into two tracks. Returns the asset of each track and of each ray."""
+    whose rays fell into two tracks (a quarter of the smaller one's cameras in common at
+    most: a stray ray of a neighbour). Returns the asset of each track and of each ray."""
     n = len(tx)
     if n == 0:
         return np.arange(0), ray_track.copy()
@@ -516,8 +517,12 @@ def merge_tracks(rays: Rays, tx, ty, ray_track, noise: Noise, gates: _Gates, dis
     a, b, c = cxx[i] + cxx[j], cxy[i] + cxy[j], cyy[i] + cyy[j]
     m2 = (c * dx * dx - 2 * b * dx * dy + a * dy * dy) / np.maximum(a * c - b * b, 1e-300)
     incidence = coo_matrix((np.ones(len(tr)), (tr, rays.camera[members])), shape=(n, rays.n_cameras)).tocsr()
-    shared = np.asarray(incidence[i].multiply(incidence[j]).sum(axis=1)).ravel() > 0
-    join = near | (~shared & (m2 <= gates.g2) & fragments)
+    shared = np.asarray(incidence[i].multiply(incidence[j]).sum(axis=1)).ravel()
+    size = np.bincount(tr, minlength=n)
+    # two objects side by side are seen by the same cameras; two fragments of one object by others (but for
+    # a stray ray of a neighbour): at most a quarter of the smaller track's cameras in common
+    apart = shared <= 0.25 * np.minimum(size[i], size[j])
+    join = near | (apart & (m2 <= gates.g2) & fragments)
     graph = coo_matrix((np.ones(int(join.sum())), (i[join], j[join])), shape=(n, n))
     _, asset = connected_components(graph, directed=False)
     return asset, np.where(ray_track >= 0, asset[np.maximum(ray_track, 0)], -1)
