@@ -1,0 +1,130 @@
+"""Both methods on the DublinTL simulation (the real 1,307 panorama positions and 192 real
+lights, simulated detections): the multiview method's accuracy and calibrated ellipses, and
+the paper's method reproducing the results it gave before the multiview method existed."""
+import json
+
+import numpy as np
+import pytest
+import processing
+
+from conftest import SAMPLE
+from street_asset_geotagger.core.metrics import evaluate
+from street_asset_geotagger.core.synthetic import SimulationOptions, simulate_detections
+from street_asset_geotagger.core.triangulation import triangulate
+from street_asset_geotagger.core.uncertainty import CHI2_95_2D, UncertaintyOptions, mahalanobis2
+
+LIGHTS = SAMPLE / "dublin_tl" / "traffic_lights_2015.geojson"
+CAMERAS = SAMPLE / "dublin_tl" / "panoramas_2015.geojson"
+
+
+def _points(path):
+    feats = json.loads(path.read_text())["features"]
+    xy = np.array([f["geometry"]["coordinates"][:2] for f in feats], float)
+    return xy[:, 0], xy[:, 1], feats
+
+
+@pytest.fixture(scope="module")
+def dublin():
+    olon, olat, _ = _points(LIGHTS)
+    clon, clat, feats = _points(CAMERAS)
+    drive = np.array([f["properties"]["year"] * 100 + f["properties"]["month"] for f in feats])
+    return olon, olat, clon, clat, drive
+
+
+def _simulate(dublin, gps, bearing, depth, seed, **knobs):
+    olon, olat, clon, clat, drive = dublin
+    return simulate_detections(clon, clat, olon, olat, SimulationOptions(
+        gps_sd_m=gps, bearing_sd_deg=bearing, depth_sd_fraction=depth, seed=seed, **knobs), camera_drive=drive)
+
+
+def _run(det, method, gps, bearing, depth):
+    noise = UncertaintyOptions(bearing_sd_deg=bearing, camera_sd_m=gps, depth_sd_fraction=depth)
+    return triangulate(det.lon, det.lat, det.bearing, det.depth, det.camera, method=method, uncertainty=noise)
+
+
+def _score(dublin, res):
+    ev = evaluate(*res.objects_lonlat(), dublin[0], dublin[1], 6.0)
+    tx, ty = res.frame.to_local(dublin[0][ev.truth_index], dublin[1][ev.truth_index])
+    px, py = res.objects_xy()
+    m2 = mahalanobis2(res.uncertainty.cov[ev.pred_index], tx - px[ev.pred_index], ty - py[ev.pred_index])
+    return ev, np.nan_to_num(m2, nan=np.inf) <= CHI2_95_2D
+
+
+def test_multiview_meets_the_targets_at_gps_1m_bearing_2deg_depth_20pc(dublin):
+    covered = []
+    for seed in (0, 1, 2):
+        det = _simulate(dublin, 1.0, 2.0, 0.2, seed)  # 10 % missed, 0.05 false detections per camera
+        res = _run(det, "multiview", 1.0, 2.0, 0.2)
+        ev, inside = _score(dublin, res)
+        covered.append(inside)
+        print(f"seed {seed}: {ev.n_detected} assets, P {ev.precision:.3f} R {ev.recall:.3f} "
+              f"F {ev.f_measure:.3f}, error {ev.mean_error_m:.3f} m, coverage {inside.mean():.3f}")
+        assert ev.n_actual == 192
+        # every light is seen by ≥ 2 of its ~9 cameras unless 8 of 9 rays are missed (0.1⁸): all are found
+        assert ev.recall >= 0.97
+        assert ev.precision >= 0.88  # measured 0.90–0.92: a duplicate or ghost per ~11 lights at most
+        assert 192 <= ev.n_detected <= 192 / 0.88
+        assert ev.f_measure >= 0.90
+        # per axis √(σc² + (t σb)²) / √(k/2) ≈ √(1 + 0.12) / √4.5 ≈ 0.5 m (k ≈ 9 cameras): a 2-D mean of
+        # 1.25 × 0.5 ≈ 0.63 m, plus rays of neighbouring lights 2–4 m away: at most 1.0 m (the target)
+        assert ev.mean_error_m <= 1.0
+        assert ev.median_error_m <= ev.mean_error_m
+        est = res.multiview.noise_estimated.as_dict()
+        assert est["depth_sd_fraction"] == pytest.approx(0.2, abs=0.03)
+        assert est["depth_scale"] == pytest.approx(1.0, abs=0.05)
+        assert 1.0 <= est["bearing_sd_deg"] <= 3.0
+    # the 95 % ellipses, pooled over the seeds: 90–98 % of the matched lights inside
+    assert 0.90 <= np.mean(np.concatenate(covered)) <= 0.98
+
+
+@pytest.mark.parametrize("gps,bearing,depth", [(0.5, 1.0, 0.1), (0.5, 4.0, 0.3), (1.0, 1.0, 0.3)])
+def test_multiview_beats_the_paper_and_its_ellipses_hold_with_false_heads_and_twins(dublin, gps, bearing, depth):
+    # the grid's real-survey knobs: 5 % of all detections false, 10 % of the lights two heads 0.3 m apart
+    det = _simulate(dublin, gps, bearing, depth, 0, false_rate=0.05, twin_rate=0.1)
+    mv, inside = _score(dublin, _run(det, "multiview", gps, bearing, depth))
+    paper, _ = _score(dublin, _run(det, "paper", gps, bearing, depth))
+    print(f"GPS {gps} m, {bearing}°, {depth:.0%}: multiview P {mv.precision:.2f} R {mv.recall:.2f} "
+          f"error {mv.mean_error_m:.2f} m, coverage {inside.mean():.2f}; paper P {paper.precision:.2f} "
+          f"R {paper.recall:.2f} error {paper.mean_error_m:.2f} m")
+    # 5 % false rays and twin heads leave some ghost and duplicate assets: measured P 0.79–0.94
+    assert mv.recall >= 0.97 and mv.precision >= 0.75
+    assert mv.f_measure > paper.f_measure + 0.2  # one asset per light instead of a few fragments each
+    assert mv.mean_error_m < paper.mean_error_m
+    assert 0.88 <= inside.mean() <= 0.98
+
+
+@pytest.mark.parametrize("gps,bearing,seed,expected", [
+    # computed with commit cc7ff3d (before METHOD existed): nodes, positive, assets, TP, mean error, Σ sd_major
+    (1.0, 1.0, 0, (23340, 790, 505, 192, 0.9321919499138914, 623.8510082995392)),
+    (2.0, 2.0, 1, (22516, 711, 564, 190, 1.4975183689160894, 736.3293934887328)),
+])
+def test_the_paper_method_reproduces_the_results_before_multiview(dublin, gps, bearing, seed, expected):
+    olon, olat, clon, clat, _ = dublin
+    det = simulate_detections(clon, clat, olon, olat, SimulationOptions(gps_sd_m=gps, bearing_sd_deg=bearing,
+                                                                        seed=seed))
+    res = triangulate(det.lon, det.lat, det.bearing, det.depth, det.camera, method="paper")
+    ev = evaluate(*res.objects_lonlat(), olon, olat, 6.0)
+    got = (len(res.nodes), int(res.labels.sum()), ev.n_detected, ev.tp, ev.mean_error_m,
+           float(res.uncertainty.sd_major_m.sum()))
+    assert got[:4] == expected[:4]
+    assert got[4:] == pytest.approx(expected[4:], rel=1e-9)
+
+
+def test_the_algorithm_runs_multiview_by_default_and_paper_on_request(context):
+    det = processing.run("geotagger:simulatedetections", {
+        "OBJECTS": str(LIGHTS), "CAMERAS": str(CAMERAS), "GPS_SD": 1.0, "BEARING_SD": 2.0, "DEPTH_SD": 0.2,
+        "SEED": 0, "OUTPUT": "memory:"}, context=context)["OUTPUT"]
+    common = {"INPUT": det, "NODES": "memory:", "ASSETS": "memory:", "SITES": "memory:", "BEARING_SD": 2.0,
+              "DEPTH_SD": 0.2}
+    mv = processing.run("geotagger:triangulate", common, context=context)
+    paper = processing.run("geotagger:triangulate", {**common, "METHOD": 1}, context=context)
+    assert mv["METHOD_USED"] == "multiview" and paper["METHOD_USED"] == "paper"
+    assert mv["DEPTH_SD_ESTIMATED"] == pytest.approx(0.2, abs=0.03) and paper["DEPTH_SD_ESTIMATED"] is None
+    assert mv["NODE_COUNT"] == mv["ASSET_COUNT"] == mv["ASSETS"].featureCount()  # a node per asset
+    assets = list(mv["ASSETS"].getFeatures())
+    assert all(a["n_rays"] == a["n_sites"] >= 2 and 0 < a["residual"] < 3 for a in assets)
+    assert mv["SITES"].featureCount() == sum(a["n_rays"] for a in assets)
+    scores = [processing.run("geotagger:evaluate", {"PREDICTED": r["ASSETS"], "GROUND_TRUTH": str(LIGHTS),
+                                                     "METRICS": "memory:"}, context=context) for r in (mv, paper)]
+    assert scores[0]["F_MEASURE"] >= 0.90 > scores[1]["F_MEASURE"]
+    assert scores[0]["MEAN_ERROR_M"] <= 1.0
