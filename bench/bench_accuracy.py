@@ -238,11 +238,63 @@ def city(args):
             continue
         lon, lat = read_points_gpkg(out, "assets")
         ev = evaluate(lon, lat, olon[visible], olat[visible], THRESHOLD)
-        lines.append(f"| {method} | {wall:.1f} | {cpu:.1f} | {rss:.0f} | {ev.n_detected:,} | {ev.precision:.3f} | {ev.recall:.3f} "
+        lines.append(f"| {method} | {wall:.1f} | {cpu:.1f} | {rss:.0f} | {ev.n_detected:,} | {ev.precision:.3f} "
+                     f"| {ev.recall:.3f} "
                      f"| {ev.f_measure:.3f} | {ev.mean_error_m:.2f} | {ev.median_error_m:.2f} |")
         print(lines[-1], flush=True)
     lines.append("\nCPU time: user + system of the qgis_process child (the wall time depends on the machine's load); "
                  f"load average at the end: {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
+    return "\n".join(lines)
+
+
+def osm_prior_nodes():
+    """The DublinTL OSM extract's map prior (geotagger:mapprior in this process): lon, lat, sigma."""
+    from street_asset_geotagger.headless import start_qgis
+
+    global _QGIS
+    _QGIS = start_qgis()  # kept alive
+    import processing
+    from qgis.core import QgsCoordinateReferenceSystem, QgsCoordinateTransform, QgsProcessingContext, QgsProject
+
+    osm = REPO / "resources" / "sample" / "osm" / "dublin_tl_osm.gpkg"
+    res = processing.run("geotagger:mapprior", {"ROADS": f"{osm}|layername=lines",
+                                                "BUILDINGS": f"{osm}|layername=multipolygons", "PRIOR": "memory:"},
+                         context=QgsProcessingContext())
+    layer = res["PRIOR"]
+    tr = QgsCoordinateTransform(layer.crs(), QgsCoordinateReferenceSystem("EPSG:4326"), QgsProject.instance())
+    pts, sigma = [], []
+    for f in layer.getFeatures():
+        p = tr.transform(f.geometry().asPoint())
+        pts.append((p.x(), p.y()))
+        sigma.append(f["sigma_m"])
+    pts = np.array(pts)
+    return pts[:, 0], pts[:, 1], np.array(sigma, float)
+
+
+def prior_effect(seeds):
+    """Mean error with and without the OSM prior at GPS 1 m, bearing 2°, depth 20 %, both methods."""
+    from street_asset_geotagger.core.geodesy import LocalFrame
+    from street_asset_geotagger.core.map_prior import MapPrior, kernel_sum
+
+    scene = dublin()
+    prior = osm_prior_nodes()
+    lines = ["| method | seed | error without prior (m) | with prior (m) | change | mean prior shift (m) |",
+             "|---|---|---|---|---|---|"]
+    change = {"paper": [], "multiview": []}
+    for seed in range(seeds):
+        det = simulate(scene, 1.0, 2.0, 0.2, seed, False, false_rate=0.0, twin_rate=0.0)
+        for method in ("paper", "multiview"):
+            plain, _ = run_method(det, method, 1.0, 2.0, 0.2)
+            with_prior, _ = run_method(det, method, 1.0, 2.0, 0.2, prior=prior)
+            e0, e1 = score(plain, *scene[0])[0].mean_error_m, score(with_prior, *scene[0])[0].mean_error_m
+            change[method].append(e1 / e0 - 1.0)
+            lines.append(f"| {method} | {seed} | {e0:.3f} | {e1:.3f} | {e1 / e0 - 1.0:+.1%} "
+                         f"| {np.mean(with_prior.refinement.shift_m):.3f} |")
+    frame = LocalFrame.around(*scene[0])
+    k = kernel_sum(MapPrior(*frame.to_local(prior[0], prior[1]), prior[2]), *frame.to_local(*scene[0]))
+    lines.append(f"\nK (the prior's kernel sum) at the 192 true lights: median {np.median(k):.2f}, "
+                 f"{np.mean(k > 0.5):.0%} above 0.5 (W = 1 − K below 0.5: the prior counts them improbable). "
+                 "Mean change: " + ", ".join(f"{m} {np.mean(v):+.1%}" for m, v in change.items()))
     return "\n".join(lines)
 
 
@@ -254,6 +306,7 @@ def main():
     parser.add_argument("--city", action="store_true", help="also the 100k city through qgis_process")
     parser.add_argument("--city-only", action="store_true", help="only the 100k city")
     parser.add_argument("--city-size", type=int, default=100000)
+    parser.add_argument("--prior", action="store_true", help="the OSM prior's effect on the error (needs QGIS)")
     parser.add_argument("--verbose", action="store_true")
     args = parser.parse_args()
     import_package()
@@ -263,6 +316,10 @@ def main():
         print(city(args), flush=True)
         if args.city_only:
             return
+    if args.prior:
+        print("\nThe OSM prior (resources/sample/osm) at GPS 1 m, bearing 2°, depth 20 %:\n")
+        print(prior_effect(args.seeds), flush=True)
+        return
     print("\nDublinTL simulation at GPS 1 m, bearing 2°, depth 20 % (10 % missed, 0.05 false per camera):\n")
     print(target_row(args.seeds), flush=True)
     if args.target_only:

@@ -36,7 +36,6 @@ import numpy as np
 from scipy.spatial import cKDTree
 from scipy.stats import chi2
 
-from .clustering import single_linkage
 from .map_prior import DEFAULT_CUTOFF, MapPrior, kernel_sum_and_gradient
 from .mrf import MRFOptions, Nodes, admissible_intersections
 from .progress import report
@@ -657,7 +656,8 @@ def multiview(rays: Rays, options: MultiviewOptions = None, prior: MapPrior = No
             noise = Noise(max(estimated.bearing_sd, 0.25 * given.bearing_sd), given.camera_sd,
                           max(estimated.depth_sd, 0.02), estimated.depth_bias)
             log.append("noise estimated from {} track(s) with ≥ {} cameras: bearing {:.2f}°, camera {:.2f} m, "
-                       "depth {:.0%}, depth scale {:.3f} (given: bearing {:.2f}°, camera {:.2f} m, depth {:.0%})".format(
+                       "depth {:.0%}, depth scale {:.3f} (given: bearing {:.2f}°, camera {:.2f} m, "
+                       "depth {:.0%})".format(
                            int((np.bincount(rt[rt >= 0]) >= _ESTIMATE_MIN_VIEWS).sum()), _ESTIMATE_MIN_VIEWS,
                            np.degrees(estimated.bearing_sd), estimated.camera_sd, estimated.depth_sd,
                            np.exp(estimated.depth_bias), np.degrees(given.bearing_sd), given.camera_sd,

@@ -146,7 +146,8 @@ def _triangulate_multiview(lon, lat, bearing_deg, depth_m, camera_key, options, 
     member = np.flatnonzero(mv_result.ray_asset >= 0)
     asset = mv_result.ray_asset[member]
     # a site per member ray: the foot of its asset on the ray
-    t = (mv_result.x[asset] - rays.x[member]) * rays.dx[member] + (mv_result.y[asset] - rays.y[member]) * rays.dy[member]
+    t = ((mv_result.x[asset] - rays.x[member]) * rays.dx[member]
+         + (mv_result.y[asset] - rays.y[member]) * rays.dy[member])
     sx, sy = rays.point_at(member, t)
     nodes = _asset_nodes(rays, mv_result)
     per_ray = np.bincount(np.concatenate([nodes.ray_a, nodes.ray_b]), minlength=len(rays))
@@ -167,7 +168,10 @@ def _triangulate_multiview(lon, lat, bearing_deg, depth_m, camera_key, options, 
     result = TriangulationResult(frame, rays, nodes, np.ones(len(nodes), np.uint8), sites, objects, node_object,
                                  [], refinement, method="multiview", multiview=mv_result)
     used = mv_result.noise_used
-    noise = UncertaintyOptions(bearing_sd_deg=max(float(np.degrees(used.bearing_sd)), uncertainty.bearing_sd_deg), camera_sd_m=used.camera_sd,
+    # the ellipses: the larger of the estimated and the given bearing noise (the estimate trades off against
+    # the camera noise at street ranges)
+    noise = UncertaintyOptions(bearing_sd_deg=max(float(np.degrees(used.bearing_sd)), uncertainty.bearing_sd_deg),
+                               camera_sd_m=used.camera_sd,
                                depth_sd_fraction=used.depth_sd, scale_by_residuals=uncertainty.scale_by_residuals)
     result.uncertainty = object_uncertainty(mv_result.x, mv_result.y, sx, sy, rays.dx[member], rays.dy[member], t,
                                             rays.depth[member] * np.exp(used.depth_bias), asset, objects.n_views,
@@ -190,7 +194,8 @@ def _asset_nodes(rays, mv_result):
     empty = Nodes(*(np.empty(0, np.int64),) * 2, *(np.empty(0),) * 4)
     if not len(member):
         return empty
-    t = (mv_result.x[asset] - rays.x[member]) * rays.dx[member] + (mv_result.y[asset] - rays.y[member]) * rays.dy[member]
+    t = ((mv_result.x[asset] - rays.x[member]) * rays.dx[member]
+         + (mv_result.y[asset] - rays.y[member]) * rays.dy[member])
     order = np.lexsort((t, asset))
     first = np.ones(len(order), bool)
     first[1:] = asset[order][1:] != asset[order][:-1]

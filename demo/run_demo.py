@@ -79,13 +79,32 @@ def extent(street, margin_m=60.0):
     return f"{lon[0]},{lon[1]},{lat[0]},{lat[1]} [EPSG:4326]"
 
 
-def table1(rows):
+def table1(rows, paper_rows=None):
+    """Table 1 (METHOD multiview, the default); with paper_rows, the paper's method beside it."""
     head = ("| Correction | OSM prior | #actual | #detected | TP | precision | recall | F-measure "
-            "| error (m) |\n|---|---|---|---|---|---|---|---|---|\n")
-    return head + "".join(
-        f"| {r['correction']} | {'yes' if r['osm'] else 'no'} | {r['n_actual']} | {r['n_detected']} | {r['tp']} "
-        f"| {r['precision']:.2f} | {r['recall']:.2f} | {r['f_measure']:.2f} | {r['mean_error_m']:.2f} |\n"
-        for r in rows)
+            "| error (m) |")
+    rule = "|---|---|---|---|---|---|---|---|---|"
+    if paper_rows:
+        head += " paper: #detected | TP | precision | recall | F-measure | error (m) |"
+        rule += "---|---|---|---|---|---|"
+    lines = [head, rule]
+    for k, r in enumerate(rows):
+        line = (f"| {r['correction']} | {'yes' if r['osm'] else 'no'} | {r['n_actual']} | {r['n_detected']} "
+                f"| {r['tp']} | {r['precision']:.2f} | {r['recall']:.2f} | {r['f_measure']:.2f} "
+                f"| {r['mean_error_m']:.2f} |")
+        if paper_rows:
+            p = paper_rows[k]
+            line += (f" {p['n_detected']} | {p['tp']} | {p['precision']:.2f} | {p['recall']:.2f} "
+                     f"| {p['f_measure']:.2f} | {p['mean_error_m']:.2f} |")
+        lines.append(line)
+    return "\n".join(lines) + "\n"
+
+
+def metrics_row(qp, assets, truth, metrics, label, osm):
+    ev = qp.run("geotagger:evaluate", PREDICTED=assets, GROUND_TRUTH=truth, THRESHOLD=6, METRICS=metrics)["results"]
+    return {"correction": label, "osm": osm, "n_actual": int(ev["N_ACTUAL"]), "n_detected": int(ev["N_DETECTED"]),
+            "tp": int(ev["TP"]), "precision": ev["PRECISION"], "recall": ev["RECALL"], "f_measure": ev["F_MEASURE"],
+            "mean_error_m": ev["MEAN_ERROR_M"]}
 
 
 def main():
@@ -144,7 +163,7 @@ def main():
     qp.run("geotagger:mapprior", ROADS=roads, BUILDINGS=buildings, EXTENT=box, PRIOR=layer("osm_prior"),
            HEATMAP=heatmap)
 
-    rows, timings = [], {}
+    rows, paper_rows, timings = [], [], {}
     for mode, (key, label) in enumerate(CORRECTIONS):
         t0 = time.time()
         outputs = {"NODES": layer(f"nodes_{key}"), "ASSETS": layer(f"assets_{key}"),
@@ -160,26 +179,32 @@ def main():
               + (f", {res['REGISTERED']:.0f}/{len(survey.pano_ids)} cameras registered" if mode else "")
               + f" ({timings[key]:.0f} s)", flush=True)
         for osm, assets in ((False, res["ASSETS"]), (True, res["REFINED_ASSETS"])):
-            ev = qp.run("geotagger:evaluate", PREDICTED=assets, GROUND_TRUTH=table("ground_truth"), THRESHOLD=6,
-                        METRICS=layer(f"metrics_{'osm_' if osm else ''}{key}"))["results"]
-            rows.append({"correction": label, "osm": osm, "n_actual": int(ev["N_ACTUAL"]),
-                         "n_detected": int(ev["N_DETECTED"]), "tp": int(ev["TP"]),
-                         "precision": ev["PRECISION"], "recall": ev["RECALL"], "f_measure": ev["F_MEASURE"],
-                         "mean_error_m": ev["MEAN_ERROR_M"]})
+            rows.append(metrics_row(qp, assets, table("ground_truth"), layer(f"metrics_{'osm_' if osm else ''}{key}"),
+                                    label, osm))
+        # the paper's method (METHOD 1) on the same cameras, beside it
+        tri = qp.run("geotagger:triangulate", INPUT=detections,
+                     CAMERAS=table(f"cameras_{key}") if mode else cameras["CAMERAS"], METHOD=1, SEED=args.seed, NODES=layer(f"nodes_paper_{key}"), SITES=layer(f"sites_paper_{key}"),
+                     ASSETS=layer(f"assets_paper_{key}"))["results"]
+        ref = qp.run("geotagger:refineassets", SITES=tri["SITES"], PRIOR=table("osm_prior"), METHOD=1,
+                     ASSETS=layer(f"assets_osm_paper_{key}"))["results"]
+        for osm, assets in ((False, tri["ASSETS"]), (True, ref["ASSETS"])):
+            paper_rows.append(metrics_row(qp, assets, table("ground_truth"),
+                                          layer(f"metrics_paper_{'osm_' if osm else ''}{key}"), label, osm))
     qp.run("geotagger:report", ASSETS=table("assets_osm_rtau"), RAW_CAMERAS=table("cameras_raw"),
            CAMERAS=table("cameras_rtau"), GROUND_TRUTH=table("ground_truth"),
            HEATMAP=heatmap, OUTPUT=out / "report.html")
     subprocess.run([sys.executable, str(Path(__file__).with_name("make_project.py")), str(gpkg), str(heatmap),
                     str(out / "moss_street.qgz")], check=True)
 
-    text = table1(rows)
+    text = table1(rows, paper_rows)
     (out / "table1.md").write_text(text)
     (out / "table1.json").write_text(json.dumps({
         "panoramas": len(survey.pano_ids), "lights": len(street.light_ids), "width": args.width,
         "gps_sd_m": args.gps_sd, "heading_sd_deg": args.heading_sd, "seed": args.seed, "boxes": n_boxes,
         "detections": int(imported["DETECTION_COUNT"]),
-        "seconds": timings, "rows": rows}, indent=1))
-    print(f"\nTable 1 (threshold 6 m), Moss Street, {len(survey.pano_ids)} panoramas, seed {args.seed}:\n")
+        "seconds": timings, "rows": rows, "method": "multiview", "paper_rows": paper_rows}, indent=1))
+    print(f"\nTable 1 (threshold 6 m), Moss Street, {len(survey.pano_ids)} panoramas, seed {args.seed}; "
+          "METHOD multiview, and the paper's method on the same cameras beside it:\n")
     print(text)
     print(f"{out}: moss_street.gpkg, moss_street.qgz, report.html, table1.md "
           f"({time.time() - started:.0f} s)")
