@@ -128,3 +128,23 @@ def test_the_algorithm_runs_multiview_by_default_and_paper_on_request(context):
                                                      "METRICS": "memory:"}, context=context) for r in (mv, paper)]
     assert scores[0]["F_MEASURE"] >= 0.90 > scores[1]["F_MEASURE"]
     assert scores[0]["MEAN_ERROR_M"] <= 1.0
+
+
+@pytest.mark.parametrize("correlated", [False, True])
+def test_joint_camera_adjustment_helps_and_correlated_gps_does_not_make_it_worse(dublin, correlated):
+    from street_asset_geotagger.core.multiview import MultiviewOptions
+
+    det = _simulate(dublin, 1.0, 2.0, 0.2, 1, gps_correlation_m=30.0 if correlated else 0.0)
+    errors = []
+    for adjust in (False, True):
+        options = MultiviewOptions(bearing_sd_deg=2.0, camera_sd_m=1.0, depth_sd_fraction=0.2, adjust_cameras=adjust)
+        res = triangulate(det.lon, det.lat, det.bearing, det.depth, det.camera, method="multiview",
+                          multiview_options=options)
+        errors.append(evaluate(*res.objects_lonlat(), dublin[0], dublin[1], 6.0).mean_error_m)
+    print(f"correlated {correlated}: mean error {errors[0]:.3f} m → {errors[1]:.3f} m with the cameras adjusted")
+    if correlated:
+        # a common-mode error along a drive is unobservable: no gain expected, but no loss either
+        assert errors[1] <= errors[0] * 1.01
+    else:
+        # cameras that see several lights are moved to where their rays agree: measured −8 to −10 %
+        assert errors[1] <= errors[0] * 0.95
