@@ -129,17 +129,18 @@ def test_two_classes_one_metre_apart_stay_separate(two_classes, context):
         a = next(a for a in attrs if a["asset_id"] == e["asset_id"])
         assert e["class"] == a["class"] and e.geometry().area() > 0
 
-    # rays of different classes never intersect: no node pairs a pole ray with a sign ray
+    # rays of different classes never intersect: no node pairs a pole ray with a sign ray (METHOD paper: its
+    # nodes are every admissible intersection)
     layer = detections_layer(rows)
     class_of = {f.id(): f["class"] for f in layer.getFeatures()}
-    res = processing.run("geotagger:triangulate", {"INPUT": layer, "NODES": "memory:", "ASSETS": "memory:"},
-                         context=context)
+    res = processing.run("geotagger:triangulate", {"INPUT": layer, "NODES": "memory:", "ASSETS": "memory:",
+                                                   "METHOD": 1}, context=context)
     nodes = list(res["NODES"].getFeatures())
     assert nodes and all(class_of[n["ray_a"]] == class_of[n["ray_b"]] for n in nodes)
     # as one class they do, and the MRF has to sort them out itself
     single = detections_layer([r[:5] + ("one",) for r in rows])
-    res = processing.run("geotagger:triangulate", {"INPUT": single, "NODES": "memory:", "ASSETS": "memory:"},
-                         context=context)
+    res = processing.run("geotagger:triangulate", {"INPUT": single, "NODES": "memory:", "ASSETS": "memory:",
+                                                   "METHOD": 1}, context=context)
     mixed = [n for n in res["NODES"].getFeatures() if class_of[n["ray_a"]] != class_of[n["ray_b"]]]
     assert len(mixed) > 0
 
