@@ -20,6 +20,8 @@ HELP = """Simulates what a detector and a depth network would report for known o
 
 Each camera sees every object between the minimum and maximum range (no occlusion), misses a share of them, and reports a few false detections. The bearing gets Normal noise (degrees), the depth a relative log-normal noise and an overall scale (like a depth network's own units), and each camera's reported position a GPS error (Normal, per axis, metres) shared by all its detections.
 
+What real surveys add (all 0 by default): FALSE_RATE, a share of all detections that are false; GPS_CORRELATION, GPS errors correlated along the drive (a smooth random field of that correlation length, the same σ: neighbouring cameras are off alike, as a receiver's error drifts); TWIN_RATE, the share of objects that are two heads 0.3 m apart on one pole, both detected and both counted as the one object.
+
 Output: points at the reported camera positions, in the cameras' CRS, ready for "Geotag objects from detections": camera_id (feature id of the camera), bearing (degrees clockwise from north), depth, object_id (feature id of the true object; NULL for a false detection), true_distance_m.
 """
 
@@ -42,6 +44,10 @@ class SimulateDetectionsAlgorithm(GeotaggerAlgorithm):
         ("GPS_SD", "gps_sd_m", "Camera GPS noise, standard deviation per axis (m)", 0.0),
         ("MISS_RATE", "miss_rate", "Share of visible objects missed", 0.1),
         ("FALSE_PER_CAMERA", "false_per_camera", "False detections per camera (mean)", 0.05),
+        ("FALSE_RATE", "false_rate", "Share of all detections that are false (on top of the above)", 0.0),
+        ("GPS_CORRELATION", "gps_correlation_m", "Correlation length of the GPS error along the drive (m; 0 = "
+                                                  "independent per camera)", 0.0),
+        ("TWIN_RATE", "twin_rate", "Share of objects that are two heads 0.3 m apart (one object)", 0.0),
     )
 
     def initAlgorithm(self, config=None):  # noqa: N802
