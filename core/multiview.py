@@ -20,14 +20,18 @@ are formed directly over the rays:
    Run as rounds: every candidate that is the best of all candidates sharing any of its rays
    is taken in the same round (scores only fall as rays are used up, so this picks exactly
    what the sequential lazy greedy picks), which keeps the work vectorised.
-4. Tracks closer than merge_distance (one pole, two heads) are one asset, refitted over all
-   their rays; the map prior (core.map_prior) then enters the final fit as a term of the
-   same objective, −2 ln of a density ∝ 1 / (1 + K(p)), K the kernel sum of the road and wall
-   nodes; prior_shift_m says how far it moved each asset.
+4. Tracks closer than merge_distance (one pole, two heads) are one asset, and so are tracks
+   of (nearly) disjoint cameras agreeing within the gate (one object split in two); each ray
+   then goes to the asset it fits best (reassign).
+5. Camera offsets are adjusted jointly with the assets (adjust_cameras: the GPS σ as their
+   prior), and the map prior (core.map_prior) enters the final fit as a term of the same
+   objective, −2 ln of a density ∝ 1 / (1 + K(p)), K the kernel sum of the road and wall
+   nodes; prior_shift_m says how far it moved each asset. The covariance (core.uncertainty)
+   is inflated where the jackknife over an asset's rays says more than the noise model.
 
 Noise from the data: run once with the noise given, estimate σ_d and b from the log-depth
-residuals and σ_b from the lateral residuals of tracks with ≥ 4 cameras (robust: medians),
-then run again with the estimates.
+residuals and σ_b, σ_c from the lateral residuals against range of tracks with ≥ 4 cameras
+(robust: medians), then run again with the estimated σ_b, σ_d, b and the given σ_c.
 """
 from dataclasses import dataclass, field, replace
 from typing import Callable, Optional
