@@ -13,7 +13,7 @@ from qgis.core import (
 from ..core.clustering import cluster_summary
 from ..core.geodesy import LocalFrame
 from ..core.map_prior import DEFAULT_CUTOFF, MapPrior, Refinement, refine_objects, weight
-from ..core.multiview import Noise, place
+from ..core.multiview import Noise, place, point_of_feet
 from ..core.rays import Rays
 from ..core.uncertainty import object_uncertainty
 from .base import ClassesAndNoise, GeotaggerAlgorithm, run_core, style_on_load
@@ -28,7 +28,7 @@ Inputs
 - PRIOR: the map-prior nodes of "Build a map prior" (geotagger:mapprior), each with its sigma_m.
 - KERNEL_CUTOFF (4): prior nodes farther than this many σ from a site are ignored.
 
-METHOD multiview (the default): each asset is placed by weighted least squares over its sites' rays (each site gives its ray: the camera at range_m back along bearing, and its depth) with the map prior as a term of the same objective, 2·ln(1 + K(p)), K(p) = Σ exp(−|p − μ|²/2σ²) over the nearby prior nodes μ: −2 ln of a prior density ∝ 1/(1 + K), in the χ² units of the rays' residuals under BEARING_SD, CAMERA_SD and DEPTH_SD (as in triangulate), minimised with its gradient. shift_m and prior_shift_m: how far the prior moved the asset from its least-squares place without the prior. Needs the sites' bearing and range_m fields (triangulate writes them); without them, paper is used.
+METHOD multiview (the default): each asset — where triangulate placed it, the point whose feet on its rays its sites are — is moved as far as the map prior moves its least-squares position over its sites' rays (each site gives its ray: the camera at range_m back along bearing, and its depth) when the prior is a term of the same objective, 2·ln(1 + K(p)), K(p) = Σ exp(−|p − μ|²/2σ²) over the nearby prior nodes μ: −2 ln of a prior density ∝ 1/(1 + K), in the χ² units of the rays' residuals under BEARING_SD, CAMERA_SD and DEPTH_SD (as in triangulate), minimised with its gradient. shift_m and prior_shift_m: that move. Needs the sites' bearing and range_m fields (triangulate writes them); without them, paper is used.
 
 METHOD paper: each site x gets the weight W(x) = 1 − min(1, K(x)), and each asset is placed at the W-weighted mean of its sites. An asset whose sites all have W = 0 is neither lost nor moved: it keeps the plain mean and zero_weight is true.
 
@@ -154,8 +154,14 @@ class RefineAssetsAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
                                      max(noise.depth_sd_fraction, 1e-3)), len(members), map_prior, cutoff)
                 if out is None:
                     return {}
-                ux[members], uy[members], rx[members], ry[members], residual[members] = out
-                shift[members] = np.hypot(rx[members] - ux[members], ry[members] - uy[members])
+                fx, fy, px, py, residual[members] = out
+                # the asset as triangulate placed it (its sites are its feet on its rays), moved by the prior
+                # as much as the prior moves the least-squares position under this noise model
+                ax, ay = point_of_feet(x[in_class], y[in_class], rays.dx[ray], rays.dy[ray], local[obj][in_class],
+                                       len(members))
+                ux[members], uy[members] = ax, ay
+                rx[members], ry[members] = ax + (px - fx), ay + (py - fy)
+                shift[members] = np.hypot(px - fx, py - fy)
                 wsum[members] = np.bincount(local[obj][in_class], weights=weight(map_prior, x[in_class], y[in_class],
                                                                                   cutoff), minlength=len(members))
                 continue

@@ -644,6 +644,25 @@ def place(rays: Rays, asset, ray, x0, y0, noise: Noise, n_assets, prior: MapPrio
     return ux, uy, px, py, residual
 
 
+def point_of_feet(foot_x, foot_y, dir_x, dir_y, asset, n_assets):
+    """The point whose feet on the rays (direction dir) are (foot_x, foot_y): Σ u uᵀ (p − sᵢ)
+    = 0, solved per asset; the plain mean of the feet where the rays are all parallel. The
+    multiview method writes each asset's sites as such feet, so this gives the asset back."""
+    def acc(w):
+        return np.bincount(asset, weights=w, minlength=n_assets)
+
+    axx, axy, ayy = acc(dir_x * dir_x), acc(dir_x * dir_y), acc(dir_y * dir_y)
+    bx = acc(dir_x * dir_x * foot_x + dir_x * dir_y * foot_y)
+    by = acc(dir_x * dir_y * foot_x + dir_y * dir_y * foot_y)
+    det = axx * ayy - axy ** 2
+    ok = det > 1e-6 * np.maximum(axx + ayy, 1e-12) ** 2
+    det = np.where(ok, det, 1.0)
+    cnt = np.maximum(acc(np.ones(len(asset))), 1.0)
+    px = np.where(ok, (ayy * bx - axy * by) / det, acc(foot_x) / cnt)
+    py = np.where(ok, (axx * by - axy * bx) / det, acc(foot_y) / cnt)
+    return px, py
+
+
 def _estimation_sample(rays: Rays, candidates, target=_ESTIMATE_RAYS, tile=200.0):
     """For large inputs, the rays (and their candidates) of a random set of square tiles
     holding about `target` rays: enough for the noise estimate at a fraction of the work.

@@ -339,3 +339,36 @@ def test_dublin_scenario_prior_does_not_increase_the_error(context, dublin_prior
         with capsys.disabled():
             print(f"\nDublinTL seed {seed}: error {errors[0]:.3f} m → {errors[1]:.3f} m with the OSM prior, "
                   f"mean shift {np.mean(shifts):.3f} m")
+
+
+def test_dublin_scenario_multiview_prior_in_one_step_or_two(context, dublin_prior, capsys):
+    """METHOD multiview: the prior is a term of each asset's least squares; in one step
+    (triangulate PRIOR) or in two (SITES → refineassets) it moves the assets by centimetres
+    and does not make the mean error worse (bench_accuracy --prior: where it cannot help)."""
+    lights = str(SAMPLE / "dublin_tl" / "traffic_lights_2015.geojson")
+    cameras = str(SAMPLE / "dublin_tl" / "panoramas_2015.geojson")
+    det = processing.run("geotagger:simulatedetections", {
+        "OBJECTS": lights, "CAMERAS": cameras, "GPS_SD": 1.0, "BEARING_SD": 2.0, "DEPTH_SD": 0.2, "SEED": 0,
+        "OUTPUT": "memory:"}, context=context)["OUTPUT"]
+    noise = {"BEARING_SD": 2.0, "CAMERA_SD": 1.0, "DEPTH_SD": 0.2}
+    plain = processing.run("geotagger:triangulate", {
+        "INPUT": det, "NODES": "memory:", "SITES": "memory:", "ASSETS": "memory:", **noise}, context=context)
+    with_prior = processing.run("geotagger:triangulate", {
+        "INPUT": det, "PRIOR": dublin_prior["PRIOR"], "NODES": "memory:", "ASSETS": "memory:", **noise},
+        context=context)
+    two_step = processing.run("geotagger:refineassets", {
+        "SITES": plain["SITES"], "PRIOR": dublin_prior["PRIOR"], "ASSETS": "memory:", **noise}, context=context)
+    errors = [processing.run("geotagger:evaluate", {"PREDICTED": a, "GROUND_TRUTH": lights, "METRICS": "memory:"},
+                             context=context)["MEAN_ERROR_M"]
+              for a in (plain["ASSETS"], with_prior["ASSETS"], two_step["ASSETS"])]
+    assert errors[1] <= errors[0] * 1.005 and errors[2] <= errors[0] * 1.005
+    assert errors[2] == pytest.approx(errors[1], abs=0.01)
+    for layer in (with_prior["ASSETS"], two_step["ASSETS"]):
+        shifts = [f["prior_shift_m"] for f in layer.getFeatures()]
+        assert all(s >= 0 for s in shifts) and 0.0 < np.mean(shifts) < 0.1
+    assert all(f["prior_shift_m"] is None or f.attribute("prior_shift_m") == None  # noqa: E711 (NULL)
+               for f in plain["ASSETS"].getFeatures())
+    with capsys.disabled():
+        print(f"\nDublinTL multiview: error {errors[0]:.3f} m → {errors[1]:.3f} m (one step), {errors[2]:.3f} m "
+              f"(two steps) with the OSM prior")
+
