@@ -51,6 +51,8 @@ def test_one_geopackage_and_the_correction_helps(scene, context):
                                else raw["ASSETS"], survey, street)
     # rays from 1 m-off GPS and 5°-off headings land far off; from corrected cameras closer (what
     # is left is mostly the offset, rotation and scale that registering 8 cameras over 35 m to
-    # noisy GPS leaves: core.sfm.registration_floor)
-    assert corrected < 1.5 and corrected < 0.8 * uncorrected
+    # noisy GPS leaves: core.sfm.registration_floor). METHOD multiview (the default) adjusts the camera
+    # positions jointly with the assets itself, which recovers part of what the correction does (raw
+    # metadata: 0.88 m with it, 0.96 m without; R and τ: 0.76 m)
+    assert corrected < 1.5 and corrected < 0.9 * uncorrected
     print(f"\nmedian asset error: raw metadata {uncorrected:.2f} m, R and τ corrected {corrected:.2f} m")
