@@ -1,5 +1,6 @@
 """geotagger:geotagobjects: the whole method in one algorithm — camera correction, MRF
 geotagging and the OpenStreetMap refinement — as child algorithms."""
+import numpy as np
 from qgis.core import (
     QgsProcessing,
     QgsProcessingMultiStepFeedback,
@@ -23,7 +24,7 @@ Inputs
 - CAMERAS: the panoramas' cameras (pano_id, image, heading), e.g. from Import panoramas.
 - DETECTIONS: a table of detections with pano_id, column (the pixel column x of the object in its W-wide equirectangular panorama; it looks at heading + ((x + 0.5)/W − 0.5)·360 degrees clockwise from north) and optionally depth (metres).
 - ROADS and BUILDINGS (optional): OpenStreetMap lines and polygons (an OSM file's lines and multipolygons layers are enough) for the map prior.
-- CORRECTION: none (the raw GPS and headings), position only (τ) or position and heading (R and τ), as in the paper's Table 1; GPS_SIGMA, HEADING_SIGMA, MAX_FEATURES and WORKSPACE as in Correct camera positions and headings; MAX_DISTANCE, SEED and METHOD (multiview, the default, or paper) as in Geotag objects from detections; METHOD also chooses how refineassets applies the prior.
+- CORRECTION: none (the raw GPS and headings), position only (τ) or position and heading (R and τ), as in the paper's Table 1; GPS_SIGMA, HEADING_SIGMA, MAX_FEATURES and WORKSPACE as in Correct camera positions and headings; MAX_DISTANCE, SEED and METHOD (multiview, the default, or paper) as in Geotag objects from detections; METHOD also chooses how refineassets applies the prior. The noise triangulate is told follows from the correction: without one, CAMERA_SD = GPS_SIGMA and BEARING_SD = √(HEADING_SIGMA² + 1°²); with τ only, that BEARING_SD; with R and τ, triangulate's defaults (1°, 1 m).
 
 Outputs: CORRECTED_CAMERAS and CORRECTIONS (when a correction runs), NODES, ASSETS, REFINED_ASSETS (when roads or buildings are given) and ELLIPSES (the 95 % error ellipses of the final assets: the refined ones when there is a prior). Assets carry their class (with a class field in the detections) and their uncertainty (sd_major_m, sd_minor_m, orientation_deg, confidence). With GEOPACKAGE, every output layer is written to that one GeoPackage (tables cameras, corrections, nodes, sites, assets, prior, refined_assets, ellipses). Cancel stops the running step; the outputs of the steps already finished are kept.
 """
@@ -137,10 +138,19 @@ class GeotagObjectsAlgorithm(GeotaggerAlgorithm):
                            REGISTERED=res["REGISTERED"])
             cameras = res["CAMERAS"]
         wants_ellipses = bool(gpkg or parameters.get("ELLIPSES"))
+        # the noise the rays carry, from what is known of the metadata: without a correction the GPS error
+        # (GPS_SIGMA) and the heading error (HEADING_SIGMA, on top of ~1° of the detector's bearing); with τ only
+        # the headings' error; with R and τ triangulate's defaults (1°, 1 m)
+        heading = float(parameters.get(self.HEADING_SIGMA, 5.0))
+        noise = {}
+        if correction < 2:
+            noise["BEARING_SD"] = float(np.hypot(heading, 1.0))
+        if correction == 0:
+            noise["CAMERA_SD"] = float(parameters.get(self.GPS_SIGMA, 2.0))
         tri_params = {
             "INPUT": parameters[self.DETECTIONS], "CAMERAS": cameras,
             "MAX_DISTANCE": parameters.get(self.MAX_DISTANCE, 25.0), "SEED": parameters.get(self.SEED, 0),
-            "METHOD": self.parameterAsEnum(parameters, self.METHOD, context),
+            "METHOD": self.parameterAsEnum(parameters, self.METHOD, context), **noise,
             "NODES": destination("NODES"), "SITES": destination("SITES", "sites") if gpkg else
             QgsProcessing.TEMPORARY_OUTPUT, "ASSETS": destination("ASSETS")}
         if wants_ellipses and not has_prior:
@@ -158,7 +168,7 @@ class GeotagObjectsAlgorithm(GeotaggerAlgorithm):
             if prior is None:
                 return results
             ref_params = {"SITES": tri["SITES"], "PRIOR": prior["PRIOR"], "ASSETS": destination("REFINED_ASSETS"),
-                          "METHOD": self.parameterAsEnum(parameters, self.METHOD, context)}
+                          "METHOD": self.parameterAsEnum(parameters, self.METHOD, context), **noise}
             if wants_ellipses:
                 ref_params["ELLIPSES"] = destination("ELLIPSES")
             ref = child("geotagger:refineassets", ref_params)

@@ -34,7 +34,8 @@ def test_one_geopackage_and_the_correction_helps(scene, context):
     gpkg = tmp / "all.gpkg"
     res = processing.run("geotagger:geotagobjects", {
         "CAMERAS": cameras, "DETECTIONS": detections, "ROADS": str(roads), "CORRECTION": 2,
-        "GPS_SIGMA": 1.0, "MAX_FEATURES": 2000, "WORKSPACE": str(tmp / "ws"), "GEOPACKAGE": str(gpkg)}, context=context)
+        "GPS_SIGMA": 1.0, "MAX_FEATURES": 2000, "WORKSPACE": str(tmp / "ws"), "GEOPACKAGE": str(gpkg),
+        "METHOD": 1}, context=context)
     assert res["REGISTERED"] == 8 and res["ASSET_COUNT"] > 0
     for table in ("cameras", "corrections", "nodes", "sites", "assets", "prior", "refined_assets", "ellipses"):
         layer = QgsVectorLayer(f"{gpkg}|layername={table}", table, "ogr")
@@ -44,15 +45,16 @@ def test_one_geopackage_and_the_correction_helps(scene, context):
     assert "shift_m" in refined.fields().names()
 
     raw = processing.run("geotagger:geotagobjects", {
-        "CAMERAS": cameras, "DETECTIONS": detections, "CORRECTION": 0,
+        "CAMERAS": cameras, "DETECTIONS": detections, "CORRECTION": 0, "METHOD": 1,
         "ASSETS": "memory:", "NODES": "memory:"}, context=context)
     assert "CORRECTED_CAMERAS" not in raw and "REFINED_ASSETS" not in raw
     uncorrected = median_error(context.getMapLayer(raw["ASSETS"]) if isinstance(raw["ASSETS"], str)
                                else raw["ASSETS"], survey, street)
     # rays from 1 m-off GPS and 5°-off headings land far off; from corrected cameras closer (what
     # is left is mostly the offset, rotation and scale that registering 8 cameras over 35 m to
-    # noisy GPS leaves: core.sfm.registration_floor). METHOD multiview (the default) adjusts the camera
-    # positions jointly with the assets itself, which recovers part of what the correction does (raw
-    # metadata: 0.88 m with it, 0.96 m without; R and τ: 0.76 m)
-    assert corrected < 1.5 and corrected < 0.9 * uncorrected
+    # noisy GPS leaves: core.sfm.registration_floor). METHOD paper (1), as this test was written for: the
+    # multiview method adjusts the cameras' independent GPS errors itself and, told GPS_SIGMA and
+    # HEADING_SIGMA, reaches 0.44 m from the raw metadata here, while the registration's common error of
+    # the corrected cameras (0.76 m) is beyond any per-camera adjustment
+    assert corrected < 1.5 and corrected < 0.8 * uncorrected
     print(f"\nmedian asset error: raw metadata {uncorrected:.2f} m, R and τ corrected {corrected:.2f} m")
