@@ -194,9 +194,10 @@ def _sorted_by_angle(rays: Rays):
     return keys, rays_out
 
 
-def supports(rays: Rays, px, py, noise: Noise, gates: _Gates, max_distance, cam_tree=None, cam_xy=None):
+def supports(rays: Rays, px, py, noise: Noise, gates: _Gates, max_distance, cam_tree=None, cam_xy=None,
+             progress: Callable = None):
     """Sparse (candidate, ray, z²/G) of every ray within the gate of every point, sorted by
-    (candidate, camera, z²/G)."""
+    (candidate, camera, z²/G). `progress(fraction)` is told after each chunk (a cancel point)."""
     n_pts = len(px)
     empty = (np.empty(0, np.int64), np.empty(0, np.int64), np.empty(0))
     if n_pts == 0 or len(rays) == 0:
@@ -209,6 +210,7 @@ def supports(rays: Rays, px, py, noise: Noise, gates: _Gates, max_distance, cam_
     out_c, out_r, out_z = [], [], []
     pts_per_chunk = max(1, _SUPPORT_CHUNK // 32)
     for s in range(0, n_pts, pts_per_chunk):
+        report(progress, s / n_pts)
         e = min(n_pts, s + pts_per_chunk)
         pt_tree = cKDTree(np.column_stack([px[s:e], py[s:e]]))
         pairs = pt_tree.sparse_distance_matrix(cam_tree, reach, output_type="ndarray")
@@ -400,7 +402,8 @@ def form_tracks(rays: Rays, options: MultiviewOptions, noise: Noise, candidates=
     report(progress, 0.2)
     cam_xy = np.column_stack(rays.camera_positions()) if n_rays else np.empty((0, 2))
     cand, ray, zn = supports(rays, cx, cy, noise, gates, options.max_distance,
-                             cKDTree(cam_xy) if n_rays else None, cam_xy)
+                             cKDTree(cam_xy) if n_rays else None, cam_xy,
+                             None if progress is None else (lambda f: progress(0.2 + 0.3 * f)))
     report(progress, 0.5)
     camera = rays.camera
     used = np.zeros(n_rays, bool)
@@ -698,7 +701,8 @@ def multiview(rays: Rays, options: MultiviewOptions = None, prior: MapPrior = No
     options.validate()
     given = options.noise()
     log = []
-    candidates = admissible_intersections(rays, options.mrf_options())
+    candidates = admissible_intersections(rays, options.mrf_options(),
+                                          None if progress is None else (lambda f: progress(0.02 * f)))
     # the depths' unit first: the median of ln(range/depth) over every candidate's two rays (ghost candidates
     # bias it a little, so it is used only when it says the unit is off by more than twice the depth noise),
     # so that even the first pass's depth gates mean the same whatever the unit

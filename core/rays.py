@@ -4,6 +4,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .geodesy import LocalFrame
+from .progress import report
 
 
 @dataclass
@@ -51,15 +52,25 @@ def normalise_bearing(bearing_deg):
     return np.mod(np.asarray(bearing_deg, float), 360.0)
 
 
-def rays_from_detections(frame: LocalFrame, lon, lat, bearing_deg, depth_m, camera):
+#: Detections projected between two cancel checks (a second or so each at 100k on 2 cores).
+_PROJECT_CHUNK = 20000
+
+
+def rays_from_detections(frame: LocalFrame, lon, lat, bearing_deg, depth_m, camera, progress=None):
     """Rays from camera positions (degrees), compass bearings and depths in metres.
 
     Depths that are NaN, infinite or ≤ 0 mean "unknown" and drop the ray's depth term.
+    `progress` (optional) is told 0 between chunks: a cancel point (progress.Cancelled).
     """
     lon = np.asarray(lon, float)
     lat = np.asarray(lat, float)
-    x, y = frame.to_local(lon, lat)
-    dx, dy = frame.bearing_to_direction(normalise_bearing(bearing_deg), lon, lat)
+    bearing = normalise_bearing(np.broadcast_to(np.asarray(bearing_deg, float), lon.shape))
+    x, y, dx, dy = (np.empty(len(lon)) for _ in range(4))
+    for s in range(0, len(lon), _PROJECT_CHUNK):
+        report(progress, 0.0)
+        part = slice(s, s + _PROJECT_CHUNK)
+        x[part], y[part] = frame.to_local(lon[part], lat[part])
+        dx[part], dy[part] = frame.bearing_to_direction(bearing[part], lon[part], lat[part])
     depth = np.asarray(depth_m, float).copy()
     depth[~np.isfinite(depth) | (depth <= 0)] = np.nan
     return Rays(x=x, y=y, dx=dx, dy=dy, depth=depth, camera=np.asarray(camera, np.int64))

@@ -13,7 +13,6 @@ from .geodesy import LocalFrame
 from .map_prior import DEFAULT_CUTOFF, MapPrior, Refinement, refine_objects, weight
 from .mrf import MRFOptions, Nodes, admissible_intersections, icm, intersect
 from .multiview import MultiviewOptions, MultiviewResult, multiview
-from .progress import report
 from .rays import Rays, camera_index, rays_from_detections
 from .uncertainty import Uncertainty, UncertaintyOptions, object_uncertainty, summarise
 
@@ -100,8 +99,7 @@ def triangulate(lon, lat, bearing_deg, depth_m, camera_key, options: MRFOptions 
         raise ValueError("there are no detections")
     frame = LocalFrame.around(lon, lat)
     camera = camera_index(camera_key)
-    rays = rays_from_detections(frame, lon, lat, bearing_deg, depth_m, camera)
-    report(progress, 0.0)  # a cancel check after the set-up
+    rays = rays_from_detections(frame, lon, lat, bearing_deg, depth_m, camera, progress)
     nodes = admissible_intersections(rays, options, _stage(progress, 0.0, _STAGES[0]))
     labels, history = icm(rays, nodes, options, progress=_stage(progress, _STAGES[0], _STAGES[1]))
     sites = ray_sites(nodes, labels, rays.camera)
@@ -139,7 +137,7 @@ def _triangulate_multiview(lon, lat, bearing_deg, depth_m, camera_key, options, 
     if lon.size == 0:
         raise ValueError("there are no detections")
     frame = LocalFrame.around(lon, lat)
-    rays = rays_from_detections(frame, lon, lat, bearing_deg, depth_m, camera_index(camera_key))
+    rays = rays_from_detections(frame, lon, lat, bearing_deg, depth_m, camera_index(camera_key), progress)
     map_prior = None
     if prior is not None:
         map_prior = MapPrior(*frame.to_local(prior[0], prior[1]), prior[2])
