@@ -21,15 +21,19 @@ def scenario(context, gps_sd, bearing_sd, seed=0):
         "METRICS": "memory:"}, context=context)
 
 
-@pytest.mark.parametrize("gps_sd,bearing_sd,min_f,max_error", [
-    (0.0, 1.0, 0.70, 0.45),  # bearing and depth noise only
-    (1.0, 1.0, 0.50, 1.10),  # plus 1 m GPS noise per camera and axis
-    (2.0, 2.0, 0.30, 2.00),
+# Bounds from issue 12's targets for the multiview default (F ≥ 0.90 and mean error ≤ 1.0 m at
+# GPS 1 m; precision ≥ 0.90 at recall ≥ 0.95), tighter without GPS noise (only bearing and depth
+# noise: one asset per light), looser at GPS 2 m where bench_accuracy's grid measures P 0.74–0.79.
+@pytest.mark.parametrize("gps_sd,bearing_sd,min_precision,min_f,max_error", [
+    (0.0, 1.0, 0.95, 0.95, 0.45),  # bearing and depth noise only
+    (1.0, 1.0, 0.88, 0.90, 1.00),  # plus 1 m GPS noise per camera and axis
+    (2.0, 2.0, 0.70, 0.80, 2.00),
 ])
-def test_dublin_accuracy_at_stated_noise(context, gps_sd, bearing_sd, min_f, max_error):
+def test_dublin_accuracy_at_stated_noise(context, gps_sd, bearing_sd, min_precision, min_f, max_error):
     ev = scenario(context, gps_sd, bearing_sd)
     assert ev["N_ACTUAL"] == 192
-    assert ev["RECALL"] >= 0.95
+    assert ev["RECALL"] >= 0.95 and ev["PRECISION"] >= min_precision
+    assert ev["N_DETECTED"] <= 192 / min_precision  # no more assets than that precision allows
     assert ev["F_MEASURE"] >= min_f
     assert ev["MEAN_ERROR_M"] <= max_error
     print(f"gps {gps_sd} m, bearing {bearing_sd}°: detected {ev['N_DETECTED']}, TP {ev['TP']}, "

@@ -53,4 +53,5 @@ def test_simulate_triangulate_refine_evaluate_as_a_model(context, tmp_path):
     assert assets.isValid() and assets.featureCount() > 150
     assert "shift_m" in assets.fields().names()
     row = next(metrics.getFeatures())
-    assert row["n_actual"] == 192 and row["recall"] > 0.95
+    # issue 12's targets for the multiview default: precision ≥ 0.90 at recall ≥ 0.95
+    assert row["n_actual"] == 192 and row["recall"] > 0.95 and row["precision"] >= 0.90

@@ -38,7 +38,9 @@ def test_chain_with_json_results(qgis_process, tmp_path):
     assert res["ASSETS"].endswith("layername=assets")
     ev = qgis_process.run("geotagger:evaluate", PREDICTED=res["ASSETS"], GROUND_TRUTH=lights,
                           METRICS=gpkg_layer(gpkg, "metrics"))["results"]
-    assert ev["N_ACTUAL"] == 192 and ev["RECALL"] > 0.95 and ev["MEAN_ERROR_M"] < 1.0
+    # issue 12's targets for the multiview default: precision ≥ 0.90 at recall ≥ 0.95, error ≤ 1.0 m
+    assert ev["N_ACTUAL"] == 192 and ev["RECALL"] > 0.95 and ev["PRECISION"] >= 0.90
+    assert ev["MEAN_ERROR_M"] < 1.0
 
 
 def test_bad_input_fails_with_a_message(qgis_process, tmp_path):
