@@ -42,7 +42,8 @@ def test_all_objects_found_within_a_metre():
     found = _objects_in(frame, result)
     assert len(found) == len(OBJECTS)
     err = np.hypot(*(found - OBJECTS).T)
-    assert err.max() < 1.0
+    # a single ray's lateral error is range × bearing σ: 3σ at the 25 m reach and 0.3° is 0.39 m
+    assert err.max() < 25.0 * np.radians(0.3) * 3
     assert np.all(result.objects.n_views >= 2)
     # the result holds together: one label per node, energy never rising, nodes positive
     # only where they belong to an object or a dropped cluster
@@ -56,8 +57,10 @@ def test_all_objects_found_with_noisier_detections():
     frame, det = _scene(13.4, 52.5, seed=4, bearing_sd_deg=0.5, depth_sd_fraction=0.1,
                         miss_rate=0.1, false_per_camera=0.05)
     found = _objects_in(frame, _run(det))
+    assert len(found) == len(OBJECTS)  # the false detections (5 % a camera) make no ghost asset
     for ox, oy in OBJECTS:
-        assert np.min(np.hypot(found[:, 0] - ox, found[:, 1] - oy)) < 1.0
+        # 3σ of one ray's lateral error at the 25 m reach with 0.5° bearing noise: 0.65 m
+        assert np.min(np.hypot(found[:, 0] - ox, found[:, 1] - oy)) < 25.0 * np.radians(0.5) * 3
 
 
 def test_deterministic_for_a_seed():
