@@ -19,7 +19,7 @@ BUILD := .build
 QGIS_PROCESS ?= $(shell command -v qgis_process.bin 2>/dev/null || command -v qgis_process 2>/dev/null || echo qgis_process.bin)
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 APT_PACKAGES := qgis python3-qgis qgis-providers python3-pip python3-numpy python3-scipy \
-	python3-pyproj python3-shapely python3-pytest python3-matplotlib python3-pil xvfb chromium
+	python3-pyproj python3-shapely python3-pytest python3-matplotlib python3-pil xvfb git chromium
 QGIS_PROFILE_DIR ?= $(HOME)/.local/share/QGIS/QGIS3/profiles/default
 PYTEST_ARGS ?=
 
@@ -34,7 +34,7 @@ system: $(BUILD)/system-$(PYTAG).stamp
 $(BUILD)/system-$(PYTAG).stamp:
 	@mkdir -p $(BUILD)
 	@if $(PYTHON) -c 'import qgis.core, numpy, scipy, pyproj, shapely, pytest, pip, PIL' 2>/dev/null \
-	    && command -v $(QGIS_PROCESS) >/dev/null && command -v chromium >/dev/null; then \
+	    && command -v $(QGIS_PROCESS) >/dev/null && command -v chromium >/dev/null && command -v git >/dev/null; then \
 	  echo "QGIS and its Python packages are installed."; \
 	else \
 	  echo "Installing QGIS and Python packages with apt-get…"; \

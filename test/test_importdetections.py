@@ -248,8 +248,11 @@ def test_from_rendered_panoramas_through_views_to_assets(tmp_path, context):
     assert det["MERGED"] > 0 and det["SKIPPED"] == 0
     feats = list(det["OUTPUT"].getFeatures())
     assert {f["depth_source"] for f in feats} >= {"raster", "box_height"}
+    # the cameras are exact here (no GPS or heading noise): the noise model says so, as a user who
+    # knows their data's noise would (the defaults assume 1 m GPS and 1° bearings)
     res = processing.run("geotagger:triangulate", {
-        "INPUT": det["OUTPUT"], "CAMERAS": cameras, "NODES": "memory:", "ASSETS": "memory:"}, context=context)
+        "INPUT": det["OUTPUT"], "CAMERAS": cameras, "CAMERA_SD": 0.05, "BEARING_SD": 0.3,
+        "NODES": "memory:", "ASSETS": "memory:"}, context=context)
     from helpers import layer_points_wgs84
 
     lon, lat, attrs = layer_points_wgs84(res["ASSETS"])

@@ -111,7 +111,9 @@ def test_every_asset_has_its_crops_beside_the_layer(run):
         assert (run["tmp"] / f["evidence_page"]).exists()
     entry = next(a for a in index["assets"] if a["asset_id"] == assets[0]["asset_id"])
     assert entry["asset_class"] == EVIL_CLASS and entry["n_views"] == assets[0]["n_views"]
-    assert all(s["residual_m"] < 1.0 for s in entry["supports"])  # the rays pass near their asset
+    # the rays pass near their asset: within 3σ of a ray's lateral error under this survey's noise
+    # (GPS 0.5 m per axis, heading 1°, at up to 25 m): 3·√(0.5² + (25·sin 1°)²) ≈ 2.0 m
+    assert all(s["residual_m"] < 3 * np.hypot(0.5, 25 * np.sin(np.radians(1.0))) for s in entry["supports"])
     # every detection's image name was found (through IMAGES, or as a path) and its box cut out
     supports = [s for a in index["assets"] for s in a["supports"]]
     assert all(Path(s["image"]).is_file() and s["box"] for s in supports)

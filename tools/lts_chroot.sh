@@ -13,7 +13,7 @@ MIRROR="${LTS_MIRROR:-$(grep -rhoE '^(URIs:|deb)[[:space:]]+https?://[^[:space:]
   /etc/apt/sources.list /etc/apt/sources.list.d/ 2>/dev/null | awk '{print $2}' | head -n1 || true)}"
 MIRROR="${MIRROR:-http://deb.debian.org/debian}"
 PACKAGES="qgis python3-qgis qgis-providers python3-pip python3-numpy python3-scipy python3-pyproj \
-python3-shapely python3-pytest python3-matplotlib python3-pil ca-certificates make xvfb xauth python3-typing-extensions"
+python3-shapely python3-pytest python3-matplotlib python3-pil ca-certificates make xvfb xauth python3-typing-extensions git chromium"
 SUDO=""; [ "$(id -u)" = 0 ] || SUDO=sudo
 
 mounted=()
