@@ -107,7 +107,8 @@ def test_the_paper_method_reproduces_the_results_before_multiview(dublin, gps, b
     got = (len(res.nodes), int(res.labels.sum()), ev.n_detected, ev.tp, ev.mean_error_m,
            float(res.uncertainty.sd_major_m.sum()))
     assert got[:4] == expected[:4]
-    assert got[4:] == pytest.approx(expected[4:], rel=1e-9)
+    # exact counts; floats to 1e-6 (numpy 1.24 and 2.2 sum in other orders: 1e-9 apart)
+    assert got[4:] == pytest.approx(expected[4:], rel=1e-6)
 
 
 def test_the_algorithm_runs_multiview_by_default_and_paper_on_request(context):

@@ -255,9 +255,14 @@ def test_installer_task_puts_the_pins_into_the_profile_and_they_survive_a_plugin
 
     install_plugin()
     plugins = install_plugin()  # the upgrade: the plugin's folder deleted and unpacked again
-    code = ("import sys\nfrom qgis.core import QgsApplication\n"
+    # QGIS 3.22 gives a standalone application the profile folder it is started with; 3.40 ignores
+    # it there (the desktop and qgis_process still pass theirs), so the plugin is then told it directly
+    code = ("import os, sys\nfrom qgis.core import QgsApplication\n"
             "app = QgsApplication([], False, sys.argv[1]); app.initQgis()\n"
             "import street_asset_geotagger as sag\nsag.classFactory(None)\n"
+            "from street_asset_geotagger import dependencies\n"
+            "if os.path.normpath(QgsApplication.qgisSettingsDirPath()) != os.path.normpath(sys.argv[1]):\n"
+            "    dependencies.use_profile(sys.argv[1])\n"
             "import pycolmap, cv2\nprint(pycolmap.__file__)\nprint(cv2.__file__)")
     env = {k: v for k, v in os.environ.items() if k not in ("GEOTAGGER_DEPS", "PYTHONPATH")}
     env["PYTHONPATH"] = str(plugins)

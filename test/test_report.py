@@ -275,6 +275,11 @@ def test_the_map_tip_in_qgis_desktop(run, tmp_path):
 
     if needs_desktop_reason():
         pytest.skip(needs_desktop_reason())
+    try:
+        import qgis.PyQt.QtWebKitWidgets  # noqa: F401 (the map tip's web view, inspected by the script)
+    except ImportError:
+        pytest.skip("this QGIS has no QtWebKit (Debian 13 ships none: python3-pyqt5.qtwebkit is gone), so its "
+                    "map tip is no web view to inspect; the tip's HTML is checked without it above")
     out, proc = run_desktop(tmp_path, REPO / "test" / "desktop" / "maptip_check.py",
                             {"GEOTAGGER_MAPTIP_LAYER": run["assets"].source()})
     assert (out / "result.json").exists(), proc.stdout[-2000:] + proc.stderr[-2000:]
