@@ -33,24 +33,28 @@ class Log(QgsProcessingFeedback):
         self.text.append(info)
 
 
-def run_and_cancel(algorithm, params, delay_s):
-    """Run `algorithm`, cancel it after delay_s from a timer thread; (result, seconds from the
-    cancel to the return, log)."""
+def run_and_cancel(algorithm, params, delay_s=None, at_progress=None):
+    """Run `algorithm`, cancel it after delay_s from a timer thread (or, for a run too short to
+    time, as soon as its progress reaches at_progress %); (result, seconds from the cancel to the
+    return, log)."""
     feedback = Log()
     cancelled_at = []
 
     def cancel():
-        cancelled_at.append(time.monotonic())
-        feedback.cancel()
+        if not cancelled_at:
+            cancelled_at.append(time.monotonic())
+            feedback.cancel()
 
-    timer = threading.Timer(delay_s, cancel)
+    if at_progress is not None:
+        feedback.progressChanged.connect(lambda p: cancel() if p >= at_progress else None)
+    timer = threading.Timer(delay_s if delay_s is not None else 1e6, cancel)
     timer.start()
     try:
         result = processing.run(algorithm, params, context=QgsProcessingContext(), feedback=feedback)
     finally:
         timer.cancel()
     returned = time.monotonic()
-    assert cancelled_at, f"{algorithm} finished within {delay_s} s, before the cancel: choose a larger input"
+    assert cancelled_at, f"{algorithm} finished before the cancel: choose a larger input"
     assert isinstance(result, dict)
     assert not [t for t in feedback.text if "Traceback" in t], feedback.text
     return result, returned - cancelled_at[0], feedback.text
@@ -100,7 +104,7 @@ def test_correctcameras_cancels_promptly(survey, tmp_path):
 def test_splitpanoramas_cancels_promptly(survey, tmp_path):
     _, cameras, _ = survey
     result, latency, _ = run_and_cancel("geotagger:splitpanoramas", {
-        "INPUT": cameras, "OUTPUT_FOLDER": str(tmp_path / "views"), "VIEWS": "memory:"}, 0.3)
+        "INPUT": cameras, "OUTPUT_FOLDER": str(tmp_path / "views"), "VIEWS": "memory:"}, at_progress=1.0)
     assert latency < CANCEL_BOUND_S
     assert not list(tmp_path.glob("views/*.partial*"))  # every view written is complete
 
