@@ -1,6 +1,7 @@
 """Building real layers for the algorithm tests."""
 import numpy as np
 from qgis.core import (
+    QgsProcessingFeedback,
     QgsCoordinateReferenceSystem,
     QgsCoordinateTransform,
     QgsFeature,
@@ -78,3 +79,20 @@ SCENE_FIELDS = [("bearing", float), ("depth", float), ("camera_id", str)]
 
 def objects_lonlat(frame=FRAME):
     return frame.to_lonlat(np.array([o[0] for o in OBJECTS_XY]), np.array([o[1] for o in OBJECTS_XY]))
+
+
+class Messages(QgsProcessingFeedback):
+    """A feedback that keeps every message an algorithm writes (info, errors, debug), in order."""
+
+    def __init__(self):
+        super().__init__()
+        self.text = []
+
+    def pushInfo(self, info):  # noqa: N802
+        self.text.append(info)
+
+    def reportError(self, error, fatalError=False):  # noqa: N802
+        self.text.append(error)
+
+    def pushDebugInfo(self, info):  # noqa: N802
+        self.text.append(info)

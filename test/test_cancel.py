@@ -7,9 +7,10 @@ import time
 
 import processing
 import pytest
-from qgis.core import QgsProcessingContext, QgsProcessingException, QgsProcessingFeedback
+from qgis.core import QgsProcessingContext, QgsProcessingException
 
 from conftest import REPO, SAMPLE
+from helpers import Messages
 from sfm_scenes import render_survey
 from test_model_file import WIDTH, detections_and_roads
 
@@ -18,26 +19,12 @@ OSM = SAMPLE / "osm" / "dublin_tl_osm.gpkg"
 CANCEL_BOUND_S = 2.0
 
 
-class Log(QgsProcessingFeedback):
-    def __init__(self):
-        super().__init__()
-        self.text = []
-
-    def pushInfo(self, info):  # noqa: N802
-        self.text.append(info)
-
-    def reportError(self, error, fatalError=False):  # noqa: N802
-        self.text.append(error)
-
-    def pushDebugInfo(self, info):  # noqa: N802
-        self.text.append(info)
-
 
 def run_and_cancel(algorithm, params, delay_s=None, at_progress=None):
     """Run `algorithm`, cancel it after delay_s from a timer thread (or, for a run too short to
     time, as soon as its progress reaches at_progress %); (result, seconds from the cancel to the
     return, log)."""
-    feedback = Log()
+    feedback = Messages()
     cancelled_at = []
 
     def cancel():
@@ -129,7 +116,7 @@ def test_geotagobjects_stops_when_a_child_was_cancelled(survey, tmp_path):
     """A child cancelled from its own progress returns {}: geotagobjects stops there with what it
     has instead of failing on the missing keys."""
     _, cameras, detections = survey
-    feedback = Log()
+    feedback = Messages()
     feedback.progressChanged.connect(lambda p: feedback.cancel() if p > 40 else None)  # in triangulate
     result = processing.run("geotagger:geotagobjects", {
         "CAMERAS": cameras, "DETECTIONS": str(detections), "CORRECTION": 0, "ASSETS": "memory:",

@@ -4,7 +4,7 @@ import pytest
 import processing
 from qgis.core import QgsFeatureRequest, QgsProcessingException, QgsProcessingFeedback
 
-from helpers import layer_points_wgs84
+from helpers import Messages, layer_points_wgs84
 from sfm_scenes import FRAME, registration_floor_lsq, render_survey, shape_error_lsq
 from street_asset_geotagger.core import render
 from street_asset_geotagger.core import survey as surveys
@@ -34,17 +34,6 @@ def corrected_xy_heading(layer):
     order = np.argsort([a["pano_id"] for a in attrs])
     return np.column_stack([x, y])[order], [attrs[i] for i in order]
 
-
-class Messages(QgsProcessingFeedback):
-    def __init__(self):
-        super().__init__()
-        self.text = []
-
-    def pushInfo(self, info):  # noqa: N802
-        self.text.append(info)
-
-    def reportError(self, error, fatalError=False):  # noqa: N802
-        self.text.append(error)
 
 
 @pytest.fixture(scope="module")

@@ -19,12 +19,11 @@ from qgis.core import (
     QgsPointXY,
     QgsProcessingContext,
     QgsProcessingException,
-    QgsProcessingFeedback,
     QgsProject,
     QgsVectorLayer,
 )
 
-from helpers import layer_points_wgs84, point_layer
+from helpers import Messages, layer_points_wgs84, point_layer
 from sfm_scenes import FRAME, render_survey
 from street_asset_geotagger.algorithms.layers import is_null
 from street_asset_geotagger.core import sfm
@@ -51,20 +50,6 @@ def registration_floor(true_xy, gps_xy):
 N_GOOD = 6  # textured panoramas; two texture-less ones follow them along the street
 BLANK = ("pano_006", "pano_007")
 
-
-class Messages(QgsProcessingFeedback):
-    def __init__(self):
-        super().__init__()
-        self.text = []
-
-    def pushInfo(self, info):  # noqa: N802
-        self.text.append(info)
-
-    def reportError(self, error, fatalError=False):  # noqa: N802
-        self.text.append(error)
-
-    def pushDebugInfo(self, info):  # noqa: N802
-        self.text.append(info)
 
 
 def import_cameras(folder):

@@ -14,30 +14,15 @@ from qgis.core import (
     QgsPointXY,
     QgsProcessingContext,
     QgsProcessingException,
-    QgsProcessingFeedback,
     QgsVectorLayer,
 )
 from street_asset_geotagger.compat import FieldType
 
-from helpers import FRAME, point_layer, scene_rows
+from helpers import FRAME, Messages, point_layer, scene_rows
 from street_asset_geotagger.core.panorama import bearing_to_column
 
 WIDTH, HEADING = 2048, 30.0
 
-
-class Log(QgsProcessingFeedback):
-    def __init__(self):
-        super().__init__()
-        self.text = []
-
-    def pushInfo(self, info):  # noqa: N802
-        self.text.append(info)
-
-    def reportError(self, error, fatalError=False):  # noqa: N802
-        self.text.append(error)
-
-    def pushDebugInfo(self, info):  # noqa: N802
-        self.text.append(info)
 
 
 @pytest.fixture(autouse=True)
@@ -116,7 +101,7 @@ def test_the_chain_succeeds_on_this_input(tmp_path):
 
 def test_triangulate_failing_is_its_sentence_and_writes_nothing(tmp_path):
     gpkg = tmp_path / "all.gpkg"
-    log = Log()
+    log = Messages()
     with pytest.raises(QgsProcessingException) as info:
         geotag(log, CAMERAS=cameras(), DETECTIONS=detections("col"), ROADS=roads("residential"), CORRECTION=0,
                GEOPACKAGE=str(gpkg))
@@ -132,7 +117,7 @@ def test_mapprior_failing_keeps_the_finished_steps_complete(tmp_path):
     refined assets, no ellipses table."""
     good, bad = tmp_path / "good.gpkg", tmp_path / "bad.gpkg"
     geotag(CAMERAS=cameras(), DETECTIONS=detections(), CORRECTION=0, GEOPACKAGE=str(good))
-    log = Log()
+    log = Messages()
     with pytest.raises(QgsProcessingException) as info:
         geotag(log, CAMERAS=cameras(), DETECTIONS=detections(), ROADS=roads("footway"), CORRECTION=0,
                GEOPACKAGE=str(bad))
@@ -153,7 +138,7 @@ def test_correctcameras_failing_is_its_sentence_and_writes_nothing(tmp_path):
     blocker = tmp_path / "ws"
     blocker.write_text("a file, not a folder")
     layer = panoramas(tmp_path)
-    log = Log()
+    log = Messages()
     with pytest.raises(QgsProcessingException) as info:
         geotag(log, CAMERAS=layer, DETECTIONS=detections(), CORRECTION=2, MAX_FEATURES=500,
                WORKSPACE=str(blocker), GEOPACKAGE=str(gpkg))
