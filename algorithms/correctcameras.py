@@ -27,7 +27,7 @@ from qgis.core import (
 )
 
 from ..compat import FieldType
-from ..core import sfm
+from ..core import sfm, sfm_geometry
 from ..core.geodesy import LocalFrame, ellipsoidal_distance
 from ..core.metadata import EQUIRECTANGULAR, MetadataError, read_image_metadata
 from ..dependencies import MissingDependency, module_command, no_window, require
@@ -189,7 +189,7 @@ class CorrectCamerasAlgorithm(CameraFields, GeotaggerAlgorithm):
             options.validate()
         except ValueError as exc:
             raise QgsProcessingException(str(exc)) from exc
-        if not len(sfm.camera_pairs([c.x for c in cameras], [c.y for c in cameras], options.neighbours,
+        if not len(sfm_geometry.camera_pairs([c.x for c in cameras], [c.y for c in cameras], options.neighbours,
                                     options.max_pair_distance_m)):
             raise QgsProcessingException(
                 f"No two cameras are close enough to be matched (within {options.max_pair_distance_m} m): "

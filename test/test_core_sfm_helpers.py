@@ -1,4 +1,4 @@
-"""core.sfm's pure helpers alone (issue 11): robust_similarity_2d, heading_from_rotation and
+"""core.sfm_geometry alone (issue 11): robust_similarity_2d, heading_from_rotation and
 camera_pairs, each checked against an independent computation in the test (a known
 transform, a camera built from its axes, brute-force nearest neighbours). No QGIS, no
 pycolmap: numpy only. (fit_similarity and registration_floor: test_core_sfm_geometry.py.)"""
@@ -7,7 +7,7 @@ import itertools
 import numpy as np
 import pytest
 
-from street_asset_geotagger.core.sfm import camera_pairs, heading_from_rotation, robust_similarity_2d
+from street_asset_geotagger.core.sfm_geometry import camera_pairs, heading_from_rotation, robust_similarity_2d
 
 
 def rot2(theta):

@@ -8,7 +8,7 @@ from helpers import Messages, layer_points_wgs84
 from sfm_scenes import FRAME, registration_floor_lsq, render_survey, shape_error_lsq
 from street_asset_geotagger.core import render
 from street_asset_geotagger.core import survey as surveys
-from street_asset_geotagger.core.sfm import angle_difference
+from street_asset_geotagger.core.sfm_geometry import angle_difference
 
 
 @pytest.fixture(scope="module")

@@ -25,6 +25,7 @@ MODULES = {
     "mrf": ["test/test_core_mrf.py"],
     "triangulation": ["test/test_core_triangulation.py"],
     "uncertainty": ["test/test_core_triangulation.py", "test/test_classes_and_uncertainty.py"],
+    "sfm_geometry": ["test/test_core_sfm_geometry.py", "test/test_core_sfm_helpers.py"],
 }
 CONFIG = """[cosmic-ray]
 module-path = "core/{module}.py"

@@ -1,0 +1,146 @@
+"""Geometry of the SfM correction that needs only numpy and scipy: which cameras and views to
+match, headings from rotations, similarity fits (Umeyama, a robust planar one), levelling a
+model, fusing the metadata's headings with a registration. Unit-tested without pycolmap.
+"""
+import numpy as np
+from scipy.spatial import cKDTree
+
+
+def camera_pairs(x, y, neighbours, max_distance):
+    """Pairs (i < j) of cameras to match: each camera's `neighbours` nearest within
+    `max_distance`, made symmetric. Counted per panorama, not per view image."""
+    pts = np.column_stack([x, y])
+    n = len(pts)
+    if n < 2:
+        return np.empty((0, 2), np.int64)
+    k = min(neighbours + 1, n)
+    dist, idx = cKDTree(pts).query(pts, k=k, distance_upper_bound=max_distance)
+    rows = np.repeat(np.arange(n), k)
+    cols = idx.ravel()
+    ok = (cols < n) & (cols != rows) & np.isfinite(dist.ravel())
+    a, b = np.minimum(rows[ok], cols[ok]), np.maximum(rows[ok], cols[ok])
+    pairs = np.unique(np.column_stack([a, b]), axis=0)
+    return pairs.astype(np.int64)
+
+
+def angle_difference(a_deg, b_deg):
+    return np.abs((np.asarray(a_deg) - np.asarray(b_deg) + 180.0) % 360.0 - 180.0)
+
+
+def view_pairs(pairs, heading, view_yaws, max_angle):
+    """(pano a, view i, pano b, view j) whose look directions (heading + yaw) differ by at most
+    max_angle: views that can see the same façade. Unknown headings pair every view."""
+    yaws = np.asarray(view_yaws, float)
+    out = []
+    for a, b in np.asarray(pairs).tolist():
+        ha, hb = heading[a], heading[b]
+        for i, ya in enumerate(yaws):
+            for j, yb in enumerate(yaws):
+                if ha is None or hb is None or angle_difference(ha + ya, hb + yb) <= max_angle:
+                    out.append((a, i, b, j))
+    return out
+
+
+def heading_from_rotation(cam_from_world_rotation):
+    """Grid bearing (degrees clockwise from the frame's +y) of a camera's optical axis."""
+    r = np.asarray(cam_from_world_rotation)
+    forward = r.T @ np.array([0.0, 0.0, 1.0])
+    return float(np.degrees(np.arctan2(forward[0], forward[1])) % 360.0)
+
+
+def fit_similarity(src, dst, with_scale=True):
+    """Least-squares similarity (Umeyama): dst ≈ s·R·src + t. Returns (s, R, t)."""
+    src = np.asarray(src, float)
+    dst = np.asarray(dst, float)
+    mu_s, mu_d = src.mean(0), dst.mean(0)
+    a, b = src - mu_s, dst - mu_d
+    cov = b.T @ a / len(src)
+    u, d, vt = np.linalg.svd(cov)
+    sign = np.eye(src.shape[1])
+    if np.linalg.det(u) * np.linalg.det(vt) < 0:
+        sign[-1, -1] = -1
+    rot = u @ sign @ vt
+    var = (a ** 2).sum() / len(src)
+    scale = float(np.trace(np.diag(d) @ sign) / var) if with_scale and var > 0 else 1.0
+    return scale, rot, mu_d - scale * rot @ mu_s
+
+
+def up_in_model(cam_from_world_rotations):
+    """The model's up direction: street cameras are held level, so the mean of their
+    image-down axes (camera +y) points down."""
+    downs = np.array([np.asarray(r).T @ np.array([0.0, 1.0, 0.0]) for r in cam_from_world_rotations])
+    up = -downs.mean(axis=0)
+    return up / np.linalg.norm(up)
+
+
+def rotation_between(a, b):
+    """The rotation taking unit vector a onto unit vector b (Rodrigues)."""
+    a = np.asarray(a, float) / np.linalg.norm(a)
+    b = np.asarray(b, float) / np.linalg.norm(b)
+    v = np.cross(a, b)
+    c = float(a @ b)
+    if np.linalg.norm(v) < 1e-12:
+        if c > 0:
+            return np.eye(3)
+        axis = np.cross(a, [1.0, 0.0, 0.0] if abs(a[0]) < 0.9 else [0.0, 1.0, 0.0])
+        axis /= np.linalg.norm(axis)
+        return 2 * np.outer(axis, axis) - np.eye(3)
+    k = np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
+    return np.eye(3) + k + k @ k * (1.0 / (1.0 + c))
+
+
+def robust_similarity_2d(src, dst, threshold, seed=0, trials=500):
+    """dst ≈ s·R(θ)·src + t in the plane, by RANSAC over camera pairs then least squares on
+    the inliers. Camera tracks along a street are nearly collinear: a 3-D similarity is
+    degenerate there (roll about the street is free), a levelled 2-D one is not."""
+    src = np.asarray(src, float)
+    dst = np.asarray(dst, float)
+    n = len(src)
+    rng = np.random.default_rng(seed)
+    best = np.ones(n, bool)
+    best_count = -1
+    for _ in range(trials if n > 2 else 0):
+        i, j = rng.choice(n, 2, replace=False)
+        if np.linalg.norm(src[i] - src[j]) < 1e-9:
+            continue
+        s, r, t = fit_similarity(src[[i, j]], dst[[i, j]])
+        res = np.linalg.norm((s * (r @ src.T)).T + t - dst, axis=1)
+        inliers = res <= threshold
+        if inliers.sum() > best_count:
+            best, best_count = inliers, int(inliers.sum())
+    if best.sum() < 2:
+        best = np.ones(n, bool)
+    return fit_similarity(src[best], dst[best]) + (best,)
+
+
+def fused_yaw_correction(model_heading, raw_heading, positions, gps_sigma_m, heading_sigma_deg):
+    """The yaw (degrees, clockwise) to add to a model registered on GPS positions so that it
+    also agrees with the metadata's headings, each source weighted by its precision.
+
+    A similarity fitted to positions alone turns the model by about σ_gps / √Σ|pᵢ − p̄|²
+    radians (a short track, a large angle); the mean heading difference has σ_h / √n. The
+    inverse-variance mean of the two is better than either."""
+    model_heading = np.asarray(model_heading, float)
+    raw_heading = np.asarray(raw_heading, float)
+    ok = np.isfinite(raw_heading) & np.isfinite(model_heading)
+    if ok.sum() == 0:
+        return 0.0
+    delta = (raw_heading[ok] - model_heading[ok] + 180.0) % 360.0 - 180.0
+    centre = np.median(delta)
+    keep = np.abs(delta - centre) <= 3 * heading_sigma_deg
+    if not keep.any():
+        return 0.0
+    mean_delta = float(np.mean(delta[keep]))
+    p = np.asarray(positions, float)
+    spread = np.sqrt(np.sum((p - p.mean(axis=0)) ** 2))
+    var_positions = np.degrees(gps_sigma_m / max(spread, 1e-9)) ** 2
+    var_headings = heading_sigma_deg ** 2 / keep.sum()
+    return mean_delta * var_positions / (var_positions + var_headings)
+
+
+def registration_floor(true_xy, gps_xy):
+    """RMS error of the true layout after the best similarity to the noisy GPS: the part of
+    the GPS error no correction can remove (the registration absorbs it)."""
+    s, r, t = fit_similarity(true_xy, gps_xy)
+    fitted = (s * (r @ np.asarray(true_xy, float).T)).T + t
+    return float(np.sqrt(np.mean(np.sum((fitted - np.asarray(true_xy)) ** 2, axis=1))))
