@@ -1,7 +1,5 @@
 """The Processing provider `geotagger`: algorithm ids `geotagger:<name>` are a public
 interface and stay stable."""
-import os
-
 from qgis.core import QgsProcessingProvider
 from qgis.PyQt.QtGui import QIcon
 
@@ -19,8 +17,7 @@ from .algorithms.report import ReportAlgorithm
 from .algorithms.simulatedetections import SimulateDetectionsAlgorithm
 from .algorithms.splitpanoramas import SplitPanoramasAlgorithm
 from .algorithms.triangulate import TriangulateAlgorithm
-
-ICON = os.path.join(os.path.dirname(__file__), "resources", "icons", "geotagger.svg")
+from .resources import ICON
 
 
 class GeotaggerProvider(QgsProcessingProvider):

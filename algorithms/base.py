@@ -11,6 +11,7 @@ from qgis.PyQt.QtCore import QCoreApplication
 from qgis.PyQt.QtGui import QIcon
 
 from ..core.progress import Cancelled
+from ..resources import ICON, STYLES
 from .layers import PointTable, resolve_field
 
 
@@ -44,8 +45,6 @@ class GeotaggerAlgorithm(QgsProcessingAlgorithm):
         return html.escape(self.tr(self.HELP), quote=False)
 
     def icon(self):
-        from ..provider import ICON
-
         return QIcon(ICON)
 
     def createInstance(self):  # noqa: N802
@@ -104,9 +103,6 @@ def _user_errors_as_messages(process):
             raise QgsProcessingException(str(exc)) from exc
 
     return guarded
-
-
-STYLES = os.path.join(os.path.dirname(os.path.dirname(__file__)), "resources", "styles")
 
 
 #: The order of the plugin's layers in a group, top to bottom: results over the cameras they

@@ -27,7 +27,8 @@ from qgis.core import (
 
 from ..core.geodesy import LocalFrame
 from ..core.map_prior import DEFAULT_CUTOFF, Grid, MapPrior, dedupe_nodes, heat_grid
-from .base import STYLES, GeotaggerAlgorithm, progress_bridge, run_core, style_on_load
+from ..resources import STYLES
+from .base import GeotaggerAlgorithm, progress_bridge, run_core, style_on_load
 from .schemas import PRIOR_FIELDS
 from .layers import WGS84, from_wgs84, make_fields, transform_arrays, write_points
 

@@ -25,13 +25,13 @@ from typing import Optional
 
 import numpy as np
 
+from .. import resources
 from .geodesy import LocalFrame
 from .metrics import evaluate
 from .uncertainty import CHI2_95_2D, ellipse_ring
 
-RESOURCES = Path(__file__).resolve().parents[1] / "resources"
-LEAFLET = RESOURCES / "leaflet"
-PAGE = RESOURCES / "report"
+LEAFLET = Path(resources.LEAFLET)
+PAGE = Path(resources.REPORT_PAGE)
 #: Distances (m) at which the share of assets near the truth is reported, as the literature does.
 WITHIN_M = (1.0, 2.0, 5.0)
 #: Matching thresholds (m) of the precision / recall curve.
