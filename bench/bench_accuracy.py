@@ -2,7 +2,7 @@
 """Accuracy of both methods (paper: the Krylov MRF; multiview: track formation) on the
 DublinTL simulation over a grid of noise, and on the 100k-detection city.
 
-DublinTL: the real 1,307 panorama positions and 192 real lights (resources/sample/dublin_tl),
+DublinTL: the real 1,307 panorama positions and 192 real lights (testing/sample/dublin_tl),
 simulated detections (core.synthetic: 10 % missed, 0.05 false per camera, plus the grid's
 false rate, correlated GPS along each drive — a drive = the panoramas of one capture month —
 and two heads 0.3 m apart on a share of the poles, counted as one light). Each method runs
@@ -33,7 +33,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from benchlib import import_package, machine_line  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
-SAMPLE = REPO / "resources" / "sample" / "dublin_tl"
+SAMPLE = REPO / "testing" / "sample" / "dublin_tl"
 THRESHOLD = 6.0
 
 
@@ -198,7 +198,7 @@ def city(args):
     import bench_triangulate as C
     from street_asset_geotagger.core.geodesy import LocalFrame
     from street_asset_geotagger.core.metrics import evaluate
-    from street_asset_geotagger.headless import QgisProcess
+    from street_asset_geotagger.testing.headless import QgisProcess
 
     pilot = C.simulate(4, 4, 0)[0]
     det, n_cam, n_obj, nx, ny = C.city_for(args.city_size, 0, len(pilot) / C._n_segments(4, 4))
@@ -249,14 +249,14 @@ def city(args):
 
 def osm_prior_nodes():
     """The DublinTL OSM extract's map prior (geotagger:mapprior in this process): lon, lat, sigma."""
-    from street_asset_geotagger.headless import start_qgis
+    from street_asset_geotagger.testing.headless import start_qgis
 
     global _QGIS
     _QGIS = start_qgis()  # kept alive
     import processing
     from qgis.core import QgsCoordinateReferenceSystem, QgsCoordinateTransform, QgsProcessingContext, QgsProject
 
-    osm = REPO / "resources" / "sample" / "osm" / "dublin_tl_osm.gpkg"
+    osm = REPO / "testing" / "sample" / "osm" / "dublin_tl_osm.gpkg"
     res = processing.run("geotagger:mapprior", {"ROADS": f"{osm}|layername=lines",
                                                 "BUILDINGS": f"{osm}|layername=multipolygons", "PRIOR": "memory:"},
                          context=QgsProcessingContext())
@@ -317,7 +317,7 @@ def main():
         if args.city_only:
             return
     if args.prior:
-        print("\nThe OSM prior (resources/sample/osm) at GPS 1 m, bearing 2°, depth 20 %:\n")
+        print("\nThe OSM prior (testing/sample/osm) at GPS 1 m, bearing 2°, depth 20 %:\n")
         print(prior_effect(args.seeds), flush=True)
         return
     print("\nDublinTL simulation at GPS 1 m, bearing 2°, depth 20 % (10 % missed, 0.05 false per camera):\n")

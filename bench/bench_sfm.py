@@ -38,7 +38,8 @@ def survey(n, width, cache):
 
 
 def run(n, width, features, cache):
-    from street_asset_geotagger.core import sfm, sfm_geometry
+    from street_asset_geotagger.core import sfm
+    from street_asset_geotagger.testing import reference
     from sfm_scenes import FRAME
 
     s, render_s = survey(n, width, cache)
@@ -70,7 +71,7 @@ def run(n, width, features, cache):
     true = s.true_xy
     xy = np.array([[r.x, r.y] for r in results])
     rmse = float(np.sqrt(np.mean(np.sum((xy - true) ** 2, axis=1))))
-    floor = sfm_geometry.registration_floor(true, s.gps_xy)
+    floor = reference.registration_floor(true, s.gps_xy)
     return dict(n=n, render=render_s, times=times, total=total, pairs=n_pairs, registered=reg, rmse=rmse,
                 floor=floor, ws=ws, n_views=len(cams) * job.options.n_views)
 

@@ -44,7 +44,7 @@ def main():
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
     city_bench.import_package()
-    from street_asset_geotagger.headless import start_qgis
+    from street_asset_geotagger.testing.headless import start_qgis
 
     app, plugin = start_qgis()  # noqa: F841 (kept alive for the runs)
     import processing

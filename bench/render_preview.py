@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""Preview of core.render: one 2048×1024 panorama of the default street, timed.
+"""Preview of testing.render: one 2048×1024 panorama of the default street, timed.
 
 Usage:  /usr/bin/python3 bench/render_preview.py [--width 2048] [--aa 1] [--bend]
         [--seed 0] [--camera 2] [--out /tmp/render_preview.jpg]
@@ -29,7 +29,7 @@ def main():
 
     import_package()
     import cv2
-    from street_asset_geotagger.core import render
+    from street_asset_geotagger.testing import render
 
     scene = render.default_scene(seed=args.seed, bend=args.bend)
     pos, heading = render.street_cameras(scene, spacing_m=5.0)

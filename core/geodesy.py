@@ -99,13 +99,6 @@ def ellipsoidal_distance(lon1, lat1, lon2, lat2):
     return np.asarray(dist, float).reshape(shape)
 
 
-def haversine_distance(lon1, lat1, lon2, lat2, radius=6371008.8):
-    """Great-circle distance on a sphere of the mean Earth radius, in metres."""
-    lon1, lat1, lon2, lat2 = (np.radians(np.asarray(v, float)) for v in (lon1, lat1, lon2, lat2))
-    a = np.sin((lat2 - lat1) / 2) ** 2 + np.cos(lat1) * np.cos(lat2) * np.sin((lon2 - lon1) / 2) ** 2
-    return 2 * radius * np.arcsin(np.sqrt(np.clip(a, 0.0, 1.0)))
-
-
 def destination(lon, lat, bearing_deg, distance_m):
     """The point reached from (lon, lat) along a geodesic of the given bearing and length."""
     lon2, lat2, _ = WGS84_GEOD.fwd(

@@ -136,11 +136,3 @@ def fused_yaw_correction(model_heading, raw_heading, positions, gps_sigma_m, hea
     var_positions = np.degrees(gps_sigma_m / max(spread, 1e-9)) ** 2
     var_headings = heading_sigma_deg ** 2 / keep.sum()
     return mean_delta * var_positions / (var_positions + var_headings)
-
-
-def registration_floor(true_xy, gps_xy):
-    """RMS error of the true layout after the best similarity to the noisy GPS: the part of
-    the GPS error no correction can remove (the registration absorbs it)."""
-    s, r, t = fit_similarity(true_xy, gps_xy)
-    fitted = (s * (r @ np.asarray(true_xy, float).T)).T + t
-    return float(np.sqrt(np.mean(np.sum((fitted - np.asarray(true_xy)) ** 2, axis=1))))

@@ -1,8 +1,8 @@
 """The city-wide study: traffic lights of central Dublin geotagged from simulated detections
 (no images, no camera correction), through the real qgis_process, into one GeoPackage.
 
-Real geometry (DublinTL: 1307 panorama positions, 192 lights; resources/sample/dublin_tl) and
-real OpenStreetMap roads and buildings (resources/sample/osm), simulated detector output with
+Real geometry (DublinTL: 1307 panorama positions, 192 lights; testing/sample/dublin_tl) and
+real OpenStreetMap roads and buildings (testing/sample/osm), simulated detector output with
 GPS, bearing and depth noise, then geotagger:mapprior, triangulate, refineassets and evaluate.
 Prints the metrics with and without the OSM prior, like the paper's Table 1.
 """
@@ -17,10 +17,10 @@ sys.path.insert(0, str(REPO / "tools"))
 import bootstrap  # noqa: E402
 
 bootstrap.import_package()
-from street_asset_geotagger.headless import QgisProcess, gpkg_layer  # noqa: E402
+from street_asset_geotagger.testing.headless import QgisProcess, gpkg_layer  # noqa: E402
 
-SAMPLE = REPO / "resources" / "sample" / "dublin_tl"
-OSM = REPO / "resources" / "sample" / "osm" / "dublin_tl_osm.gpkg"
+SAMPLE = REPO / "testing" / "sample" / "dublin_tl"
+OSM = REPO / "testing" / "sample" / "osm" / "dublin_tl_osm.gpkg"
 #: (GPS noise m, bearing noise °) of the rows printed; the first one's layers go to the GeoPackage.
 NOISE_LEVELS = ((1.0, 1.0), (2.0, 2.0))
 

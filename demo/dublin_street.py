@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
-SAMPLE = REPO / "resources" / "sample" / "dublin_tl"
+SAMPLE = REPO / "testing" / "sample" / "dublin_tl"
 #: The corridor's ends (WGS84 lon, lat): Moss Street from Townsend Street to City Quay.
 START = (-6.2521515, 53.3456882)
 END = (-6.2518767, 53.3475680)
@@ -29,7 +29,7 @@ NORTHBOUND = {(2014, 6): True, (2014, 5): False}
 @dataclass
 class DemoStreet:
     frame: object  # core.geodesy.LocalFrame at the corridor's middle
-    scene: object  # core.render.StreetScene
+    scene: object  # testing.render.StreetScene
     pano_ids: list
     camera_xy: np.ndarray  # true positions, local metres
     camera_grid_heading: np.ndarray  # degrees from the frame's y axis
@@ -45,7 +45,7 @@ def _features(name):
 def load(max_panoramas=None):
     """The street, its cameras (ordered along it; the first `max_panoramas` of them when
     given) and the lights within reach of those cameras."""
-    from street_asset_geotagger.core import render
+    from street_asset_geotagger.testing import render
     from street_asset_geotagger.core.geodesy import LocalFrame
 
     frame = LocalFrame(lon0=(START[0] + END[0]) / 2, lat0=(START[1] + END[1]) / 2)

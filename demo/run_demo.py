@@ -28,7 +28,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import bootstrap  # noqa: E402
 import dublin_street  # noqa: E402
 
-OSM = REPO / "resources" / "sample" / "osm" / "dublin_tl_osm.gpkg"
+OSM = REPO / "testing" / "sample" / "osm" / "dublin_tl_osm.gpkg"
 CORRECTIONS = (("none", "No correction"), ("tau", "τ only"), ("rtau", "R and τ"))
 
 
@@ -40,9 +40,9 @@ def write_yolo(street, survey, folder, seed, box_sd_px=1.0, min_height_px=4.0):
     import numpy as np
 
     from street_asset_geotagger.algorithms.splitpanoramas import safe_name
-    from street_asset_geotagger.core import render
+    from street_asset_geotagger.testing import render
     from street_asset_geotagger.core.panorama import views
-    from street_asset_geotagger.core.survey import object_boxes, view_of
+    from street_asset_geotagger.testing.survey import object_boxes, view_of
 
     folder.mkdir(parents=True, exist_ok=True)
     rng = np.random.default_rng(seed + 1000)
@@ -112,8 +112,8 @@ def main():
     args = parser.parse_args()
 
     bootstrap.import_package()
-    from street_asset_geotagger.core.survey import render_survey
-    from street_asset_geotagger.headless import QgisProcess, gpkg_layer
+    from street_asset_geotagger.testing.survey import render_survey
+    from street_asset_geotagger.testing.headless import QgisProcess, gpkg_layer
 
     started = time.time()
     out = Path(args.out)

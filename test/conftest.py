@@ -8,7 +8,7 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 TEST_DATA = REPO / "test" / "data"
-SAMPLE = REPO / "resources" / "sample"
+SAMPLE = REPO / "testing" / "sample"
 
 os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
 #: Packages only the tests use (requirements-test.txt, installed there by `make test-deps`).
@@ -29,7 +29,7 @@ sys.path.append("/usr/share/qgis/python/plugins")
 def qgis_plugin():
     """A real QgsApplication with Processing, and the plugin loaded as qgis_process loads it
     (iface None); yields the plugin object."""
-    from street_asset_geotagger.headless import start_qgis
+    from street_asset_geotagger.testing.headless import start_qgis
 
     app, plugin = start_qgis()
     yield plugin

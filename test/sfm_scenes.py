@@ -1,6 +1,6 @@
-"""Synthetic street-view surveys for the SfM tests: the default street of core.render,
-panoramas every few metres along it (core.survey)."""
-from street_asset_geotagger.core import render, survey
+"""Synthetic street-view surveys for the SfM tests: the default street of testing.render,
+panoramas every few metres along it (testing.survey)."""
+from street_asset_geotagger.testing import render, survey
 from street_asset_geotagger.core.geodesy import LocalFrame
 
 FRAME = LocalFrame(lon0=-6.2603, lat0=53.3478)

@@ -8,6 +8,7 @@ import pytest
 
 from street_asset_geotagger.core import geodesy
 from street_asset_geotagger.core.geodesy import LocalFrame
+from street_asset_geotagger.testing.reference import haversine_distance
 
 CENTRES = [(-6.26, 53.35), (13.4, 52.5), (151.2, -33.9), (15.6, 78.2), (179.9995, 10.0)]
 
@@ -120,7 +121,7 @@ def test_ellipsoidal_distance_textbook_values():
     assert float(geodesy.ellipsoidal_distance(0.0, 89.0, 0.0, 90.0)) == pytest.approx(111693.9, abs=1.0)
     assert float(geodesy.ellipsoidal_distance(0.0, 0.0, 1.0, 0.0)) == pytest.approx(111319.5, abs=1.0)
     # haversine on the mean radius: R·π/180
-    assert float(geodesy.haversine_distance(0.0, 0.0, 1.0, 0.0)) == pytest.approx(
+    assert float(haversine_distance(0.0, 0.0, 1.0, 0.0)) == pytest.approx(
         6371008.8 * np.pi / 180.0, rel=1e-12)
 
 
@@ -133,11 +134,11 @@ def test_ellipsoidal_distance_vs_haversine_within_half_percent():
     lat2 = lat1 + np.array([0.01, -0.1, 0.03, 0.05, 0.0, 2.0, 0.0, 0.5])
     lon2 = (lon2 + 180.0) % 360.0 - 180.0
     ell = geodesy.ellipsoidal_distance(lon1, lat1, lon2, lat2)
-    hav = geodesy.haversine_distance(lon1, lat1, lon2, lat2)
+    hav = haversine_distance(lon1, lat1, lon2, lat2)
     assert np.all(ell > 100.0)
     np.testing.assert_allclose(hav, ell, rtol=5e-3)
     # the ellipsoid really is used: a short meridian arc on the equator
-    ratio = geodesy.haversine_distance(0.0, 0.0, 0.0, 0.01) / geodesy.ellipsoidal_distance(0.0, 0.0, 0.0, 0.01)
+    ratio = haversine_distance(0.0, 0.0, 0.0, 0.01) / geodesy.ellipsoidal_distance(0.0, 0.0, 0.0, 0.01)
     assert float(ratio) == pytest.approx(6371008.8 / (6378137.0 * (1 - 0.00669438)), rel=1e-4)
 
 

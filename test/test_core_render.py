@@ -1,11 +1,11 @@
-"""Synthetic panoramas of core.render: the pixel conventions, the geometry of the ray
+"""Synthetic panoramas of testing.render: the pixel conventions, the geometry of the ray
 casting, world-anchored deterministic texture, and enough texture for SIFT to match."""
 
 import numpy as np
 import pytest
 
-from street_asset_geotagger.core import render
-from street_asset_geotagger.core.render import StreetScene
+from street_asset_geotagger.testing import render
+from street_asset_geotagger.testing.render import StreetScene
 
 W, H = 1024, 512
 CAM = np.array([0.0, 20.0, 2.5])

@@ -4,7 +4,8 @@ import pytest
 
 from sfm_scenes import registration_floor_lsq
 from street_asset_geotagger.core.sfm_geometry import (angle_difference, fit_similarity, fused_yaw_correction,
-                                                      registration_floor, rotation_between, up_in_model)
+                                                      rotation_between, up_in_model)
+from street_asset_geotagger.testing.reference import registration_floor
 
 
 def rotation_2d(theta):

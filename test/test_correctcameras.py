@@ -6,8 +6,8 @@ from qgis.core import QgsFeatureRequest, QgsProcessingException, QgsProcessingFe
 
 from helpers import Messages, layer_points_wgs84
 from sfm_scenes import FRAME, registration_floor_lsq, render_survey, shape_error_lsq
-from street_asset_geotagger.core import render
-from street_asset_geotagger.core import survey as surveys
+from street_asset_geotagger.testing import render
+from street_asset_geotagger.testing import survey as surveys
 from street_asset_geotagger.core.sfm_geometry import angle_difference
 
 
@@ -136,7 +136,7 @@ def test_bad_input(survey, context, tmp_path):
 
 
 def test_missing_and_non_panoramic_images_keep_raw_metadata(survey, context, tmp_path):
-    from street_asset_geotagger.core.metadata import write_image_with_metadata
+    from street_asset_geotagger.testing.metadata_writer import write_image_with_metadata
 
     folder = tmp_path / "mixed"
     folder.mkdir()

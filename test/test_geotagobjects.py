@@ -52,7 +52,7 @@ def test_one_geopackage_and_the_correction_helps(scene, context):
                                else raw["ASSETS"], survey, street)
     # rays from 1 m-off GPS and 5°-off headings land far off; from corrected cameras closer (what
     # is left is mostly the offset, rotation and scale that registering 8 cameras over 35 m to
-    # noisy GPS leaves: core.sfm_geometry.registration_floor). METHOD paper (1), as this test was written for: the
+    # noisy GPS leaves: testing.reference.registration_floor). METHOD paper (1), as this test was written for: the
     # multiview method adjusts the cameras' independent GPS errors itself and, told GPS_SIGMA and
     # HEADING_SIGMA, reaches 0.44 m from the raw metadata here, while the registration's common error of
     # the corrected cameras (0.76 m) is beyond any per-camera adjustment

@@ -11,8 +11,8 @@ from qgis.core import QgsFeature, QgsGeometry, QgsPointXY, QgsProcessingExceptio
 
 from street_asset_geotagger.algorithms.layers import is_null
 from street_asset_geotagger.core import detections as det
-from street_asset_geotagger.core import render
-from street_asset_geotagger.core.survey import object_boxes, view_of
+from street_asset_geotagger.testing import render
+from street_asset_geotagger.testing.survey import object_boxes, view_of
 from street_asset_geotagger.core.panorama import column_to_bearing, views
 
 HEADING = 10.0

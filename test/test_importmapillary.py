@@ -604,7 +604,7 @@ def test_the_token_from_a_qgis_authentication_configuration(server, tmp_path):
 def test_qgis_process_imports_and_triangulates(server, tmp_path):
     import os
 
-    from street_asset_geotagger.headless import QgisProcess, gpkg_layer
+    from street_asset_geotagger.testing.headless import QgisProcess, gpkg_layer
 
     qp = QgisProcess(tmp_path / "qgis_process")
     qp.env["MAPILLARY_ACCESS_TOKEN"] = TOKEN

@@ -14,7 +14,7 @@ from qgis.core import (
 
 from helpers import point_layer
 from street_asset_geotagger.algorithms.importpanoramas import ImportPanoramasAlgorithm
-from street_asset_geotagger.core.metadata import write_image_with_metadata
+from street_asset_geotagger.testing.metadata_writer import write_image_with_metadata
 
 #: (name, lon, lat, heading, captured_at) of the three good panoramas, in capture order.
 PANOS = [("pano_c", -6.2600, 53.3500, 10.0, "2024-05-01T10:00:00"),

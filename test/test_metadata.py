@@ -1,4 +1,4 @@
-"""core.metadata: EXIF/XMP camera metadata written and read back, real photos, broken files."""
+"""core.metadata: EXIF/XMP camera metadata written (testing.metadata_writer) and read back, real photos, broken files."""
 import shutil
 import subprocess
 import sys
@@ -15,8 +15,8 @@ from street_asset_geotagger.core.metadata import (
     MetadataError,
     read_image_metadata,
     scan_folder,
-    write_image_with_metadata,
 )
+from street_asset_geotagger.testing.metadata_writer import write_image_with_metadata
 
 LUND = TEST_DATA / "lund"
 

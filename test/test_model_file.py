@@ -7,9 +7,9 @@ import numpy as np
 
 from conftest import REPO
 from sfm_scenes import FRAME, render_survey
-from street_asset_geotagger.core import render
-from street_asset_geotagger.core.survey import detected_columns
-from street_asset_geotagger.headless import QgisProcess
+from street_asset_geotagger.testing import render
+from street_asset_geotagger.testing.survey import detected_columns
+from street_asset_geotagger.testing.headless import QgisProcess
 
 MODEL = REPO / "resources" / "models" / "geotag_from_panoramas.model3"
 WIDTH = 1024

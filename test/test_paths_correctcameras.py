@@ -28,7 +28,7 @@ from sfm_scenes import FRAME, render_survey
 from street_asset_geotagger.algorithms.layers import is_null
 from street_asset_geotagger.core import sfm
 from street_asset_geotagger.core.geodesy import ellipsoidal_distance
-from street_asset_geotagger.core.metadata import write_image_with_metadata
+from street_asset_geotagger.testing.metadata_writer import write_image_with_metadata
 
 GPS_SIGMA = 2.0
 

@@ -38,7 +38,7 @@ def cameras():
 
 def panoramas(folder):
     """The four cameras as real (noise) 2:1 panoramas with their metadata, imported."""
-    from street_asset_geotagger.core.metadata import write_image_with_metadata
+    from street_asset_geotagger.testing.metadata_writer import write_image_with_metadata
 
     rng = np.random.default_rng(0)
     for lon, lat, _, _, cam in scene_rows()[::2]:

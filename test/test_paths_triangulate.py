@@ -157,7 +157,7 @@ def test_camera_with_null_width_and_no_image_skips_its_detections():
 def test_null_width_is_read_from_the_cameras_image(tmp_path):
     """With an image field, a NULL width comes from the image file's header; an image that
     cannot be read leaves the width unknown and the detections skipped."""
-    from street_asset_geotagger.core.metadata import write_image_with_metadata
+    from street_asset_geotagger.testing.metadata_writer import write_image_with_metadata
 
     lon, lat = FRAME.to_lonlat(6.0, 0.0)
     pano = tmp_path / "cam1.jpg"

@@ -5,7 +5,7 @@ import subprocess
 
 import pytest
 
-from street_asset_geotagger.headless import QgisProcess, gpkg_layer
+from street_asset_geotagger.testing.headless import QgisProcess, gpkg_layer
 
 from conftest import SAMPLE
 
@@ -58,7 +58,7 @@ def test_make_install_plugin_links_and_enables_it(tmp_path):
     import subprocess
 
     from conftest import REPO
-    from street_asset_geotagger.headless import find_qgis_process
+    from street_asset_geotagger.testing.headless import find_qgis_process
 
     env = {k: v for k, v in os.environ.items() if k != "QGIS_PLUGINPATH"}
     env.update(QGIS_CUSTOM_CONFIG_PATH=str(tmp_path), QT_QPA_PLATFORM="offscreen")
@@ -108,7 +108,7 @@ def test_plugin_zip_installs_into_a_fresh_profile(tmp_path):
     import zipfile
 
     from conftest import REPO
-    from street_asset_geotagger.headless import find_qgis_process
+    from street_asset_geotagger.testing.headless import find_qgis_process
 
     out = tmp_path / "plugin.zip"
     subprocess.run([sys.executable, str(REPO / "tools" / "package.py"), str(out)], check=True,
@@ -120,7 +120,7 @@ def test_plugin_zip_installs_into_a_fresh_profile(tmp_path):
     assert "street_asset_geotagger/metadata.txt" in names
     assert "street_asset_geotagger/LICENSE" in names
     assert "street_asset_geotagger/resources/icons/geotagger.svg" in names
-    assert not [n for n in names if "/test/" in n or "__pycache__" in n or n.endswith(".pyc")
+    assert not [n for n in names if "/test/" in n or "/testing/" in n or "__pycache__" in n or n.endswith(".pyc")
                 or "/bench/" in n or "/.deps/" in n]
     env = {k: v for k, v in os.environ.items() if k not in ("QGIS_PLUGINPATH", "PYTHONPATH")}
     env.update(QGIS_CUSTOM_CONFIG_PATH=str(tmp_path), QT_QPA_PLATFORM="offscreen")

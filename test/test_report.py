@@ -17,8 +17,8 @@ from browser import Chromium, find_chromium
 from conftest import REPO
 from helpers import point_layer
 from sfm_scenes import FRAME, render_survey
-from street_asset_geotagger.core import render
-from street_asset_geotagger.core.survey import detected_columns
+from street_asset_geotagger.testing import render
+from street_asset_geotagger.testing.survey import detected_columns
 
 ARTEFACTS = REPO / ".build" / "artefacts"
 #: A class label and an image name that would run or break the HTML if written unescaped.

@@ -90,7 +90,7 @@ def main():
     import bootstrap
 
     bootstrap.import_package()
-    from street_asset_geotagger.headless import start_qgis
+    from street_asset_geotagger.testing.headless import start_qgis
 
     app, plugin = start_qgis()  # noqa: F841 (kept alive while the model is built)
     print(build())

@@ -11,9 +11,9 @@ from pathlib import Path
 
 import numpy as np
 
+from ..core.panorama import bearing_to_column, remap_table
 from . import render
-from .metadata import write_image_with_metadata
-from .panorama import bearing_to_column, remap_table
+from .metadata_writer import write_image_with_metadata
 
 
 @dataclass

@@ -11,7 +11,7 @@ from pathlib import Path
 
 PLUGIN = "street_asset_geotagger"
 #: The folder this package was imported from (kept unresolved: it may be a link named PLUGIN).
-PACKAGE_DIR = Path(os.path.abspath(__file__)).parent
+PACKAGE_DIR = Path(os.path.abspath(__file__)).parent.parent
 
 
 def find_qgis_process():
@@ -87,7 +87,7 @@ def start_qgis():
     from processing.core.Processing import Processing
 
     Processing.initialize()
-    from . import classFactory
+    from .. import classFactory
 
     plugin = classFactory(None)
     plugin.initProcessing()
