@@ -2,11 +2,6 @@
 import hashlib
 import json
 import os
-import queue
-import signal
-import subprocess
-import sys
-import threading
 
 import numpy as np
 from qgis.core import (
@@ -27,11 +22,12 @@ from qgis.core import (
 )
 
 from ..compat import FieldType
-from ..core import sfm, sfm_geometry
-from ..core.geodesy import LocalFrame, ellipsoidal_distance
+from ..core import sfm_geometry, sfm_job
+from ..core.geodesy import LocalFrame
 from ..core.metadata import EQUIRECTANGULAR, MetadataError, read_image_metadata
-from ..dependencies import MissingDependency, module_command, no_window, require
-from .base import CameraFields, GeotaggerAlgorithm, style_on_load
+from ..core.sfm_client import corrected_camera, run_worker, sfm_camera
+from ..dependencies import MissingDependency, require
+from .base import CameraFields, GeotaggerAlgorithm, progress_bridge, style_on_load
 from .layers import PointTable, from_wgs84, make_fields
 
 CAMERA_FIELDS = (("pano_id", FieldType.String), ("image", FieldType.String),
@@ -41,8 +37,6 @@ CAMERA_FIELDS = (("pano_id", FieldType.String), ("image", FieldType.String),
                  ("reprojection_error_px", FieldType.Double))
 CORRECTION_FIELDS = (("pano_id", FieldType.String), ("shift_m", FieldType.Double),
                      ("heading_delta_deg", FieldType.Double))
-#: Share of the progress bar per worker stage.
-STAGE_SHARE = {"split": 0.08, "extract": 0.32, "match": 0.3, "map": 0.25, "register": 0.05}
 MODES = ("Position only (τ)", "Position and heading (R and τ)")
 
 HELP = """Corrects the noisy GPS positions and headings of street-view cameras with Structure from Motion (pycolmap), as in the paper "Context Aware Object Geotagging".
@@ -57,12 +51,6 @@ Outputs
 
 WORKSPACE keeps the COLMAP database (features and matches) and model: a second run on the same images reuses the features and matches. pycolmap runs in a worker process, so a cancel ends it at once and leaves the workspace as it was before the interrupted stage.
 """
-
-
-def package_root():
-    """The folder that holds the plugin package, and the package's name (for `python -m`)."""
-    root = __name__.split(".")[0]
-    return os.path.dirname(os.path.dirname(os.path.abspath(sys.modules[root].__file__))), root
 
 
 class CorrectCamerasAlgorithm(CameraFields, GeotaggerAlgorithm):
@@ -147,8 +135,6 @@ class CorrectCamerasAlgorithm(CameraFields, GeotaggerAlgorithm):
         mode = self.parameterAsEnum(parameters, self.MODE, context)
 
         frame = LocalFrame.around(table.lon, table.lat)
-        x, y = frame.to_local(table.lon, table.lat)
-        north = np.degrees(frame.north_angle(table.lon, table.lat))
         cameras, kinds, usable = [], set(), np.zeros(len(table), bool)
         for i, (pano_id, image) in enumerate(zip(ids, images)):
             try:
@@ -156,16 +142,12 @@ class CorrectCamerasAlgorithm(CameraFields, GeotaggerAlgorithm):
             except (MetadataError, OSError) as exc:
                 feedback.reportError(f"{pano_id}: image {image!r} is not usable ({exc}); its raw metadata is kept.")
                 continue
-            kind = sfm.PANORAMA if meta.projection == EQUIRECTANGULAR else sfm.PERSPECTIVE
-            if kind == sfm.PANORAMA and meta.width != 2 * meta.height:
+            kind = sfm_job.PANORAMA if meta.projection == EQUIRECTANGULAR else sfm_job.PERSPECTIVE
+            if kind == sfm_job.PANORAMA and meta.width != 2 * meta.height:
                 feedback.reportError(f"{pano_id}: {image} is not a 2:1 panorama; its raw metadata is kept.")
                 continue
             kinds.add(kind)
-            grid_heading = None if not np.isfinite(heading_raw[i]) else float((heading_raw[i] - north[i]) % 360)
-            cameras.append(sfm.SfmCamera(
-                pano_id=pano_id, image=os.path.abspath(image), x=float(x[i]), y=float(y[i]),
-                z=float(meta.altitude or 0.0), heading=grid_heading, width=meta.width,
-                height=meta.height, focal_px=meta.focal_length_px))
+            cameras.append(sfm_camera(frame, pano_id, image, table.lon[i], table.lat[i], heading_raw[i], meta))
             usable[i] = True
         if len(kinds) > 1:
             raise QgsProcessingException("The layer mixes panoramas and perspective photos: correct them in "
@@ -173,7 +155,7 @@ class CorrectCamerasAlgorithm(CameraFields, GeotaggerAlgorithm):
         if len(cameras) < 2:
             raise QgsProcessingException(
                 f"Structure from Motion needs at least two usable cameras; this layer has {len(cameras)}.")
-        options = sfm.SfmOptions(
+        options = sfm_job.SfmOptions(
             kind=kinds.pop(), n_views=self.parameterAsInt(parameters, self.N_VIEWS, context),
             max_features=self.parameterAsInt(parameters, self.MAX_FEATURES, context),
             gps_sigma_m=self.parameterAsDouble(parameters, self.GPS_SIGMA, context),
@@ -184,91 +166,17 @@ class CorrectCamerasAlgorithm(CameraFields, GeotaggerAlgorithm):
         workspace = self.parameterAsFile(parameters, self.WORKSPACE, context) or os.path.join(
             QgsProcessingUtils.tempFolder(), "geotagger_sfm_" + hashlib.sha1(
                 json.dumps(sorted(c.image for c in cameras)).encode()).hexdigest()[:12])
-        job = sfm.SfmJob(workspace=workspace, cameras=cameras, options=options)
-        try:
-            options.validate()
-        except ValueError as exc:
-            raise QgsProcessingException(str(exc)) from exc
+        job = sfm_job.SfmJob(workspace=workspace, cameras=cameras, options=options)
+        options.validate()
         if not len(sfm_geometry.camera_pairs([c.x for c in cameras], [c.y for c in cameras], options.neighbours,
                                     options.max_pair_distance_m)):
             raise QgsProcessingException(
                 f"No two cameras are close enough to be matched (within {options.max_pair_distance_m} m): "
                 "raise the maximum distance of matched cameras, or check the positions.")
         feedback.pushInfo(f"{len(cameras)} {options.kind} camera(s); workspace {workspace}")
-        results = self._run_worker(job, feedback)
-        if results is None:
-            return {}
+        results = run_worker(job, progress_bridge(feedback, 2.0, 95.0), feedback.pushInfo)
         return self._write(parameters, context, feedback, table, ids, images, heading_raw, usable,
                            results, frame, mode)
-
-    def _run_worker(self, job, feedback):
-        """Run core.sfm_worker; relay its progress; end it on cancel. None when cancelled."""
-        os.makedirs(job.workspace, exist_ok=True)
-        job_path = os.path.join(job.workspace, "job.json")
-        with open(job_path, "w", encoding="utf-8") as f:
-            f.write(job.to_json())
-        result_path = os.path.join(job.workspace, sfm.RESULT)
-        if os.path.exists(result_path):
-            os.remove(result_path)
-        root, package = package_root()
-        try:  # QGIS's own interpreter, isolated from the user's PATH python3, PYTHONPATH and site
-            command = module_command(root, f"{package}.core.sfm_worker", job_path)
-        except FileNotFoundError as exc:
-            raise QgsProcessingException(str(exc)) from exc
-        proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, stdin=subprocess.DEVNULL,
-                                text=True, start_new_session=True, **no_window())
-        lines = queue.Queue()
-        errors = []
-        threading.Thread(target=lambda: [lines.put(line) for line in proc.stdout], daemon=True).start()
-        threading.Thread(target=lambda: [errors.append(line) for line in proc.stderr], daemon=True).start()
-        done_share = {stage: 0.0 for stage in STAGE_SHARE}
-        said = set()
-        outcome = None
-        while True:
-            if feedback.isCanceled():
-                self._end(proc)
-                sfm.clean_partial(job.workspace)
-                feedback.pushInfo("Cancelled: the SfM worker was ended; the workspace keeps the completed stages.")
-                return None
-            try:
-                line = lines.get(timeout=0.1)
-            except queue.Empty:
-                if proc.poll() is not None and lines.empty():
-                    break
-                continue
-            try:
-                msg = json.loads(line)
-            except ValueError:
-                continue
-            if "stage" in msg:
-                done_share[msg["stage"]] = STAGE_SHARE.get(msg["stage"], 0.0) * msg["fraction"]
-                feedback.setProgress(2.0 + 93.0 * sum(done_share.values()))
-                text = f"{msg['stage']}: {msg['message']}" if msg.get("message") else None
-                if text and text not in said:
-                    said.add(text)
-                    feedback.pushInfo(text)
-            elif "error" in msg or "done" in msg:
-                outcome = msg
-        proc.wait()
-        if outcome is None or "error" in outcome:
-            detail = outcome.get("error") if outcome else "".join(errors[-20:]) or f"exit code {proc.returncode}"
-            if outcome and outcome.get("trace"):
-                feedback.pushDebugInfo(outcome["trace"])
-            raise QgsProcessingException(f"Structure from Motion failed: {detail}")
-        with open(result_path, encoding="utf-8") as f:
-            result = json.load(f)
-        if result.get("reused_features"):
-            feedback.pushInfo("Reused the workspace's features" +
-                              (" and matches." if result.get("reused_matches") else "."))
-        return {r["pano_id"]: sfm.CameraResult(**r) for r in result["cameras"]}
-
-    @staticmethod
-    def _end(proc):
-        try:
-            os.killpg(proc.pid, signal.SIGKILL)
-        except (AttributeError, ProcessLookupError, PermissionError):
-            proc.kill()
-        proc.wait()
 
     def _write(self, parameters, context, feedback, table, ids, images, heading_raw, usable, results,
                frame, mode):
@@ -286,35 +194,25 @@ class CorrectCamerasAlgorithm(CameraFields, GeotaggerAlgorithm):
         back = from_wgs84(crs, context)
         shifts, deltas, n_registered = [], [], 0
         for i, pano_id in enumerate(ids):
-            r = results.get(pano_id) if usable[i] else None
+            c = corrected_camera(frame, table.lon[i], table.lat[i], heading_raw[i],
+                                 results.get(pano_id) if usable[i] else None, correct_heading=mode == 1)
             raw = QgsPointXY(table.x[i], table.y[i])
-            lon, lat = table.lon[i], table.lat[i]
-            heading = float(heading_raw[i]) if np.isfinite(heading_raw[i]) else None
-            delta, shift, registered, n_obs, reproj = None, 0.0, False, 0, None
-            if r is not None and r.registered:
+            if c.registered:
                 n_registered += 1
-                registered, n_obs, reproj = True, r.n_observations, r.reprojection_error_px
-                clon, clat = frame.to_lonlat(r.x, r.y)
-                lon, lat = float(clon), float(clat)
-                shift = float(ellipsoidal_distance(table.lon[i], table.lat[i], lon, lat))
-                corrected = (r.heading + float(np.degrees(frame.north_angle(lon, lat)))) % 360.0
-                if heading is not None:
-                    delta = float((corrected - heading + 180.0) % 360.0 - 180.0)
-                    deltas.append(abs(delta))
-                if mode == 1 or heading is None:
-                    heading = corrected
-                shifts.append(shift)
-            point = back.transform(QgsPointXY(lon, lat))
+                shifts.append(c.shift_m)
+                if c.heading_delta_deg is not None:
+                    deltas.append(abs(c.heading_delta_deg))
+            point = back.transform(QgsPointXY(c.lon, c.lat))
             f = QgsFeature(cam_fields)
             f.setGeometry(QgsGeometry.fromPointXY(point))
-            f.setAttributes([pano_id, images[i], heading,
+            f.setAttributes([pano_id, images[i], c.heading,
                              float(heading_raw[i]) if np.isfinite(heading_raw[i]) else None,
-                             delta, shift, registered, n_obs, reproj])
+                             c.heading_delta_deg, c.shift_m, c.registered, c.n_observations, c.reprojection_error_px])
             if not cams_sink.addFeature(f, QgsFeatureSink.FastInsert):
                 raise QgsProcessingException(f"Could not write camera {pano_id}: {cams_sink.lastError()}")
             line = QgsFeature(cor_fields)
             line.setGeometry(QgsGeometry.fromPolylineXY([raw, point]))
-            line.setAttributes([pano_id, shift, delta])
+            line.setAttributes([pano_id, c.shift_m, c.heading_delta_deg])
             cor_sink.addFeature(line, QgsFeatureSink.FastInsert)
         unregistered = len(ids) - n_registered
         if unregistered:

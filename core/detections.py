@@ -23,6 +23,7 @@ from typing import Dict, List, Optional
 
 import numpy as np
 
+from .geodesy import heading_difference
 from .panorama import bearing_to_column, column_to_bearing
 
 #: Real heights (metres) of the asset classes, for depth from box height: a three-aspect
@@ -354,7 +355,7 @@ def merge_duplicates(dets: List[Detection], max_angle_deg=1.5):
             target = None
             if d.view is not None:
                 for j, seen in views_of.items():
-                    diff = abs((d.bearing - dets[j].bearing + 180.0) % 360.0 - 180.0)
+                    diff = abs(float(heading_difference(d.bearing, dets[j].bearing)))
                     if d.view not in seen and diff <= max_angle_deg:
                         target = dets[j]
                         seen.add(d.view)

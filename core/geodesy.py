@@ -88,6 +88,21 @@ class LocalFrame:
         return np.sin(theta), np.cos(theta)
 
 
+def heading_difference(a_deg, b_deg):
+    """a − b for compass angles (degrees), wrapped into [−180, 180): the one angle-wrap formula."""
+    return (np.asarray(a_deg, float) - np.asarray(b_deg, float) + 180.0) % 360.0 - 180.0
+
+
+def grid_from_compass(frame, lon, lat, compass_deg):
+    """Compass bearings at (lon, lat) → grid bearings of `frame` (degrees clockwise from its +y)."""
+    return np.mod(np.asarray(compass_deg, float) - np.degrees(frame.north_angle(lon, lat)), 360.0)
+
+
+def compass_from_grid(frame, lon, lat, grid_deg):
+    """Grid bearings of `frame` (from its +y) → compass bearings at (lon, lat)."""
+    return np.mod(np.asarray(grid_deg, float) + np.degrees(frame.north_angle(lon, lat)), 360.0)
+
+
 def ellipsoidal_distance(lon1, lat1, lon2, lat2):
     """Geodesic distance on WGS84 in metres (the exact form of the paper's Haversine error).
 

@@ -30,6 +30,7 @@ from typing import Dict, Optional
 from urllib.parse import urlencode, urlsplit
 
 from .detections import Box, ImageGeometry
+from .geodesy import heading_difference
 from .metadata import EQUIRECTANGULAR, PERSPECTIVE, MetadataError, read_image_metadata
 from .progress import Cancelled
 
@@ -689,7 +690,7 @@ def heading_delta_deg(image):
     """computed − original compass angle in [−180, 180) (None without both)."""
     if image.heading_raw is None or image.heading_computed is None:
         return None
-    return (image.heading_computed - image.heading_raw + 180.0) % 360.0 - 180.0
+    return float(heading_difference(image.heading_computed, image.heading_raw))
 
 
 def shift_m(image):

@@ -5,6 +5,8 @@ model, fusing the metadata's headings with a registration. Unit-tested without p
 import numpy as np
 from scipy.spatial import cKDTree
 
+from .geodesy import heading_difference
+
 
 def camera_pairs(x, y, neighbours, max_distance):
     """Pairs (i < j) of cameras to match: each camera's `neighbours` nearest within
@@ -24,7 +26,8 @@ def camera_pairs(x, y, neighbours, max_distance):
 
 
 def angle_difference(a_deg, b_deg):
-    return np.abs((np.asarray(a_deg) - np.asarray(b_deg) + 180.0) % 360.0 - 180.0)
+    """|a − b| of compass angles, in [0, 180]."""
+    return np.abs(heading_difference(a_deg, b_deg))
 
 
 def view_pairs(pairs, heading, view_yaws, max_angle):
@@ -125,7 +128,7 @@ def fused_yaw_correction(model_heading, raw_heading, positions, gps_sigma_m, hea
     ok = np.isfinite(raw_heading) & np.isfinite(model_heading)
     if ok.sum() == 0:
         return 0.0
-    delta = (raw_heading[ok] - model_heading[ok] + 180.0) % 360.0 - 180.0
+    delta = heading_difference(raw_heading[ok], model_heading[ok])
     centre = np.median(delta)
     keep = np.abs(delta - centre) <= 3 * heading_sigma_deg
     if not keep.any():
