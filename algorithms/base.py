@@ -1,16 +1,21 @@
 """What every geotagger algorithm shares: naming, icon, help, the bridge from core's
-progress callbacks to Processing feedback, and the one place where a domain error becomes a
-QgsProcessingException and a cancel the partial result."""
+progress callbacks to Processing feedback, child algorithms, and the one place where a domain
+error becomes a QgsProcessingException and a cancel the partial result.
+
+The convention: core and the layer helpers raise — ValueError (or a subclass) for what a user
+can fix, core.progress.Cancelled on cancel — and never return a sentinel; a processAlgorithm
+reads parameters, calls core and writes sinks, with no try/except of its own."""
 import functools
 import html
 import os
 
-from qgis.core import (QgsCsException, QgsProcessingAlgorithm, QgsProcessingException,
-                       QgsProcessingLayerPostProcessorInterface)
+from qgis.core import (QgsCoordinateReferenceSystem, QgsCsException, QgsProcessingAlgorithm, QgsProcessingException,
+                       QgsProcessingLayerPostProcessorInterface, QgsProcessingParameterDefinition)
 from qgis.PyQt.QtCore import QCoreApplication
 from qgis.PyQt.QtGui import QIcon
 
 from ..core.progress import Cancelled
+from ..dependencies import MissingDependency
 from ..resources import ICON, STYLES
 from .layers import PointTable, resolve_field
 
@@ -53,6 +58,15 @@ class GeotaggerAlgorithm(QgsProcessingAlgorithm):
     def tr(self, text):
         return QCoreApplication.translate(type(self).__name__, text)
 
+    def describe_parameters(self, helps, advanced=()):
+        """Give parameters their own help (setHelp: the toolbox's tooltip and the model builder's
+        text), and the Advanced flag to the tuning that most runs leave alone."""
+        for name, text in helps.items():
+            self.parameterDefinition(name).setHelp(self.tr(text))
+        for name in advanced:
+            parameter = self.parameterDefinition(name)
+            parameter.setFlags(parameter.flags() | QgsProcessingParameterDefinition.FlagAdvanced)
+
     #: Field parameter name → the field name used when the parameter is left empty.
     DEFAULT_FIELDS = {}
 
@@ -67,13 +81,27 @@ class GeotaggerAlgorithm(QgsProcessingAlgorithm):
             raise QgsProcessingException(self.invalidSourceError(parameters, name))
         return source
 
+    def sink_or_raise(self, parameters, name, context, fields, wkb_type, crs=None, optional=False):
+        """(sink, destination id) of sink parameter `name`; (None, None) for an optional sink
+        left out. The destination counts as written: a cancel returns it (the partial result)."""
+        sink, dest_id = self.parameterAsSink(parameters, name, context, fields, wkb_type,
+                                             crs if crs is not None else QgsCoordinateReferenceSystem())
+        if sink is None:
+            if optional and not parameters.get(name):
+                return None, None
+            raise QgsProcessingException(self.invalidSinkError(parameters, name))
+        self.written(name, dest_id)
+        return sink, dest_id
+
+    def written(self, name, value):
+        """Record an output already written, for the partial result of a cancel."""
+        self.__dict__.setdefault("_partial", {})[name] = value
+
     def read_points(self, parameters, names, context, feedback):
-        """PointTables of the point-layer parameters `names`, or None when cancelled."""
+        """PointTables of the point-layer parameters `names` (a cancel raises Cancelled)."""
         tables = []
         for name in names:
             table = PointTable(self.source_or_raise(parameters, name, context), context, feedback)
-            if table.cancelled:
-                return None
             if table.skipped_geometry:
                 feedback.reportError(
                     f"{name}: skipped {table.skipped_geometry} feature(s) without a single point.")
@@ -83,15 +111,22 @@ class GeotaggerAlgorithm(QgsProcessingAlgorithm):
 
 def _user_errors_as_messages(process):
     """processAlgorithm with what a user can cause said in a sentence, never a traceback: a bad
-    value (ValueError), an unreadable or unwritable file (OSError), a point its CRS cannot
-    transform (QgsCsException); a cancel inside core returns no result."""
+    value (ValueError; a trace it carries goes to the debug log), an unreadable or unwritable
+    file (OSError), a point its CRS cannot transform (QgsCsException), a package to install
+    (MissingDependency); a cancel (Cancelled, from core, the layer helpers or a child) returns
+    the outputs written so far."""
     @functools.wraps(process)
     def guarded(self, parameters, context, feedback):
+        self._partial = {}
         try:
             return process(self, parameters, context, feedback)
         except Cancelled:
-            feedback.reportError("Cancelled: no output was written.", fatalError=False)
-            return {}
+            partial = dict(self._partial)
+            feedback.reportError(f"Cancelled: kept the outputs written so far ({', '.join(partial)})." if partial
+                                 else "Cancelled: no output was written.", fatalError=False)
+            return partial
+        except MissingDependency as exc:
+            raise QgsProcessingException(str(exc)) from exc
         except QgsCsException as exc:
             raise QgsProcessingException(
                 f"A coordinate could not be transformed ({' '.join(str(exc).split())}): check that each input layer's CRS is the "
@@ -100,6 +135,8 @@ def _user_errors_as_messages(process):
             where = f" ({exc.filename})" if getattr(exc, "filename", None) else ""
             raise QgsProcessingException(f"A file could not be read or written{where}: {exc.strerror or exc}") from exc
         except ValueError as exc:
+            if getattr(exc, "trace", None):
+                feedback.pushDebugInfo(exc.trace)
             raise QgsProcessingException(str(exc)) from exc
 
     return guarded
@@ -175,15 +212,38 @@ def progress_bridge(feedback, lo=0.0, hi=100.0):
     return report
 
 
-def run_core(feedback, function, *args, **kwargs):
-    """Run a core function; a ValueError becomes a QgsProcessingException, cancel returns None."""
-    try:
-        return function(*args, **kwargs)
-    except Cancelled:
-        feedback.reportError("Cancelled: no output was written.", fatalError=False)
-        return None
-    except ValueError as exc:
-        raise QgsProcessingException(str(exc)) from exc
+class ChildRunner:
+    """Runs child algorithms, one step of a multi-step feedback each; a cancel before or during
+    a child raises Cancelled (the child itself returns what it wrote so far)."""
+
+    def __init__(self, context, feedback, steps):
+        from qgis.core import QgsProcessingMultiStepFeedback
+
+        self.context = context
+        self.feedback = feedback
+        self.multi = QgsProcessingMultiStepFeedback(steps, feedback)
+        self.step = 0
+
+    def run(self, algorithm, params):
+        """The child's results."""
+        import processing
+
+        self.multi.setCurrentStep(self.step)
+        self.step += 1
+        if self.feedback.isCanceled():
+            raise Cancelled()
+        result = processing.run(algorithm, params, context=self.context, feedback=self.multi,
+                                is_child_algorithm=True)
+        if self.feedback.isCanceled():
+            raise Cancelled()
+        return result
+
+
+def default_of(algorithm_class, name):
+    """The default value of parameter `name` as `algorithm_class` defines it: a parent's
+    parameters that a child takes are declared with the child's own defaults."""
+    algorithm = algorithm_class().create()  # held: the definition belongs to it
+    return algorithm.parameterDefinition(name).defaultValue()
 
 
 class ClassesAndNoise:
@@ -238,10 +298,7 @@ class ClassesAndNoise:
             bearing_sd_deg=self.parameterAsDouble(parameters, self.BEARING_SD, context),
             camera_sd_m=self.parameterAsDouble(parameters, self.CAMERA_SD, context),
             depth_sd_fraction=self.parameterAsDouble(parameters, self.DEPTH_SD, context))
-        try:
-            noise.validate()
-        except ValueError as exc:
-            raise QgsProcessingException(str(exc)) from exc
+        noise.validate()
         return noise
 
 

@@ -26,7 +26,7 @@ from ..core import sfm_geometry, sfm_job
 from ..core.geodesy import LocalFrame
 from ..core.metadata import EQUIRECTANGULAR, MetadataError, read_image_metadata
 from ..core.sfm_client import corrected_camera, run_worker, sfm_camera
-from ..dependencies import MissingDependency, require
+from ..dependencies import require
 from .base import CameraFields, GeotaggerAlgorithm, progress_bridge, style_on_load
 from .layers import PointTable, from_wgs84, make_fields
 
@@ -110,11 +110,8 @@ class CorrectCamerasAlgorithm(CameraFields, GeotaggerAlgorithm):
             self.addOutput(QgsProcessingOutputNumber(name, self.tr(text)))
 
     def processAlgorithm(self, parameters, context, feedback):  # noqa: N802
-        try:
-            require("pycolmap")
-            require("cv2")
-        except MissingDependency as exc:
-            raise QgsProcessingException(str(exc)) from exc
+        require("pycolmap")
+        require("cv2")
         source = self.source_or_raise(parameters, self.INPUT, context)
         fields = {}
         for name, label, required in ((self.PANO_ID_FIELD, "camera id", False),
@@ -122,8 +119,6 @@ class CorrectCamerasAlgorithm(CameraFields, GeotaggerAlgorithm):
                                       (self.HEADING_FIELD, "heading", False)):
             fields[name] = self.field_index(parameters, context, source, name, label, required)
         table = PointTable(source, context, feedback, tuple(fields.values()), (0.0, 2.0))
-        if table.cancelled:
-            return {}
         if len(table) == 0:
             raise QgsProcessingException("The cameras layer has no point features.")
         ids = [str(v) for v in table.values(fields[self.PANO_ID_FIELD])] \
@@ -183,14 +178,9 @@ class CorrectCamerasAlgorithm(CameraFields, GeotaggerAlgorithm):
         crs = table.crs
         cam_fields = make_fields(CAMERA_FIELDS)
         cor_fields = make_fields(CORRECTION_FIELDS)
-        cams_sink, cams_id = self.parameterAsSink(parameters, self.CAMERAS, context, cam_fields,
-                                                  QgsWkbTypes.Point, crs)
-        if cams_sink is None:
-            raise QgsProcessingException(self.invalidSinkError(parameters, self.CAMERAS))
-        cor_sink, cor_id = self.parameterAsSink(parameters, self.CORRECTIONS, context, cor_fields,
-                                                QgsWkbTypes.LineString, crs)
-        if cor_sink is None:
-            raise QgsProcessingException(self.invalidSinkError(parameters, self.CORRECTIONS))
+        cams_sink, cams_id = self.sink_or_raise(parameters, self.CAMERAS, context, cam_fields, QgsWkbTypes.Point, crs)
+        cor_sink, cor_id = self.sink_or_raise(parameters, self.CORRECTIONS, context, cor_fields,
+                                              QgsWkbTypes.LineString, crs)
         back = from_wgs84(crs, context)
         shifts, deltas, n_registered = [], [], 0
         for i, pano_id in enumerate(ids):

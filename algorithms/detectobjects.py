@@ -6,7 +6,8 @@ from qgis.core import QgsProcessingException, QgsProcessingParameterFile, QgsPro
 
 from ..core.detections import Box
 from ..core.images import read_image
-from ..dependencies import MissingDependency, require
+from ..core.progress import Cancelled
+from ..dependencies import require
 from .importdetections import ImportDetectionsAlgorithm
 
 HELP = """Runs an object detection model of your own (ONNX, YOLOv8-style output) over the images of a views layer (Split panoramas into views) or of a cameras layer of panoramas, and writes the detections layer that Geotag objects from detections (triangulate) takes — the same fields as Import detections from a detector's output.
@@ -43,25 +44,19 @@ class DetectObjectsAlgorithm(ImportDetectionsAlgorithm):
         return super(ImportDetectionsAlgorithm, self).checkParameterValues(parameters, context)
 
     def read_boxes(self, parameters, context, feedback, paths):
-        try:
-            require("onnxruntime")
-            require("cv2")
-        except MissingDependency as exc:
-            raise QgsProcessingException(str(exc)) from exc
+        require("onnxruntime")
+        require("cv2")
         from ..core.onnx_detector import OnnxDetector
 
         model = self.parameterAsFile(parameters, self.MODEL, context)
-        try:
-            detector = OnnxDetector(model, self.parameterAsInt(parameters, self.INPUT_SIZE, context) or None)
-        except ValueError as exc:
-            raise QgsProcessingException(str(exc)) from exc
+        detector = OnnxDetector(model, self.parameterAsInt(parameters, self.INPUT_SIZE, context) or None)
         min_score = self.parameterAsDouble(parameters, self.MIN_SCORE, context)
         iou = self.parameterAsDouble(parameters, self.IOU, context)
         feedback.pushInfo(f"Model {os.path.basename(model)}: input {detector.size}×{detector.size}.")
         boxes = []
         for n, (key, path) in enumerate(sorted(paths.items())):
             if feedback.isCanceled():
-                return None
+                raise Cancelled()
             image = read_image(path)
             if image is None:
                 feedback.reportError(f"Skipped {path}: cannot be read.")

@@ -5,7 +5,6 @@ from qgis.core import (
     QgsGeometry,
     QgsPointXY,
     QgsProcessing,
-    QgsProcessingException,
     QgsProcessingOutputNumber,
     QgsProcessingParameterFeatureSink,
     QgsProcessingParameterFeatureSource,
@@ -15,7 +14,7 @@ from qgis.core import (
 
 from ..compat import FieldType
 from ..core.metrics import evaluate
-from .base import GeotaggerAlgorithm, run_core, style_on_load
+from .base import GeotaggerAlgorithm, style_on_load
 from .layers import from_wgs84, make_fields, null_if_nan, transform_arrays
 
 HELP = """Compares geotagged objects with ground truth, as in the paper's Table 1.
@@ -62,19 +61,13 @@ class EvaluateAlgorithm(GeotaggerAlgorithm):
             self.addOutput(QgsProcessingOutputNumber(name.upper(), name))
 
     def processAlgorithm(self, parameters, context, feedback):  # noqa: N802
-        tables = self.read_points(parameters, (self.PREDICTED, self.GROUND_TRUTH), context, feedback)
-        if tables is None:
-            return {}
-        pred, truth = tables
+        pred, truth = self.read_points(parameters, (self.PREDICTED, self.GROUND_TRUTH), context, feedback)
         threshold = self.parameterAsDouble(parameters, self.THRESHOLD, context)
-        result = run_core(feedback, evaluate, pred.lon, pred.lat, truth.lon, truth.lat, threshold)
+        result = evaluate(pred.lon, pred.lat, truth.lon, truth.lat, threshold)
         metrics = {k: null_if_nan(v) for k, v in result.metrics().items()}
 
         fields = make_fields(METRIC_FIELDS)
-        sink, metrics_id = self.parameterAsSink(
-            parameters, self.METRICS, context, fields, QgsWkbTypes.NoGeometry)
-        if sink is None:
-            raise QgsProcessingException(self.invalidSinkError(parameters, self.METRICS))
+        sink, metrics_id = self.sink_or_raise(parameters, self.METRICS, context, fields, QgsWkbTypes.NoGeometry)
         row = QgsFeature(fields)
         row.setAttributes([metrics[name] for name, _ in METRIC_FIELDS])
         sink.addFeature(row, QgsFeatureSink.FastInsert)

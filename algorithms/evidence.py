@@ -20,6 +20,7 @@ from ..compat import FieldType
 from ..core.detections import image_key
 from ..core.evidence import AssetEvidence, Support, page_name, ray_residual, write_evidence
 from ..core.geodesy import LocalFrame
+from ..core.progress import Cancelled
 from .base import GeotaggerAlgorithm, progress_bridge, style_on_load
 from .layers import PointTable, add_in_batches, is_null, to_float
 
@@ -120,21 +121,13 @@ class EvidenceAlgorithm(GeotaggerAlgorithm):
             raise QgsProcessingException("DETECTIONS needs an image field with boxes (x_min, y_min, x_max, "
                                          "y_max) or pano_id and column fields, as Import detections writes them.")
         assets = PointTable(assets_source, context, feedback, tuple(a_f.values()), (0.0, 5.0))
-        if assets.cancelled:
-            return {}
         sites = PointTable(sites_source, context, feedback, tuple(s_f.values()), (5.0, 10.0))
-        if sites.cancelled:
-            return {}
         dets = PointTable(det_source, context, feedback, tuple(d_f.values()), (10.0, 15.0), geometry=False)
-        if dets.cancelled:
-            return {}
         panoramas = {}
         cameras_source = self.parameterAsSource(parameters, self.CAMERAS, context)
         if cameras_source is not None:
             c_f = self._fields(cameras_source, ("pano_id", "image", "width"))
             cams = PointTable(cameras_source, context, feedback, tuple(c_f.values()), (15.0, 20.0))
-            if cams.cancelled:
-                return {}
             if c_f["pano_id"] >= 0 and c_f["image"] >= 0:
                 widths = cams.numbers(c_f["width"])
                 panoramas = {str(p): (str(i), w) for p, i, w in zip(
@@ -146,8 +139,6 @@ class EvidenceAlgorithm(GeotaggerAlgorithm):
             if i_image < 0:
                 raise QgsProcessingException("IMAGES has no image field: give Split panoramas' views or the cameras.")
             images = PointTable(images_source, context, feedback, (i_image,), (15.0, 20.0), geometry=False)
-            if images.cancelled:
-                return {}
             paths = {image_key(v): str(v) for v in images.values(i_image) if not is_null(v)}
         paths.update({image_key(path): path for path, _ in panoramas.values() if image_key(path) not in paths})
         det_folder = os.path.dirname(det_source.sourceName()) if os.path.isfile(str(det_source.sourceName())) \
@@ -222,16 +213,14 @@ class EvidenceAlgorithm(GeotaggerAlgorithm):
                                  max_crops=self.parameterAsInt(parameters, self.MAX_CROPS, context),
                                  progress=progress_bridge(feedback, 20.0, 90.0))
         if feedback.isCanceled():
-            return {}
+            raise Cancelled()
 
         fields = assets_source.fields()
         for name, kind in EVIDENCE_FIELDS:
             if fields.lookupField(name) < 0:
                 fields.append(QgsField(name, kind))
-        sink, dest = self.parameterAsSink(parameters, self.OUTPUT, context, fields, assets_source.wkbType(),
-                                          assets_source.sourceCrs())
-        if sink is None:
-            raise QgsProcessingException(self.invalidSinkError(parameters, self.OUTPUT))
+        sink, dest = self.sink_or_raise(parameters, self.OUTPUT, context, fields, assets_source.wkbType(),
+                                        assets_source.sourceCrs())
         base = layer_folder(self.parameterAsOutputLayer(parameters, self.OUTPUT, context))
         by_fid = {int(f): evidence[k] for k, f in enumerate(assets.fid.tolist())}
         slots = [fields.lookupField(n) for n, _ in EVIDENCE_FIELDS]
@@ -249,8 +238,7 @@ class EvidenceAlgorithm(GeotaggerAlgorithm):
                 out.setAttributes(values)
                 yield out
 
-        if not add_in_batches(sink, features(), len(assets), feedback, (90.0, 100.0)):
-            return {}
+        add_in_batches(sink, features(), len(assets), feedback, (90.0, 100.0))
         style_on_load(context, dest, "assets")
         with_crops = sum(1 for a in evidence if a.crops)
         feedback.pushInfo(f"{n_crops} crop(s) for {with_crops} of {len(evidence)} asset(s) in {folder}.")

@@ -3,7 +3,6 @@ geotagging and the OpenStreetMap refinement — as child algorithms."""
 import numpy as np
 from qgis.core import (
     QgsProcessing,
-    QgsProcessingMultiStepFeedback,
     QgsProcessingOutputNumber,
     QgsProcessingParameterEnum,
     QgsProcessingParameterFeatureSink,
@@ -13,10 +12,13 @@ from qgis.core import (
     QgsProcessingParameterNumber,
 )
 
-from .base import GeotaggerAlgorithm, style_on_load
+from .base import ChildRunner, ClassesAndNoise, GeotaggerAlgorithm, default_of, style_on_load
+from .correctcameras import MODES, CorrectCamerasAlgorithm
+from .layers import gpkg_table
+from .triangulate import TriangulateAlgorithm
 
-CORRECTIONS = ("None (raw metadata)", "Position only (τ)", "Position and heading (R and τ)")
-METHODS = ("Multi-view tracks, least squares (multiview)", "The paper's MRF and weighted means (paper)")
+#: CORRECTION i > 0 is correctcameras' MODE i − 1.
+CORRECTIONS = ("None (raw metadata)", *MODES)
 
 HELP = """Geotags objects from street-view panoramas in one step: the chain correctcameras → triangulate → mapprior → refineassets, run as child algorithms.
 
@@ -30,11 +32,7 @@ Outputs: CORRECTED_CAMERAS and CORRECTIONS (when a correction runs), NODES, SITE
 """
 
 
-def gpkg_table(path, table):
-    return f"ogr:dbname='{path}' table=\"{table}\" (geom)"
-
-
-class GeotagObjectsAlgorithm(GeotaggerAlgorithm):
+class GeotagObjectsAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
     NAME = "geotagobjects"
     DISPLAY_NAME = "Geotag objects from street-view panoramas"
     HELP = HELP
@@ -75,20 +73,24 @@ class GeotagObjectsAlgorithm(GeotaggerAlgorithm):
             self.CORRECTION, self.tr("Camera correction"), list(CORRECTIONS), defaultValue=2))
         double = QgsProcessingParameterNumber.Double
         integer = QgsProcessingParameterNumber.Integer
+        # the children's parameters with the children's own defaults
+        correct = lambda name: default_of(CorrectCamerasAlgorithm, name)  # noqa: E731
         self.addParameter(QgsProcessingParameterNumber(
-            self.GPS_SIGMA, self.tr("GPS error of the metadata (m)"), double, 2.0, minValue=0.01))
+            self.GPS_SIGMA, self.tr("GPS error of the metadata (m)"), double, correct("GPS_SIGMA"), minValue=0.01))
         self.addParameter(QgsProcessingParameterNumber(
-            self.HEADING_SIGMA, self.tr("Heading error of the metadata (degrees)"), double, 5.0, minValue=0.01))
+            self.HEADING_SIGMA, self.tr("Heading error of the metadata (degrees)"), double, correct("HEADING_SIGMA"),
+            minValue=0.01))
         self.addParameter(QgsProcessingParameterNumber(
-            self.MAX_FEATURES, self.tr("Features per image"), integer, 6000, minValue=100))
+            self.MAX_FEATURES, self.tr("Features per image"), integer, correct("MAX_FEATURES"), minValue=100))
         self.addParameter(QgsProcessingParameterFile(
             self.WORKSPACE, self.tr("SfM workspace folder [empty: a temporary one]"),
             QgsProcessingParameterFile.Folder, optional=True))
         self.addParameter(QgsProcessingParameterNumber(
-            self.MAX_DISTANCE, self.tr("Maximum distance from a camera to an object (m)"), double, 25.0,
-            minValue=0.01))
-        self.addParameter(QgsProcessingParameterNumber(self.SEED, self.tr("Random seed"), integer, 0, minValue=0))
-        self.addParameter(QgsProcessingParameterEnum(self.METHOD, self.tr("Method"), list(METHODS), defaultValue=0))
+            self.MAX_DISTANCE, self.tr("Maximum distance from a camera to an object (m)"), double,
+            default_of(TriangulateAlgorithm, "MAX_DISTANCE"), minValue=0.01))
+        self.addParameter(QgsProcessingParameterNumber(
+            self.SEED, self.tr("Random seed"), integer, default_of(TriangulateAlgorithm, "SEED"), minValue=0))
+        self.add_method_parameter()
         self.addParameter(QgsProcessingParameterFileDestination(
             self.GEOPACKAGE, self.tr("Write every layer to this GeoPackage"), "GeoPackage (*.gpkg)",
             optional=True, createByDefault=False))
@@ -101,16 +103,18 @@ class GeotagObjectsAlgorithm(GeotaggerAlgorithm):
     GROUP_NAME = "Geotagged objects"
 
     def processAlgorithm(self, parameters, context, feedback):  # noqa: N802
-        results = self._run_chain(parameters, context, feedback)
-        for name, _, _, table in self.OUTPUTS:  # after the children: their styles, one group, in order
-            if name in results:
-                style = {"refined_assets": "assets", "corrected_cameras": "cameras"}.get(table, table)
-                style_on_load(context, results[name], style, self.GROUP_NAME, table)
-        return results
+        try:
+            self._run_chain(parameters, context, feedback)
+        finally:  # after the children, finished or cancelled: their styles, one group, in order
+            for name, _, _, table in self.OUTPUTS:
+                if name in self._partial:
+                    style = {"refined_assets": "assets", "corrected_cameras": "cameras"}.get(table, table)
+                    style_on_load(context, self._partial[name], style, self.GROUP_NAME, table)
+        return dict(self._partial)
 
     def _run_chain(self, parameters, context, feedback):
-        import processing
-
+        """Run the children, recording each output as it is written (self.written): a cancel
+        keeps those of the steps already finished."""
         correction = self.parameterAsEnum(parameters, self.CORRECTION, context)
         has_prior = any(self.parameterAsSource(parameters, n, context) is not None
                         for n in (self.ROADS, self.BUILDINGS))
@@ -123,78 +127,57 @@ class GeotagObjectsAlgorithm(GeotaggerAlgorithm):
                 return gpkg_table(gpkg, table or tables[name])
             return parameters.get(name) or QgsProcessing.TEMPORARY_OUTPUT
 
-        steps = (1 if correction else 0) + 1 + (2 if has_prior else 0)
-        multi = QgsProcessingMultiStepFeedback(steps, feedback)
-        step = [0]
-
-        def child(alg, params):
-            multi.setCurrentStep(step[0])
-            step[0] += 1
-            if feedback.isCanceled():
-                return None
-            result = processing.run(alg, params, context=context, feedback=multi, is_child_algorithm=True)
-            # a child that was cancelled returns {} (or what it wrote so far): stop with what we have
-            return None if feedback.isCanceled() or not result else result
-
-        results = {}
+        runner = ChildRunner(context, feedback, (1 if correction else 0) + 1 + (2 if has_prior else 0))
+        number = lambda name: self.parameterAsDouble(parameters, name, context)  # noqa: E731
+        whole = lambda name: self.parameterAsInt(parameters, name, context)  # noqa: E731
+        method = self.parameterAsEnum(parameters, self.METHOD, context)
         cameras = parameters[self.CAMERAS]
         if correction:
-            res = child("geotagger:correctcameras", {
-                "INPUT": cameras, "MODE": correction - 1,
-                "GPS_SIGMA": parameters.get(self.GPS_SIGMA, 2.0),
-                "HEADING_SIGMA": parameters.get(self.HEADING_SIGMA, 5.0),
-                "MAX_FEATURES": parameters.get(self.MAX_FEATURES, 6000),
-                "WORKSPACE": parameters.get(self.WORKSPACE), "SEED": parameters.get(self.SEED, 0),
+            res = runner.run("geotagger:correctcameras", {
+                "INPUT": cameras, "MODE": correction - 1, "GPS_SIGMA": number(self.GPS_SIGMA),
+                "HEADING_SIGMA": number(self.HEADING_SIGMA), "MAX_FEATURES": whole(self.MAX_FEATURES),
+                "WORKSPACE": parameters.get(self.WORKSPACE), "SEED": whole(self.SEED),
                 "CAMERAS": destination("CORRECTED_CAMERAS"), "CORRECTIONS": destination("CORRECTIONS")})
-            if res is None:
-                return results
-            results.update(CORRECTED_CAMERAS=res["CAMERAS"], CORRECTIONS=res["CORRECTIONS"],
-                           REGISTERED=res["REGISTERED"])
+            for name, key in (("CORRECTED_CAMERAS", "CAMERAS"), ("CORRECTIONS", "CORRECTIONS"),
+                              ("REGISTERED", "REGISTERED")):
+                self.written(name, res[key])
             cameras = res["CAMERAS"]
         wants_ellipses = bool(gpkg or parameters.get("ELLIPSES"))
         # the noise the rays carry, from what is known of the metadata: without a correction the GPS error
         # (GPS_SIGMA) and the heading error (HEADING_SIGMA, on top of ~1° of the detector's bearing); with τ only
         # the headings' error; with R and τ triangulate's defaults (1°, 1 m)
-        heading = float(parameters.get(self.HEADING_SIGMA, 5.0))
+        heading = number(self.HEADING_SIGMA)
         noise = {}
         if correction < 2:
             noise["BEARING_SD"] = float(np.hypot(heading, 1.0))
         if correction == 0:
-            noise["CAMERA_SD"] = float(parameters.get(self.GPS_SIGMA, 2.0))
+            noise["CAMERA_SD"] = number(self.GPS_SIGMA)
         tri_params = {
-            "INPUT": parameters[self.DETECTIONS], "CAMERAS": cameras,
-            "MAX_DISTANCE": parameters.get(self.MAX_DISTANCE, 25.0), "SEED": parameters.get(self.SEED, 0),
-            "METHOD": self.parameterAsEnum(parameters, self.METHOD, context), **noise,
+            "INPUT": parameters[self.DETECTIONS], "CAMERAS": cameras, "MAX_DISTANCE": number(self.MAX_DISTANCE),
+            "SEED": whole(self.SEED), "METHOD": method, **noise,
             "NODES": destination("NODES"), "SITES": destination("SITES"), "ASSETS": destination("ASSETS")}
         if wants_ellipses and not has_prior:
             tri_params["ELLIPSES"] = destination("ELLIPSES")
-        tri = child("geotagger:triangulate", tri_params)
-        if tri is None:
-            return results
-        results.update(NODES=tri["NODES"], SITES=tri["SITES"], ASSETS=tri["ASSETS"], ASSET_COUNT=tri["ASSET_COUNT"])
-        if "ELLIPSES" in tri:
-            results["ELLIPSES"] = tri["ELLIPSES"]
+        tri = runner.run("geotagger:triangulate", tri_params)
+        for name in ("NODES", "SITES", "ASSETS", "ASSET_COUNT", "ELLIPSES"):
+            if name in tri:
+                self.written(name, tri[name])
         if has_prior:
-            prior = child("geotagger:mapprior", {
+            prior = runner.run("geotagger:mapprior", {
                 "ROADS": parameters.get(self.ROADS), "BUILDINGS": parameters.get(self.BUILDINGS),
                 "PRIOR": gpkg_table(gpkg, "prior") if gpkg else QgsProcessing.TEMPORARY_OUTPUT})
-            if prior is None:
-                return results
             ref_params = {"SITES": tri["SITES"], "PRIOR": prior["PRIOR"], "ASSETS": destination("REFINED_ASSETS"),
-                          "METHOD": self.parameterAsEnum(parameters, self.METHOD, context), **noise}
+                          "METHOD": method, **noise}
             if wants_ellipses:
                 ref_params["ELLIPSES"] = destination("ELLIPSES")
-            ref = child("geotagger:refineassets", ref_params)
-            if ref is None:
-                return results
-            results["REFINED_ASSETS"] = ref["ASSETS"]
+            ref = runner.run("geotagger:refineassets", ref_params)
+            self.written("REFINED_ASSETS", ref["ASSETS"])
             if "ELLIPSES" in ref:
-                results["ELLIPSES"] = ref["ELLIPSES"]
+                self.written("ELLIPSES", ref["ELLIPSES"])
         elif parameters.get("REFINED_ASSETS"):
             feedback.reportError("No roads or buildings were given: there are no refined assets.")
         if gpkg:
             feedback.pushInfo(f"Every layer is in {gpkg}.")
-        return results
 
     def checkParameterValues(self, parameters, context):  # noqa: N802
         if not parameters.get(self.CAMERAS) or not parameters.get(self.DETECTIONS):

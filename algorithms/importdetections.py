@@ -21,8 +21,10 @@ from ..core.detections import (DEFAULT_CLASS_HEIGHTS, DEFAULT_CLASS_MAP, FORMATS
                                ImageGeometry, box_depth_median, image_key, import_boxes,
                                parse_class_heights, read_boxes)
 from ..core.metadata import EQUIRECTANGULAR
+from ..core.panorama import pano_width_of_view
+from ..core.progress import Cancelled
 from .base import GeotaggerAlgorithm, style_on_load
-from .layers import PointTable, from_wgs84, is_null, make_fields, to_float, write_points
+from .layers import PointTable, from_wgs84, is_blank, is_null, make_fields, to_float, write_points
 from .schemas import DETECTION_FIELDS
 
 HELP = """Turns the boxes an object detector found in the panoramas (or in their views from Split panoramas into views) into the detections layer that Geotag objects from detections (triangulate) takes.
@@ -116,18 +118,11 @@ class ImportDetectionsAlgorithm(GeotaggerAlgorithm):
         return super().checkParameterValues(parameters, context)
 
     def processAlgorithm(self, parameters, context, feedback):  # noqa: N802
-        try:
-            heights = parse_class_heights(self._matrix_rows(parameters, context))
-        except ValueError as exc:
-            raise QgsProcessingException(str(exc)) from exc
+        heights = parse_class_heights(self._matrix_rows(parameters, context))
         class_map = parse_class_map(self.parameterAsString(parameters, self.CLASS_MAP, context))
         source = self.source_or_raise(parameters, self.IMAGES, context)
         geometries, positions, paths = self._images(source, context, feedback)
-        if geometries is None:
-            return {}
         boxes = self.read_boxes(parameters, context, feedback, paths)
-        if boxes is None:
-            return {}
         feedback.pushInfo(f"{len(boxes)} box(es); {len(geometries)} image(s) in the images layer.")
         feedback.setProgress(max(feedback.progress(), 20))
 
@@ -140,7 +135,7 @@ class ImportDetectionsAlgorithm(GeotaggerAlgorithm):
             boxes, geometries, class_map, heights, self.parameterAsDouble(parameters, self.MIN_SCORE, context),
             self.parameterAsDouble(parameters, self.MERGE_ANGLE, context), depth_maps)
         if feedback.isCanceled():
-            return {}
+            raise Cancelled()
         self._report_skipped(skipped, feedback)
         no_depth = sorted({d.asset_class for d in dets if d.depth is None})
         if no_depth:
@@ -150,8 +145,6 @@ class ImportDetectionsAlgorithm(GeotaggerAlgorithm):
                 "by the top or bottom edge); triangulate uses no depth term for them.")
 
         dest = write_detections(self, parameters, self.OUTPUT, context, feedback, dets, positions, source.sourceCrs())
-        if dest is None:
-            return {}
         merged = sum(d.merged - 1 for d in dets)
         feedback.pushInfo(f"{len(dets)} detection(s) written; {merged} box(es) merged into another of the "
                           f"same panorama; {len(skipped)} skipped.")
@@ -165,8 +158,8 @@ class ImportDetectionsAlgorithm(GeotaggerAlgorithm):
         choice = self.parameterAsEnum(parameters, self.FORMAT, context)
         try:
             boxes = read_boxes(path, None if choice == 0 else FORMATS[choice - 1])
-        except (DetectionFileError, OSError) as exc:
-            raise QgsProcessingException(str(exc)) from exc
+        except OSError as exc:  # said as the detector's file, not as any file
+            raise DetectionFileError(str(exc)) from exc
         feedback.pushInfo(f"Read {path}.")
         return boxes
 
@@ -204,8 +197,6 @@ class ImportDetectionsAlgorithm(GeotaggerAlgorithm):
                 f"The images layer lacks field(s) {', '.join(missing)} (its fields: {', '.join(names)}): give the "
                 "Views layer of Split panoramas into views or a cameras layer from Import panoramas.")
         table = PointTable(source, context, feedback, tuple(i for i in index.values() if i >= 0), (0.0, 15.0))
-        if table.cancelled:
-            return None, None, None
         col = lambda n: table.values(index[n]) if index[n] >= 0 else [None] * len(table)  # noqa: E731
         num = lambda n: table.numbers(index[n])  # noqa: E731
         geometries, positions, paths, problems = {}, {}, {}, []
@@ -217,7 +208,7 @@ class ImportDetectionsAlgorithm(GeotaggerAlgorithm):
             heading = num("heading")
             projection = col("projection")
         for k, (pano, image) in enumerate(zip(col("pano_id"), col("image"))):
-            if is_null(pano) or is_null(image):
+            if is_blank(pano) or is_blank(image):
                 problems.append(f"feature {table.fid[k]} has no pano_id or image")
                 continue
             key = image_key(image)
@@ -228,7 +219,7 @@ class ImportDetectionsAlgorithm(GeotaggerAlgorithm):
                 if not np.isfinite(bearing[k]):
                     problems.append(f"{key} has no bearing (its panorama has no heading)")
                     continue
-                pw = pano_w[k] if np.isfinite(pano_w[k]) else round(width[k] * 360.0 / fov[k])
+                pw = pano_w[k] if np.isfinite(pano_w[k]) else pano_width_of_view(width[k], fov[k])
                 geom = ImageGeometry(str(pano), int(width[k]), int(height[k]), float(bearing[k] - yaw[k]) % 360.0,
                                      int(pw), int(to_float(views[k])), float(yaw[k]), float(focal[k]))
             else:
@@ -265,18 +256,14 @@ def class_heights_parameter(algorithm, name="CLASS_HEIGHTS"):
 def write_detections(algorithm, parameters, name, context, feedback, dets, positions, crs, progress_span=(30.0, 100.0)):
     """Write detections (core.detections.Detection) to the sink parameter `name` of `algorithm`
     as points at their cameras ({image key: (lon, lat)} in WGS84), in `crs`: the detections
-    layer of importdetections, detectobjects and importmapillary. Its destination, or None
-    when cancelled."""
+    layer of importdetections, detectobjects and importmapillary. Its destination."""
     fields = make_fields(DETECTION_FIELDS)
-    sink, dest = algorithm.parameterAsSink(parameters, name, context, fields, QgsWkbTypes.Point, crs)
-    if sink is None:
-        raise QgsProcessingException(algorithm.invalidSinkError(parameters, name))
+    sink, dest = algorithm.sink_or_raise(parameters, name, context, fields, QgsWkbTypes.Point, crs)
     lon = np.array([positions[d.image][0] for d in dets], float)
     lat = np.array([positions[d.image][1] for d in dets], float)
     rows = ([d.pano_id, d.view, d.image, d.column, d.bearing, d.asset_class, d.label, d.score, d.depth,
              d.depth_source, *d.box, d.edge_cut, d.merged] for d in dets)
-    if not write_points(sink, fields, lon, lat, rows, from_wgs84(crs, context), feedback, progress_span):
-        return None
+    write_points(sink, fields, lon, lat, rows, from_wgs84(crs, context), feedback, progress_span)
     style_on_load(context, dest, "detections")
     return dest
 

@@ -29,7 +29,6 @@ from qgis.PyQt.QtNetwork import QNetworkRequest
 from ..core import mapillary as mly
 from ..core.detections import import_boxes, parse_class_heights
 from ..core.metadata import MetadataError, read_image_metadata
-from ..core.progress import Cancelled
 from .base import GeotaggerAlgorithm, style_on_load
 from .importdetections import ImportDetectionsAlgorithm, class_heights_parameter, write_detections
 from .importpanoramas import CAMERA_FIELDS
@@ -181,10 +180,7 @@ class ImportMapillaryAlgorithm(GeotaggerAlgorithm):
         token = self._token(parameters, context)
         try:
             return self._run(parameters, context, feedback, token)
-        except Cancelled:
-            feedback.reportError("Cancelled: no output was written.", fatalError=False)
-            return {}
-        except (mly.MapillaryError, ValueError) as exc:
+        except (mly.MapillaryError, ValueError) as exc:  # said without the token
             raise QgsProcessingException(mly.redact(exc, token)) from None
 
     def _run(self, parameters, context, feedback, token):
@@ -276,12 +272,9 @@ class ImportMapillaryAlgorithm(GeotaggerAlgorithm):
             raise QgsProcessingException(f"No usable Mapillary image in {what}: all {len(skipped)} were skipped.")
 
         fields_out = make_fields(MAPILLARY_CAMERA_FIELDS)
-        sink, dest = self.parameterAsSink(parameters, self.CAMERAS, context, fields_out, QgsWkbTypes.Point, WGS84)
-        if sink is None:
-            raise QgsProcessingException(self.invalidSinkError(parameters, self.CAMERAS))
-        if not write_points(sink, fields_out, np.array(lon), np.array(lat), rows, from_wgs84(WGS84, context),
-                            feedback, (90.0, 94.0)):
-            return {}
+        sink, dest = self.sink_or_raise(parameters, self.CAMERAS, context, fields_out, QgsWkbTypes.Point, WGS84)
+        write_points(sink, fields_out, np.array(lon), np.array(lat), rows, from_wgs84(WGS84, context), feedback,
+                     (90.0, 94.0))
         no_heading = sum(image.heading is None for image in kept)
         if no_heading:
             feedback.pushWarning(f"{no_heading} camera(s) have no compass angle (heading NULL).")
@@ -302,22 +295,17 @@ class ImportMapillaryAlgorithm(GeotaggerAlgorithm):
                 d.box = originals[d.source_index[0]]
             dest_det = write_detections(self, parameters, self.DETECTIONS, context, feedback, dets, positions, WGS84,
                                         (94.0, 97.0))
-            if dest_det is None:
-                return {}
             results.update({self.DETECTIONS: dest_det, "DETECTION_COUNT": len(dets)})
             feedback.pushInfo(f"{len(dets)} detection(s) of mapped classes written.")
         if want_features:
             bbox = extent or (min(lon) - 3e-4, min(lat) - 3e-4, max(lon) + 3e-4, max(lat) + 3e-4)
             features = [r for r in (mly.feature_row(f, patterns) for f in mly.map_features_in_bbox(client, bbox)) if r]
             fields_f = make_fields(MAP_FEATURE_FIELDS)
-            sink_f, dest_f = self.parameterAsSink(parameters, self.MAP_FEATURES, context, fields_f, QgsWkbTypes.Point,
-                                                  WGS84)
-            if sink_f is None:
-                raise QgsProcessingException(self.invalidSinkError(parameters, self.MAP_FEATURES))
-            if not write_points(sink_f, fields_f, np.array([f[0] for f in features], float),
-                                np.array([f[1] for f in features], float), [f[2] for f in features],
-                                from_wgs84(WGS84, context), feedback, (97.0, 100.0)):
-                return {}
+            sink_f, dest_f = self.sink_or_raise(parameters, self.MAP_FEATURES, context, fields_f, QgsWkbTypes.Point,
+                                                WGS84)
+            write_points(sink_f, fields_f, np.array([f[0] for f in features], float),
+                         np.array([f[1] for f in features], float), [f[2] for f in features],
+                         from_wgs84(WGS84, context), feedback, (97.0, 100.0))
             results.update({self.MAP_FEATURES: dest_f, "MAP_FEATURE_COUNT": len(features)})
             feedback.pushInfo(f"{len(features)} Mapillary map feature(s) written.")
         results["REQUESTS"] = client.requests

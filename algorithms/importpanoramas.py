@@ -23,7 +23,8 @@ from qgis.PyQt.QtCore import QUrl
 
 from ..compat import FieldType
 from ..core.metadata import EQUIRECTANGULAR, EXIF_HEADING, MetadataError, read_image_metadata, scan_folder
-from .base import GeotaggerAlgorithm, progress_bridge, run_core, style_on_load
+from ..core.progress import Cancelled
+from .base import GeotaggerAlgorithm, progress_bridge, style_on_load
 from .layers import WGS84, from_wgs84, make_fields, single_point, to_float, write_points
 
 CAMERA_FIELDS = (("pano_id", FieldType.String), ("image", FieldType.String),
@@ -124,8 +125,6 @@ class ImportPanoramasAlgorithm(GeotaggerAlgorithm):
             records, skipped, what = self._from_folder(parameters, context, feedback, folder)
         else:
             records, skipped, what = self._from_table(parameters, context, feedback)
-        if records is None:
-            return {}
         for path, reason in skipped:
             feedback.reportError(f"Skipped {path}: {reason}")
         if not records:
@@ -139,17 +138,12 @@ class ImportPanoramasAlgorithm(GeotaggerAlgorithm):
         records.sort(key=lambda r: (r["captured_at"] is None, r["captured_at"] or "", r["image"]))
         assign_pano_ids(records)
         fields = make_fields(CAMERA_FIELDS)
-        sink, dest = self.parameterAsSink(
-            parameters, self.CAMERAS, context, fields, QgsWkbTypes.Point, WGS84)
-        if sink is None:
-            raise QgsProcessingException(self.invalidSinkError(parameters, self.CAMERAS))
+        sink, dest = self.sink_or_raise(parameters, self.CAMERAS, context, fields, QgsWkbTypes.Point, WGS84)
         rows = [(r["pano_id"], r["image"], r["heading"], r["altitude"], r["captured_at"],
                  r["projection"], r["width"], r["height"], r["focal_px"]) for r in records]
         lon = np.array([r["lon"] for r in records], float)
         lat = np.array([r["lat"] for r in records], float)
-        if not write_points(sink, fields, lon, lat, rows, from_wgs84(WGS84, context), feedback,
-                            (90.0, 100.0)):
-            return {}
+        write_points(sink, fields, lon, lat, rows, from_wgs84(WGS84, context), feedback, (90.0, 100.0))
 
         panoramas = sum(r["projection"] == EQUIRECTANGULAR for r in records)
         no_heading = sum(r["heading"] is None for r in records)
@@ -171,11 +165,7 @@ class ImportPanoramasAlgorithm(GeotaggerAlgorithm):
             raise QgsProcessingException(f"FOLDER '{folder}' is not a folder.")
         recursive = self.parameterAsBool(parameters, self.RECURSIVE, context)
         what = f"the folder {folder}" + (" and its sub-folders" if recursive else "")
-        scanned = run_core(feedback, scan_folder, folder, recursive,
-                           progress=progress_bridge(feedback, 0.0, 90.0))
-        if scanned is None:
-            return None, None, what
-        images, skipped = scanned
+        images, skipped = scan_folder(folder, recursive, progress=progress_bridge(feedback, 0.0, 90.0))
         return [record(meta, meta.lon, meta.lat, meta.heading) for meta in images], skipped, what
 
     def _from_table(self, parameters, context, feedback):
@@ -211,7 +201,7 @@ class ImportPanoramasAlgorithm(GeotaggerAlgorithm):
         records, skipped = [], []
         for n, feature in enumerate(source.getFeatures(request)):
             if feedback.isCanceled():
-                return None, None, what
+                raise Cancelled()
             if total > 0:
                 feedback.setProgress(90.0 * n / total)
             raw = feature.attribute(i_image)

@@ -1,7 +1,6 @@
 """Layers ↔ numpy arrays. Geometry goes to WGS84 longitude/latitude for core/ (which builds
 its own metric frame) and comes back into the layer's CRS."""
 import math
-import re
 
 import numpy as np
 from qgis.core import (
@@ -38,6 +37,11 @@ def is_null(value):
     return value is None or (hasattr(value, "isNull") and value.isNull())
 
 
+def is_blank(value):
+    """NULL (is_null) or text of spaces only: no id, no path."""
+    return is_null(value) or str(value).strip() == ""
+
+
 def to_float(value):
     """A field value as float; NULL, empty and non-numeric values → NaN."""
     if value is None:
@@ -69,7 +73,8 @@ def resolve_field(source, name, label, required, default_name):
 
 class PointTable:
     """Point features of a source as arrays: fid, lon, lat (WGS84), x, y (source CRS), and
-    the requested attributes. Features without a usable point are counted, not kept."""
+    the requested attributes. Features without a usable point are counted, not kept. A cancel
+    while reading raises Cancelled."""
 
     def __init__(self, source, context, feedback, field_indices=(), progress_span=(0.0, 100.0),
                  geometry=True):
@@ -93,8 +98,7 @@ class PointTable:
         for n, feature in enumerate(source.getFeatures(request)):
             if n % CHECK_EVERY == 0:
                 if feedback.isCanceled():
-                    self.cancelled = True
-                    return
+                    raise Cancelled()
                 if total > 0:
                     feedback.setProgress(lo + (hi - lo) * n / total)
             point = single_point(feature.geometry()) if geometry else QgsPointXY(math.nan, math.nan)
@@ -106,17 +110,12 @@ class PointTable:
             ys.append(point.y())
             for i in indices:
                 attrs[i].append(feature.attribute(i))
-        self.cancelled = False
         self.fid = np.asarray(fid, np.int64)
         self.x = np.asarray(xs, float)
         self.y = np.asarray(ys, float)
         self.attributes = attrs
         if len(xs) and geometry:
-            try:
-                self.lon, self.lat = transform_arrays(transform, self.x, self.y, feedback)
-            except Cancelled:
-                self.cancelled = True
-                return
+            self.lon, self.lat = transform_arrays(transform, self.x, self.y, feedback)
         else:
             self.lon = self.lat = np.full(len(xs), np.nan)
 
@@ -134,16 +133,14 @@ class PointTable:
 
 
 def read_prior(source, context, feedback):
-    """(lon, lat, sigma_m, kind) of the nodes of a map-prior layer (from geotagger:mapprior),
-    or None when cancelled; kind is None for every node when the layer has no kind field."""
+    """(lon, lat, sigma_m, kind) of the nodes of a map-prior layer (from geotagger:mapprior);
+    kind is None for every node when the layer has no kind field."""
     index = source.fields().lookupField("sigma_m")
     if index < 0:
         raise QgsProcessingException(
             "The prior layer has no sigma_m field: make it with 'Build a map prior' (geotagger:mapprior).")
     i_kind = source.fields().lookupField("kind")
     table = PointTable(source, context, feedback, (index, i_kind))
-    if table.cancelled:
-        return None
     sigma = table.numbers(index)
     ok = np.isfinite(sigma) & (sigma > 0)
     if not ok.any():
@@ -155,52 +152,9 @@ def read_prior(source, context, feedback):
     return table.lon[ok], table.lat[ok], sigma[ok], kind[ok]
 
 
-def class_priors(prior, table, classes):
-    """{class: (lon, lat, sigma) of the prior nodes acting on it} from a CLASS_PRIOR table,
-    a flat [class, kinds, class, kinds, …] list as Processing gives a matrix (kinds: node
-    kinds separated by spaces or '+', e.g. 'road building'); classes not named get every node.
-    classes None: one unnamed class ''. None for every class without a prior."""
-    classes = [""] if classes is None else list(classes)
-    table = list(table or [])
-    if all(str(v or "").strip() == "" for v in table):  # an optional matrix left out comes as ['']
-        table = []
-    if len(table) % 2:
-        raise QgsProcessingException("CLASS_PRIOR needs pairs of class and node kinds (e.g. pole, building).")
-    kinds = {}
-    for cls, names in zip(table[0::2], table[1::2]):
-        cls, names = str(cls).strip(), [k for k in re.split(r"[\s+|]+", str(names or "")) if k]
-        if not cls or not names:
-            raise QgsProcessingException(f"CLASS_PRIOR row '{cls}', '{' '.join(names)}': give a class and at "
-                                         "least one node kind (road, building).")
-        kinds[cls] = set(names)
-    if prior is None:
-        return {c: None for c in classes}
-    lon, lat, sigma, kind = prior
-    known = {k for k in kind.tolist() if k is not None}
-    unknown = sorted(set().union(*kinds.values()) - known) if kinds else []
-    if unknown:
-        raise QgsProcessingException(
-            f"CLASS_PRIOR names node kind(s) {', '.join(unknown)} that the prior layer does not have "
-            f"(it has: {', '.join(sorted(known)) or 'no kind field'}).")
-    out = {}
-    for c in classes:
-        if c in kinds:
-            use = np.isin(kind, list(kinds[c]))
-            out[c] = (lon[use], lat[use], sigma[use]) if use.any() else None
-        else:
-            out[c] = (lon, lat, sigma)
-    return out
-
-
-def compass_from_grid(frame, lon, lat, grid_deg):
-    """Grid bearings of a core LocalFrame (from its +y) → compass bearings at (lon, lat)."""
-    return np.mod(np.asarray(grid_deg, float) + np.degrees(frame.north_angle(lon, lat)), 360.0)
-
-
 def write_ellipses(sink, fields, frame, x, y, uncertainty, asset_ids, asset_class, orientation_deg, transform,
                    feedback, probability=0.95):
-    """The error ellipses of assets at local (x, y) as polygons (those with a finite size);
-    False when cancelled."""
+    """The error ellipses of assets at local (x, y) as polygons (those with a finite size)."""
     from ..core.uncertainty import ellipse_ring
 
     radius = math.sqrt(-2.0 * math.log(1.0 - probability))  # χ²(2) quantile, square-rooted
@@ -220,7 +174,7 @@ def write_ellipses(sink, fields, frame, x, y, uncertainty, asset_ids, asset_clas
                              probability])
             yield f
 
-    return add_in_batches(sink, features(), len(x), feedback)
+    add_in_batches(sink, features(), len(x), feedback)
 
 
 def single_point(geometry):
@@ -249,13 +203,18 @@ def transform_arrays(transform, x, y, feedback=None):
     return out_x, out_y
 
 
+def gpkg_table(path, table):
+    """A Processing destination that writes `table` into the GeoPackage at `path`."""
+    return f"ogr:dbname='{path}' table=\"{table}\" (geom)"
+
+
 def from_wgs84(crs, context):
     return QgsCoordinateTransform(WGS84, crs, context.transformContext())
 
 
 def write_points(sink, fields, lon, lat, rows, transform, feedback, progress_span=(0.0, 100.0)):
     """Write point features given in WGS84, transformed into the sink's CRS as they are
-    written (so cancel is checked throughout). Returns False if cancelled."""
+    written (so cancel is checked throughout)."""
     def features():
         for px, py, row in zip(lon.tolist(), lat.tolist(), rows):
             f = QgsFeature(fields)
@@ -263,25 +222,24 @@ def write_points(sink, fields, lon, lat, rows, transform, feedback, progress_spa
             f.setAttributes(list(row))
             yield f
 
-    return add_in_batches(sink, features(), len(lon), feedback, progress_span)
+    add_in_batches(sink, features(), len(lon), feedback, progress_span)
 
 
 def add_in_batches(sink, features, total, feedback, progress_span=None):
-    """Add features to a sink CHECK_EVERY at a time, checking cancel (False) and reporting
-    progress over progress_span between batches."""
+    """Add features to a sink CHECK_EVERY at a time, checking cancel (Cancelled: the batches
+    added so far stay) and reporting progress over progress_span between batches."""
     batch = []
     for i, f in enumerate(features):
         batch.append(f)
         if len(batch) == CHECK_EVERY:
             if feedback.isCanceled():
-                return False
+                raise Cancelled()
             sink.addFeatures(batch, QgsFeatureSink.FastInsert)
             batch = []
             if progress_span is not None:
                 lo, hi = progress_span
                 feedback.setProgress(lo + (hi - lo) * i / max(total, 1))
     sink.addFeatures(batch, QgsFeatureSink.FastInsert)
-    return True
 
 
 def null_if_nan(value):

@@ -3,13 +3,11 @@ import os
 import shutil
 
 import numpy as np
-import processing
 from qgis.core import (
     QgsCoordinateReferenceSystem,
     QgsCoordinateTransform,
     QgsProcessing,
     QgsProcessingException,
-    QgsProcessingMultiStepFeedback,
     QgsProcessingOutputNumber,
     QgsProcessingParameterCrs,
     QgsProcessingParameterExpression,
@@ -27,8 +25,9 @@ from qgis.core import (
 
 from ..core.geodesy import LocalFrame
 from ..core.map_prior import DEFAULT_CUTOFF, Grid, MapPrior, dedupe_nodes, heat_grid
+from ..core.progress import Cancelled
 from ..resources import STYLES
-from .base import GeotaggerAlgorithm, progress_bridge, run_core, style_on_load
+from .base import ChildRunner, GeotaggerAlgorithm, progress_bridge, style_on_load
 from .schemas import PRIOR_FIELDS
 from .layers import WGS84, from_wgs84, make_fields, transform_arrays, write_points
 
@@ -76,24 +75,6 @@ def default_filter(kind, fields):
 def utm_crs(lon, lat):
     zone = int(np.floor((lon + 180.0) / 6.0)) % 60 + 1
     return QgsCoordinateReferenceSystem(f"EPSG:{32600 + zone if lat >= 0 else 32700 + zone}")
-
-
-class ChildRunner:
-    """Runs child algorithms one step of a multi-step feedback each; None when cancelled."""
-
-    def __init__(self, context, feedback):
-        self.context = context
-        self.feedback = feedback
-        self.step = 0
-
-    def run(self, algorithm, **params):
-        self.feedback.setCurrentStep(self.step)
-        self.step += 1
-        if self.feedback.isCanceled():
-            return None
-        params["OUTPUT"] = QgsProcessing.TEMPORARY_OUTPUT
-        return processing.run(algorithm, params, context=self.context, feedback=self.feedback,
-                              is_child_algorithm=True)["OUTPUT"]
 
 
 def vertices_xy(layer):
@@ -202,18 +183,19 @@ class MapPriorAlgorithm(GeotaggerAlgorithm):
 
         # child algorithms: per input filter (+ clip), then reproject, densify, extract vertices
         clip = extent is not None
-        multi = QgsProcessingMultiStepFeedback((4 + clip) * len(inputs) + 2, feedback)
-        runner = ChildRunner(context, multi)
+        runner = ChildRunner(context, feedback, (4 + clip) * len(inputs) + 2)
+        multi = runner.multi
+
+        def output_of(algorithm, **params):
+            return runner.run(algorithm, {**params, "OUTPUT": QgsProcessing.TEMPORARY_OUTPUT})["OUTPUT"]
+
         selected = []
         for kind, name, _, expression in inputs:
             layer = parameters[name]
             if expression:
-                layer = runner.run("native:extractbyexpression", INPUT=layer, EXPRESSION=expression)
-            if layer is not None and clip:
-                layer = runner.run("native:extractbyextent", INPUT=layer,
-                                   EXTENT=parameters[self.EXTENT], CLIP=True)
-            if layer is None:
-                return {}
+                layer = output_of("native:extractbyexpression", INPUT=layer, EXPRESSION=expression)
+            if clip:
+                layer = output_of("native:extractbyextent", INPUT=layer, EXTENT=parameters[self.EXTENT], CLIP=True)
             if expression or clip:  # a child algorithm's output: a layer held by the context
                 layer = QgsProcessingUtils.mapLayerFromString(layer, context)
             selected.append((kind, name, layer))
@@ -222,13 +204,9 @@ class MapPriorAlgorithm(GeotaggerAlgorithm):
         xs, ys, kinds = [], [], []
         counts = {"road": 0, "building": 0}
         for kind, name, layer in selected:
-            layer = runner.run("native:reprojectlayer", INPUT=layer, TARGET_CRS=local_crs(frame))
-            if layer is not None:
-                layer = runner.run("native:densifygeometriesgivenaninterval", INPUT=layer, INTERVAL=spacing)
-            if layer is not None:
-                layer = runner.run("native:extractvertices", INPUT=layer)
-            if layer is None:
-                return {}
+            layer = output_of("native:reprojectlayer", INPUT=layer, TARGET_CRS=local_crs(frame))
+            layer = output_of("native:densifygeometriesgivenaninterval", INPUT=layer, INTERVAL=spacing)
+            layer = output_of("native:extractvertices", INPUT=layer)
             x, y = vertices_xy(QgsProcessingUtils.mapLayerFromString(layer, context))
             keep = dedupe_nodes(x, y)
             if len(keep) == 0:
@@ -246,14 +224,10 @@ class MapPriorAlgorithm(GeotaggerAlgorithm):
 
         multi.setCurrentStep(step)
         fields = make_fields(PRIOR_FIELDS)
-        sink, prior_id = self.parameterAsSink(parameters, self.PRIOR, context, fields,
-                                              QgsWkbTypes.Point, target)
-        if sink is None:
-            raise QgsProcessingException(self.invalidSinkError(parameters, self.PRIOR))
+        sink, prior_id = self.sink_or_raise(parameters, self.PRIOR, context, fields, QgsWkbTypes.Point, target)
         lon, lat = frame.to_lonlat(x, y)
-        if not write_points(sink, fields, lon, lat, zip(kind.tolist(), node_sigma.tolist()),
-                            from_wgs84(target, context), multi):
-            return {}
+        write_points(sink, fields, lon, lat, zip(kind.tolist(), node_sigma.tolist()), from_wgs84(target, context),
+                     multi)
         style_on_load(context, prior_id, "prior")
         outputs = {self.PRIOR: prior_id, "ROAD_NODES": counts["road"], "BUILDING_NODES": counts["building"]}
         feedback.pushInfo(f"{counts['road']} road node(s), {counts['building']} building node(s).")
@@ -261,9 +235,7 @@ class MapPriorAlgorithm(GeotaggerAlgorithm):
         if heat_dest:
             multi.setCurrentStep(step + 1)
             cell = self.parameterAsDouble(parameters, self.CELL_SIZE, context)
-            if not self._heatmap(heat_dest, lon, lat, node_sigma, cutoff, cell, target, extent,
-                                 frame, context, multi):
-                return {}
+            self._heatmap(heat_dest, lon, lat, node_sigma, cutoff, cell, target, extent, frame, context, multi)
             outputs[self.HEATMAP] = heat_dest
         return outputs
 
@@ -310,13 +282,9 @@ class MapPriorAlgorithm(GeotaggerAlgorithm):
             raise QgsProcessingException(
                 f"A heat map of {grid.width} × {grid.height} cells is too large: choose a larger "
                 f"cell size or a smaller extent (at most {MAX_HEATMAP_CELLS:,} cells).")
-        w = run_core(feedback, heat_grid, MapPrior(x, y, node_sigma), grid, cutoff,
-                     progress_bridge(feedback, 0.0, 80.0))
-        if w is None:
-            return False
+        w = heat_grid(MapPrior(x, y, node_sigma), grid, cutoff, progress_bridge(feedback, 0.0, 80.0))
         if feedback.isCanceled():  # pressed after heat_grid's last progress check: nothing written
-            feedback.reportError("Cancelled: no output was written.", fatalError=False)
-            return False
+            raise Cancelled()
         tmp = path + ".part.tif"
         driver = gdal.GetDriverByName("GTiff")
         ds = driver.Create(tmp, grid.width, grid.height, 1, gdal.GDT_Float32,
@@ -333,9 +301,7 @@ class MapPriorAlgorithm(GeotaggerAlgorithm):
         ds = None
         if feedback.isCanceled():  # during the write: the heat map is not left behind
             os.remove(tmp)
-            feedback.reportError("Cancelled: no output was written.", fatalError=False)
-            return False
+            raise Cancelled()
         os.replace(tmp, path)
         shutil.copyfile(os.path.join(STYLES, "prior_heatmap.qml"), os.path.splitext(path)[0] + ".qml")
         feedback.setProgress(100)
-        return True

@@ -11,14 +11,12 @@ from qgis.core import (
 )
 
 from ..core.clustering import cluster_summary
-from ..core.geodesy import LocalFrame
-from ..core.map_prior import DEFAULT_CUTOFF, MapPrior, Refinement, refine_objects, weight
-from ..core.multiview import Noise, place, point_of_feet
-from ..core.rays import Rays
+from ..core.geodesy import LocalFrame, compass_from_grid
+from ..core.map_prior import DEFAULT_CUTOFF, class_priors
+from ..core.refinement import Sites, refine_by_class
 from ..core.uncertainty import object_uncertainty
-from .base import ClassesAndNoise, GeotaggerAlgorithm, run_core, style_on_load
-from .layers import (PointTable, class_priors, compass_from_grid, from_wgs84, is_null, make_fields, read_prior,
-                     write_ellipses, write_points)
+from .base import ClassesAndNoise, GeotaggerAlgorithm, style_on_load
+from .layers import PointTable, from_wgs84, is_null, make_fields, read_prior, write_ellipses, write_points
 from .schemas import ASSET_FIELDS, ASSETS_HELP, ELLIPSE_FIELDS, asset_rows
 
 HELP = """Moves geotagged objects away from improbable places (a road's centre line, a building's wall) with a map prior, as in the paper's context-aware refinement.
@@ -79,11 +77,7 @@ class RefineAssetsAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
                 "geotagger:triangulate.")
         idx = {n: fields.lookupField(n) for n in ("cluster_id", "camera", "class", "bearing", "range_m", "depth")}
         sites = PointTable(source, context, feedback, tuple(i for i in idx.values() if i >= 0), (0.0, 30.0))
-        if sites.cancelled:
-            return {}
         prior = read_prior(self.source_or_raise(parameters, self.PRIOR, context), context, feedback)
-        if prior is None:
-            return {}
         cutoff = self.parameterAsDouble(parameters, self.KERNEL_CUTOFF, context)
         noise = self.noise_options(parameters, context)
         method = self.method(parameters, context)
@@ -104,17 +98,12 @@ class RefineAssetsAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
         lon, lat = sites.lon[keep], sites.lat[keep]
 
         out_fields = make_fields(ASSET_FIELDS)
-        sink, dest = self.parameterAsSink(parameters, self.ASSETS, context, out_fields,
-                                          QgsWkbTypes.Point, sites.crs)
-        if sink is None:
-            raise QgsProcessingException(self.invalidSinkError(parameters, self.ASSETS))
+        sink, dest = self.sink_or_raise(parameters, self.ASSETS, context, out_fields, QgsWkbTypes.Point, sites.crs)
         ellipses = None
         if parameters.get(self.ELLIPSES):
             e_fields = make_fields(ELLIPSE_FIELDS)
-            e_sink, e_dest = self.parameterAsSink(parameters, self.ELLIPSES, context, e_fields,
-                                                  QgsWkbTypes.Polygon, sites.crs)
-            if e_sink is None:
-                raise QgsProcessingException(self.invalidSinkError(parameters, self.ELLIPSES))
+            e_sink, e_dest = self.sink_or_raise(parameters, self.ELLIPSES, context, e_fields, QgsWkbTypes.Polygon,
+                                                sites.crs)
             ellipses = (e_sink, e_dest, e_fields)
         outputs = {self.ASSETS: dest, "ASSET_COUNT": len(ids), "MEAN_SHIFT_M": None, "ZERO_WEIGHT_COUNT": 0}
         if ellipses:
@@ -131,54 +120,20 @@ class RefineAssetsAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
         names = sorted({c for c in asset_class.tolist() if c is not None})
         priors = class_priors(prior, self.parameterAsMatrix(parameters, self.CLASS_PRIOR, context),
                               names + ([None] if any(c is None for c in asset_class.tolist()) else []))
-        rx, ry = mean_x.copy(), mean_y.copy()
-        ux, uy = mean_x.copy(), mean_y.copy()
-        shift, wsum, zero = np.zeros(len(ids)), np.zeros(len(ids)), np.zeros(len(ids), bool)
-        residual = None
+        site_data = Sites(x, y, obj, camera)
         if method == "multiview":
-            rays = self._site_rays(sites, idx, keep, frame, lon, lat, x, y, camera)
-            residual = np.full(len(ids), np.nan)
+            site_data.dx, site_data.dy = frame.bearing_to_direction(sites.numbers(idx["bearing"])[keep], lon, lat)
+            site_data.range_m = sites.numbers(idx["range_m"])[keep]
+            site_data.depth = sites.numbers(idx["depth"])[keep] if idx["depth"] >= 0 else None
         # every class has prior nodes here: the prior is required and class_priors rejects kinds it lacks
-        for name, node_set in priors.items():
-            members = np.flatnonzero(np.array([c == name for c in asset_class.tolist()], bool))
-            if not len(members):
-                continue
-            local = np.full(len(ids), -1)
-            local[members] = np.arange(len(members))
-            in_class = local[obj] >= 0
-            map_prior = MapPrior(*frame.to_local(node_set[0], node_set[1]), node_set[2])
-            if method == "multiview":
-                ray = np.flatnonzero(in_class)
-                out = run_core(feedback, place, rays, local[obj][in_class], ray, mean_x[members], mean_y[members],
-                               Noise(np.radians(noise.bearing_sd_deg), noise.camera_sd_m,
-                                     max(noise.depth_sd_fraction, 1e-3)), len(members), map_prior, cutoff)
-                if out is None:
-                    return {}
-                fx, fy, px, py, residual[members] = out
-                # the asset as triangulate placed it (its sites are its feet on its rays), moved by the prior
-                # as much as the prior moves the least-squares position under this noise model
-                ax, ay = point_of_feet(x[in_class], y[in_class], rays.dx[ray], rays.dy[ray], local[obj][in_class],
-                                       len(members))
-                ux[members], uy[members] = ax, ay
-                rx[members], ry[members] = ax + (px - fx), ay + (py - fy)
-                shift[members] = np.hypot(px - fx, py - fy)
-                wsum[members] = np.bincount(local[obj][in_class], weights=weight(map_prior, x[in_class], y[in_class],
-                                                                                  cutoff), minlength=len(members))
-                continue
-            ref = run_core(feedback, refine_objects, map_prior, x[in_class], y[in_class], local[obj][in_class],
-                           len(members), cutoff)
-            if ref is None:
-                return {}
-            rx[members], ry[members] = ref.x, ref.y
-            shift[members], wsum[members], zero[members] = ref.shift_m, ref.weight_sum, ref.zero_weight
-        refinement = Refinement(x=rx, y=ry, unweighted_x=ux, unweighted_y=uy, weight_sum=wsum,
-                                zero_weight=zero, shift_m=shift, site_weight=np.full(len(x), np.nan))
+        refinement, residual = refine_by_class(site_data, asset_class.tolist(), priors, mean_x, mean_y, frame,
+                                               method, noise, cutoff)
+        rx, ry, shift, zero = refinement.x, refinement.y, refinement.shift_m, refinement.zero_weight
         out_lon, out_lat = frame.to_lonlat(rx, ry)
         unc = orientation = None
         if has_rays:
-            bearing = sites.numbers(idx["bearing"])[keep]
-            grid = np.radians(bearing - np.degrees(frame.north_angle(lon, lat)))
-            unc = object_uncertainty(rx, ry, x, y, np.sin(grid), np.cos(grid), sites.numbers(idx["range_m"])[keep],
+            dx, dy = frame.bearing_to_direction(sites.numbers(idx["bearing"])[keep], lon, lat)
+            unc = object_uncertainty(rx, ry, x, y, dx, dy, sites.numbers(idx["range_m"])[keep],
                                      sites.numbers(idx["depth"])[keep], obj, n_views, noise)
             orientation = compass_from_grid(frame, out_lon, out_lat, unc.orientation_deg) % 180.0
         elif ellipses:
@@ -186,12 +141,10 @@ class RefineAssetsAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
                                  "no uncertainty, no ellipses.")
         rows = asset_rows(ids, n_views, n_sites, spread, refinement, asset_class.tolist(), unc, orientation, residual)
         transform = from_wgs84(sites.crs, context)
-        if not write_points(sink, out_fields, out_lon, out_lat, rows, transform, feedback, (60.0, 95.0)):
-            return {}
+        write_points(sink, out_fields, out_lon, out_lat, rows, transform, feedback, (60.0, 95.0))
         if ellipses and unc is not None:
-            if not write_ellipses(ellipses[0], ellipses[2], frame, rx, ry, unc, ids, asset_class.tolist(),
-                                  orientation, transform, feedback):
-                return {}
+            write_ellipses(ellipses[0], ellipses[2], frame, rx, ry, unc, ids, asset_class.tolist(), orientation,
+                           transform, feedback)
         style_on_load(context, dest, "assets")
         if ellipses is not None:
             style_on_load(context, e_dest, "ellipses")
@@ -199,15 +152,3 @@ class RefineAssetsAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
         feedback.pushInfo(f"{len(ids)} asset(s) refined ({method}): mean shift {outputs['MEAN_SHIFT_M']:.2f} m, "
                           f"{outputs['ZERO_WEIGHT_COUNT']} with all site weights 0.")
         return outputs
-
-    @staticmethod
-    def _site_rays(sites, idx, keep, frame, lon, lat, x, y, camera):
-        """The ray of each kept site: its camera range_m back along its bearing, its depth."""
-        bearing = sites.numbers(idx["bearing"])[keep]
-        grid = np.radians(bearing - np.degrees(frame.north_angle(lon, lat)))
-        dx, dy = np.sin(grid), np.cos(grid)
-        rng = sites.numbers(idx["range_m"])[keep]
-        depth = sites.numbers(idx["depth"])[keep] if idx["depth"] >= 0 else np.full(len(x), np.nan)
-        depth = np.where(np.isfinite(depth) & (depth > 0), depth, np.nan)
-        _, cam = np.unique(camera.astype(str), return_inverse=True)
-        return Rays(x=x - rng * dx, y=y - rng * dy, dx=dx, dy=dy, depth=depth, camera=cam.astype(np.int64))

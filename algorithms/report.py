@@ -21,9 +21,10 @@ from qgis.core import (
 
 from ..core.evidence import read_index
 from ..core.geodesy import LocalFrame
+from ..core.progress import Cancelled
 from ..core.report import Assets, ReportData, heat_png, render_html
 from .base import GeotaggerAlgorithm
-from .layers import WGS84, PointTable, is_null
+from .layers import WGS84, PointTable, is_blank, is_null
 
 HELP = """Writes an interactive HTML report of a geotagging run: one file, readable offline in any browser, without QGIS.
 
@@ -84,15 +85,12 @@ class ReportAlgorithm(GeotaggerAlgorithm):
             self.OUTPUT, self.tr("Report"), "HTML files (*.html)"))
 
     def _table(self, parameters, name, context, feedback, fields=()):
-        """(PointTable, {field: index}) of an optional point source; (None, {}) when not given;
-        None when cancelled."""
+        """(PointTable, {field: index}) of an optional point source; (None, {}) when not given."""
         source = self.parameterAsSource(parameters, name, context)
         if source is None:
             return None, {}
         indices = {f: source.fields().lookupField(f) for f in fields}
         table = PointTable(source, context, feedback, tuple(i for i in indices.values() if i >= 0))
-        if table.cancelled:
-            return None
         return table, indices
 
     def processAlgorithm(self, parameters, context, feedback):  # noqa: N802
@@ -105,10 +103,7 @@ class ReportAlgorithm(GeotaggerAlgorithm):
                              (self.RAW_CAMERAS, ("pano_id",)),
                              (self.CAMERAS, ("pano_id", "shift_m", "heading_delta_deg")),
                              (self.GROUND_TRUTH, ())):
-            result = self._table(parameters, name, context, feedback, fields)
-            if result is None:  # cancelled: nothing written
-                return {}
-            read[name] = result
+            read[name] = self._table(parameters, name, context, feedback, fields)
         assets_t, a_f = read[self.ASSETS]
         sites, s_f = read[self.SITES]
         raw, raw_f = read[self.RAW_CAMERAS]
@@ -138,7 +133,7 @@ class ReportAlgorithm(GeotaggerAlgorithm):
                 and s_f["range_m"] >= 0:
             data.rays = self._rays(sites, s_f)
         if feedback.isCanceled():
-            return {}
+            raise Cancelled()
 
         lon = np.concatenate([t.lon for t in (assets_t, raw, cams, truth) if t is not None and len(t)] or [[]])
         lat = np.concatenate([t.lat for t in (assets_t, raw, cams, truth) if t is not None and len(t)] or [[]])
@@ -149,8 +144,6 @@ class ReportAlgorithm(GeotaggerAlgorithm):
                 source = self.parameterAsSource(parameters, name, context)
                 if source is not None:
                     shapes = self._shapes(source, box, kind, context, feedback)
-                    if shapes is None:
-                        return {}
                     setattr(data, "roads" if kind == "lines" else "buildings", shapes)
         heat = self.parameterAsRasterLayer(parameters, self.HEATMAP, context)
         if heat is not None:
@@ -164,7 +157,7 @@ class ReportAlgorithm(GeotaggerAlgorithm):
             except (OSError, ValueError, AttributeError) as exc:
                 raise QgsProcessingException(f"TABLE1 {table1}: not a JSON file of rows ({exc}).") from exc
         if feedback.isCanceled():
-            return {}
+            raise Cancelled()
         path = self.parameterAsFileOutput(parameters, self.OUTPUT, context)
         with open(path, "w", encoding="utf-8") as f:
             f.write(render_html(data))
@@ -196,7 +189,7 @@ class ReportAlgorithm(GeotaggerAlgorithm):
                 base = os.path.dirname(os.path.abspath(parts["path"]))
         captions, missing = {}, 0
         for k, value in enumerate(table.values(f["evidence"])):
-            if is_null(value) or not str(value).strip():
+            if is_blank(value):
                 continue
             for crop in str(value).split(";"):
                 path = crop if os.path.isabs(crop) or base is None else os.path.join(base, crop)
@@ -255,8 +248,7 @@ class ReportAlgorithm(GeotaggerAlgorithm):
 
     @staticmethod
     def _shapes(source, box, kind, context, feedback):
-        """Lines ([[(lon, lat)]]) or polygons ([[ring]]) of a source within box (WGS84); None
-        when cancelled."""
+        """Lines ([[(lon, lat)]]) or polygons ([[ring]]) of a source within box (WGS84)."""
         to_wgs = QgsCoordinateTransform(source.sourceCrs(), WGS84, context.transformContext())
         request = QgsFeatureRequest().setNoAttributes()
         try:
@@ -266,7 +258,7 @@ class ReportAlgorithm(GeotaggerAlgorithm):
         shapes = []
         for n, feature in enumerate(source.getFeatures(request)):
             if n % 500 == 0 and feedback.isCanceled():
-                return None
+                raise Cancelled()
             geom = QgsGeometry(feature.geometry())
             if geom.isNull() or geom.transform(to_wgs) != 0:
                 continue

@@ -13,7 +13,7 @@ from qgis.core import (
 
 from ..compat import FieldType
 from ..core.synthetic import SimulationOptions, simulate_detections
-from .base import GeotaggerAlgorithm, run_core
+from .base import GeotaggerAlgorithm
 from .layers import from_wgs84, make_fields, write_points
 
 HELP = """Simulates what a detector and a depth network would report for known objects seen from known cameras, with a seed.
@@ -65,32 +65,23 @@ class SimulateDetectionsAlgorithm(GeotaggerAlgorithm):
         self.addOutput(QgsProcessingOutputNumber("DETECTIONS", self.tr("Detections")))
 
     def processAlgorithm(self, parameters, context, feedback):  # noqa: N802
-        tables = self.read_points(parameters, (self.OBJECTS, self.CAMERAS), context, feedback)
-        if tables is None:
-            return {}
-        objects, cameras = tables
+        objects, cameras = self.read_points(parameters, (self.OBJECTS, self.CAMERAS), context, feedback)
         if len(cameras) == 0:
             raise QgsProcessingException("The camera layer has no point features.")
         options = SimulationOptions(
             seed=self.parameterAsInt(parameters, "SEED", context),
             **{attr: self.parameterAsDouble(parameters, name, context)
                for name, attr, _, _ in self.NUMBERS})
-        det = run_core(feedback, simulate_detections, cameras.lon, cameras.lat,
-                       objects.lon, objects.lat, options)
+        det = simulate_detections(cameras.lon, cameras.lat, objects.lon, objects.lat, options)
 
         fields = make_fields((("camera_id", FieldType.LongLong), ("bearing", FieldType.Double),
                               ("depth", FieldType.Double), ("object_id", FieldType.LongLong),
                               ("true_distance_m", FieldType.Double)))
-        sink, dest = self.parameterAsSink(
-            parameters, self.OUTPUT, context, fields, QgsWkbTypes.Point, cameras.crs)
-        if sink is None:
-            raise QgsProcessingException(self.invalidSinkError(parameters, self.OUTPUT))
+        sink, dest = self.sink_or_raise(parameters, self.OUTPUT, context, fields, QgsWkbTypes.Point, cameras.crs)
         object_fid = np.where(det.object >= 0, objects.fid[np.maximum(det.object, 0)] if len(objects) else -1, -1)
         rows = zip(cameras.fid[det.camera].tolist(), det.bearing.tolist(), det.depth.tolist(),
                    [None if o < 0 else o for o in object_fid.tolist()], det.true_distance_m.tolist())
-        if not write_points(sink, fields, det.lon, det.lat, rows, from_wgs84(cameras.crs, context),
-                            feedback, (50.0, 100.0)):
-            return {}
+        write_points(sink, fields, det.lon, det.lat, rows, from_wgs84(cameras.crs, context), feedback, (50.0, 100.0))
         feedback.pushInfo(f"{len(det)} detection(s) from {len(cameras)} camera(s), "
                           f"{int((det.object < 0).sum())} of them false.")
         return {self.OUTPUT: dest, "DETECTIONS": len(det)}

@@ -2,7 +2,6 @@
 JPEG files and a point layer describing them."""
 import math
 import os
-import re
 
 from qgis.core import (
     QgsFeature,
@@ -21,10 +20,11 @@ from qgis.core import (
 
 from ..compat import FieldType
 from ..core import panorama
-from ..core.images import read_image, write_jpeg
-from ..dependencies import MissingDependency, require
+from ..core.images import read_image, safe_name, write_jpeg
+from ..core.progress import Cancelled
+from ..dependencies import require
 from .base import CameraFields, GeotaggerAlgorithm, style_on_load
-from .layers import make_fields, single_point, to_float
+from .layers import is_blank, make_fields, single_point, to_float
 
 HELP = """Cuts each 360° panorama of a cameras layer into rectilinear (pinhole) views, for detectors and Structure from Motion that expect ordinary photos.
 
@@ -53,19 +53,6 @@ VIEW_FIELDS = (
     ("image", FieldType.String),
     ("pano_width", FieldType.Int),
 )
-
-_UNSAFE = re.compile(r"[^A-Za-z0-9._-]")
-
-
-def safe_name(pano_id):
-    """A panorama id as a file-name stem."""
-    name = _UNSAFE.sub("_", str(pano_id)).strip(".")
-    return name or "_"
-
-
-def is_null(value):
-    return value is None or (hasattr(value, "isNull") and value.isNull()) or str(value).strip() == ""
-
 
 class SplitPanoramasAlgorithm(CameraFields, GeotaggerAlgorithm):
     NAME = "splitpanoramas"
@@ -105,10 +92,7 @@ class SplitPanoramasAlgorithm(CameraFields, GeotaggerAlgorithm):
         self.addOutput(QgsProcessingOutputNumber("SKIPPED", self.tr("Panoramas skipped")))
 
     def processAlgorithm(self, parameters, context, feedback):  # noqa: N802
-        try:
-            cv2 = require("cv2")
-        except MissingDependency as exc:
-            raise QgsProcessingException(str(exc)) from exc
+        cv2 = require("cv2")
         source = self.source_or_raise(parameters, self.INPUT, context)
         if QgsWkbTypes.geometryType(source.wkbType()) != QgsWkbTypes.PointGeometry:
             raise QgsProcessingException(
@@ -123,30 +107,23 @@ class SplitPanoramasAlgorithm(CameraFields, GeotaggerAlgorithm):
         fov = self.parameterAsDouble(parameters, self.FOV, context)
         view_size = self.parameterAsInt(parameters, self.VIEW_SIZE, context)
         quality = self.parameterAsInt(parameters, self.JPEG_QUALITY, context)
-        try:
-            if view_size > 0:
-                fixed_views = panorama.views(n_views, fov, view_size, view_size)
-            else:
-                fixed_views = None
-                panorama.views(n_views, fov, pano_width=360)  # validates n and fov
-        except ValueError as exc:
-            raise QgsProcessingException(str(exc)) from exc
+        if view_size > 0:
+            fixed_views = panorama.views(n_views, fov, view_size, view_size)
+        else:
+            fixed_views = None
+            panorama.views(n_views, fov, pano_width=360)  # validates n and fov
 
         folder = self.parameterAsString(parameters, self.OUTPUT_FOLDER, context)
         if not folder:
             raise QgsProcessingException("No output folder given.")
         folder = os.path.abspath(folder)
-        try:
-            os.makedirs(folder, exist_ok=True)
-        except OSError as exc:
-            raise QgsProcessingException(f"Cannot create the output folder '{folder}': {exc}") from exc
+        os.makedirs(folder, exist_ok=True)
         layer_dir = self._input_folder(parameters, context)
 
         fields = make_fields(VIEW_FIELDS)
-        sink, dest = self.parameterAsSink(
-            parameters, self.VIEWS, context, fields, QgsWkbTypes.Point, source.sourceCrs())
-        if sink is None:
-            raise QgsProcessingException(self.invalidSinkError(parameters, self.VIEWS))
+        sink, dest = self.sink_or_raise(parameters, self.VIEWS, context, fields, QgsWkbTypes.Point,
+                                        source.sourceCrs())
+        self.written(self.OUTPUT_FOLDER, folder)
 
         indices = [i for i in (i_id, i_image, i_heading) if i >= 0]
         request = QgsFeatureRequest().setSubsetOfAttributes(indices)
@@ -156,21 +133,18 @@ class SplitPanoramasAlgorithm(CameraFields, GeotaggerAlgorithm):
         used_names = {}
         done = skipped = n_written = no_point = 0
         for n, feature in enumerate(source.getFeatures(request)):
-            if feedback.isCanceled():
-                feedback.reportError(
-                    f"Cancelled after {done} panorama(s): the views written so far are complete; "
-                    f"no layer was returned.", fatalError=False)
-                return {}
+            if feedback.isCanceled():  # the views written so far are complete, and in the layer
+                raise Cancelled()
             pano_id = feature.attribute(i_id)
             raw_path = feature.attribute(i_image)
-            label = f"'{pano_id}'" if not is_null(pano_id) else f"feature {feature.id()}"
+            label = f"'{pano_id}'" if not is_blank(pano_id) else f"feature {feature.id()}"
 
             def skip(reason):
                 nonlocal skipped
                 skipped += 1
                 feedback.reportError(f"Skipped panorama {label}: {reason}.")
 
-            if is_null(pano_id):
+            if is_blank(pano_id):
                 skip("its panorama id is empty")
                 continue
             pano_id = str(pano_id)
@@ -179,7 +153,7 @@ class SplitPanoramasAlgorithm(CameraFields, GeotaggerAlgorithm):
                 skip(f"its file names would clash with those of panorama '{used_names[stem]}' "
                      f"(the same id, or the same after replacing unsafe characters)")
                 continue
-            if is_null(raw_path):
+            if is_blank(raw_path):
                 skip("its image path is empty")
                 continue
             path = self._resolve(str(raw_path), layer_dir)
@@ -249,7 +223,4 @@ class SplitPanoramasAlgorithm(CameraFields, GeotaggerAlgorithm):
     @staticmethod
     def _write_view(cv2, target, image, jpeg_params):
         """Write a view under a temporary name and rename it into place (never half-written)."""
-        try:
-            write_jpeg(target, image, jpeg_params[1])
-        except OSError as exc:
-            raise QgsProcessingException(f"Cannot write the view '{target}': {exc}") from exc
+        write_jpeg(target, image, jpeg_params[1])

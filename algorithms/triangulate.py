@@ -13,15 +13,15 @@ from qgis.core import (
     QgsWkbTypes,
 )
 
-from ..core.mrf import MRFOptions
-from ..core.map_prior import DEFAULT_CUTOFF
+from ..core.geodesy import compass_from_grid
+from ..core.map_prior import DEFAULT_CUTOFF, class_priors
 from ..core.metadata import MetadataError, read_image_metadata
+from ..core.mrf import MRFOptions
 from ..core.panorama import column_to_bearing
 from ..core.rays import camera_index
 from ..core.triangulation import triangulate_by_class
-from .base import ClassesAndNoise, GeotaggerAlgorithm, progress_bridge, run_core, style_on_load
-from .layers import (PointTable, class_priors, compass_from_grid, from_wgs84, is_null, make_fields, read_prior,
-                     write_ellipses, write_points)
+from .base import ClassesAndNoise, GeotaggerAlgorithm, progress_bridge, style_on_load
+from .layers import PointTable, from_wgs84, is_null, make_fields, read_prior, write_ellipses, write_points
 from .schemas import ASSET_FIELDS, ASSETS_HELP, ELLIPSE_FIELDS, NODE_FIELDS, SITE_FIELDS, asset_rows
 
 HELP = """Finds where objects stand from detections seen by several cameras.
@@ -51,6 +51,45 @@ Outputs
 
 Map prior (optional): a PRIOR layer from "Build a map prior" (geotagger:mapprior), with K(x) = Σ exp(−|x − μ|²/2σ²) over the prior nodes μ within the kernel cut-off (4 σ), the density of roads and walls. multiview: the prior is a term of the least-squares objective, 2·ln(1 + K(p)) (−2 ln of a prior density ∝ 1/(1 + K), in the same χ² units as the rays' z²), minimised with its gradient; prior_shift_m says how far it moved each asset. paper: each asset is placed at the W-weighted mean of its sites, W(x) = 1 − min(1, K(x)). In one step what refineassets does on its own.
 """
+
+#: Each parameter's own help: what it is and why one would change it.
+PARAMETER_HELP = {
+    "INPUT": "The detections: points at the cameras with a bearing, or a table of pano_id and column with CAMERAS.",
+    "BEARING_FIELD": "Compass bearing of each detection, degrees clockwise from true north (points at the cameras).",
+    "DEPTH_FIELD": "Estimated camera-to-object distance (× DEPTH_SCALE = metres); NULL or ≤ 0: no depth term.",
+    "CAMERA_FIELD": "Detections with the same id come from one camera, whose rays never intersect each other; "
+                    "without it, detections at one position do.",
+    "METHOD": "multiview: tracks of all the rays of each asset, least squares; paper: the MRF of Krylov et al. 2018.",
+    "MAX_DISTANCE": "Objects farther than this from a camera are not looked for: bounds the rays and the search.",
+    "MIN_CAMERA_SEPARATION": "Two cameras closer than this are not intersected (their rays are nearly parallel).",
+    "MAX_CAMERA_SEPARATION": "Two cameras farther apart than this are not intersected (empty: 1.5 × MAX_DISTANCE).",
+    "DEPTH_SCALE": "Multiplies the depth field to give metres (a detector's relative depths).",
+    "DEPTH_WEIGHT": "paper: α, the weight of the depth term in the MRF energy.",
+    "MULTIVIEW_WEIGHT": "paper: β, the weight of the spread of a ray's active distances in the MRF energy.",
+    "ICM_ITERATIONS": "paper: the sweeps of iterated conditional modes.",
+    "SEED": "paper: the order of the ICM sweeps; the same input and seed give the same output.",
+    "CLUSTER_DISTANCE": "Sites (paper) or tracks (multiview) closer than this are one asset.",
+    "MIN_VIEWS": "An asset needs at least this many cameras seeing it.",
+    "CAMERAS": "A cameras layer (pano_id, heading, width or image): the detections then name a panorama and a column, "
+               "and a heading correction turns their rays.",
+    "PANO_ID_FIELD": "With CAMERAS: the detection's panorama (a pano_id of the cameras layer).",
+    "COLUMN_FIELD": "With CAMERAS: the detection's pixel column x in its W-wide panorama, bearing "
+                    "heading + ((x + 0.5)/W − 0.5)·360.",
+    "PRIOR": "Map-prior nodes (Build a map prior): objects are kept off roads and walls.",
+    "KERNEL_CUTOFF": "Prior nodes farther than this many σ from a point are ignored (speed, not accuracy).",
+    "CLASS_FIELD": "Rays of different classes never intersect; each asset carries its class.",
+    "CLASS_PRIOR": "Per class, the map-prior node kinds that act on it (e.g. pole: building); other classes get all.",
+    "BEARING_SD": "Bearing noise of the detections (degrees): the rays' gates and the assets' uncertainty.",
+    "CAMERA_SD": "Camera position noise (m, per axis): the rays' gates and the assets' uncertainty.",
+    "DEPTH_SD": "Depth noise as a fraction of the depth: the rays' gates and the assets' uncertainty.",
+    "NODES": "paper: every admissible intersection and its label; multiview: one node per asset.",
+    "SITES": "One point per ray of an asset: what refineassets, evidence and the report read.",
+    "ASSETS": "The geotagged objects, with their class and uncertainty.",
+    "ELLIPSES": "The 95 % error ellipse of each asset (polygons).",
+}
+#: The MRF's tuning and the search's bounds: the toolbox shows them under Advanced parameters.
+ADVANCED = ("MIN_CAMERA_SEPARATION", "MAX_CAMERA_SEPARATION", "DEPTH_WEIGHT", "MULTIVIEW_WEIGHT", "ICM_ITERATIONS",
+            "SEED", "KERNEL_CUTOFF")
 
 
 class TriangulateAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
@@ -162,6 +201,7 @@ class TriangulateAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
                            ("DEPTH_SCALE_ESTIMATED", "Scale of the depths estimated from the data (multiview)")):
             self.addOutput(QgsProcessingOutputNumber(name, self.tr(text)))
         self.addOutput(QgsProcessingOutputString("METHOD_USED", self.tr("Method")))
+        self.describe_parameters(PARAMETER_HELP, ADVANCED)
 
     def processAlgorithm(self, parameters, context, feedback):  # noqa: N802
         source = self.source_or_raise(parameters, self.INPUT, context)
@@ -184,17 +224,12 @@ class TriangulateAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
         depth_scale = self.parameterAsDouble(parameters, self.DEPTH_SCALE, context)
         cluster_distance = self.parameterAsDouble(parameters, self.CLUSTER_DISTANCE, context)
         min_views = self.parameterAsInt(parameters, self.MIN_VIEWS, context)
-        try:
-            options.validate()
-        except ValueError as exc:
-            raise QgsProcessingException(str(exc)) from exc
+        options.validate()
 
         prior = None
         prior_source = self.parameterAsSource(parameters, self.PRIOR, context)
         if prior_source is not None:
             prior = read_prior(prior_source, context, feedback)
-            if prior is None:
-                return {}
         cutoff = self.parameterAsDouble(parameters, self.KERNEL_CUTOFF, context)
 
         feedback.pushInfo("Reading detections…")
@@ -203,8 +238,6 @@ class TriangulateAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
         else:
             det = self._detections_in_panoramas(parameters, context, source, cameras_source, i_depth, i_class,
                                                 feedback)
-        if det is None:
-            return {}
         keys, fid, sel, depth = det["keys"], det["fid"], det["sel"], det["depth"] * depth_scale
         classes = det["classes"]
         if classes is not None:
@@ -220,13 +253,10 @@ class TriangulateAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
         results = None
         if n_used:
             labels = np.full(n_used, "") if classes is None else np.array([str(c) for c in classes[sel]], object)
-            results = run_core(
-                feedback, triangulate_by_class, det["lon"][sel], det["lat"][sel], det["bearing"][sel], depth[sel],
-                keys[sel], labels, per_class, progress_bridge(feedback, 10.0, 80.0), options=options,
-                cluster_distance=cluster_distance, min_views=min_views, kernel_cutoff=cutoff, uncertainty=noise,
-                method=method)
-            if results is None:
-                return {}
+            results = triangulate_by_class(
+                det["lon"][sel], det["lat"][sel], det["bearing"][sel], depth[sel], keys[sel], labels, per_class,
+                progress_bridge(feedback, 10.0, 80.0), options=options, cluster_distance=cluster_distance,
+                min_views=min_views, kernel_cutoff=cutoff, uncertainty=noise, method=method)
             n_cameras = int(camera_index(keys[sel]).max()) + 1
             feedback.pushInfo(f"{n_used} detection(s) from {n_cameras} camera(s)"
                               + (f", {len(results)} class(es): " + ", ".join(c for c, _, _ in results)
@@ -241,9 +271,7 @@ class TriangulateAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
                 (self.ASSETS, ASSET_FIELDS, False, QgsWkbTypes.Point),
                 (self.ELLIPSES, ELLIPSE_FIELDS, True, QgsWkbTypes.Polygon)):
             fields = make_fields(schema)
-            sink, dest = self.parameterAsSink(parameters, name, context, fields, kind, crs)
-            if sink is None and not (optional and not parameters.get(name)):
-                raise QgsProcessingException(self.invalidSinkError(parameters, name))
+            sink, dest = self.sink_or_raise(parameters, name, context, fields, kind, crs, optional)
             if sink is not None:
                 sinks[name] = (sink, dest, fields)
 
@@ -263,9 +291,8 @@ class TriangulateAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
             transform = from_wgs84(crs, context)
             for cls, idx, result in results:
                 ids = keys[sel][idx] if det["camera_ids"] else None
-                if not self._write(result, fid[idx], ids, None if classes is None else cls, sinks, offsets,
-                                   transform, feedback):
-                    return {}
+                self._write(result, fid[idx], ids, None if classes is None else cls, sinks, offsets, transform,
+                            feedback)
                 counts["NODE_COUNT"] += len(result.nodes)
                 counts["POSITIVE_NODES"] += int(result.labels.sum())
                 counts["ASSET_COUNT"] += len(result.objects)
@@ -283,8 +310,6 @@ class TriangulateAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
         i_bearing = self.field_index(parameters, context, source, self.BEARING_FIELD, "bearing", True)
         i_camera = self.field_index(parameters, context, source, self.CAMERA_FIELD, "camera id", False)
         table = PointTable(source, context, feedback, (i_bearing, i_depth, i_camera, i_class), (0.0, 10.0))
-        if table.cancelled:
-            return None
         bearing = table.numbers(i_bearing)
         usable = np.isfinite(bearing)
         if (~usable).any():
@@ -322,8 +347,6 @@ class TriangulateAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
                 "The cameras layer needs pano_id, heading and width (or image) fields, as written by "
                 "Import panoramas and Correct camera positions and headings.")
         cams = PointTable(cameras_source, context, feedback, (c_pano, c_heading, c_width, c_image), (0.0, 3.0))
-        if cams.cancelled:
-            return None
         widths = cams.numbers(c_width) if c_width >= 0 else np.full(len(cams), np.nan)
         images = cams.values(c_image) if c_image >= 0 else [None] * len(cams)
         for k in np.flatnonzero(~np.isfinite(widths)):
@@ -334,8 +357,6 @@ class TriangulateAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
         camera = {str(p): k for k, p in enumerate(cams.values(c_pano))}
         table = PointTable(source, context, feedback, (i_pano, i_column, i_depth, i_class), (3.0, 10.0),
                            geometry=False)
-        if table.cancelled:
-            return None
         index = np.array([camera.get(str(v), -1) for v in table.values(i_pano)], np.int64)
         column = table.numbers(i_column)
         heading = cams.numbers(c_heading)
@@ -362,7 +383,7 @@ class TriangulateAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
     @staticmethod
     def _write(result, fid, camera_ids, asset_class, sinks, offsets, transform, feedback):
         """Write one class's nodes, sites, assets (and ellipses) after those already written
-        (offsets: nodes, sites, assets so far; updated); False when cancelled."""
+        (offsets: nodes, sites, assets so far; updated)."""
         nodes, sites, objects, refinement = result.nodes, result.sites, result.objects, result.refinement
         label = f"{asset_class}: " if asset_class is not None else ""
         if result.multiview is None:
@@ -387,8 +408,7 @@ class TriangulateAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
         rows = zip(range(n0 + 1, n0 + len(nodes) + 1), fid[nodes.ray_a].tolist(), fid[nodes.ray_b].tolist(),
                    nodes.dist_a.tolist(), nodes.dist_b.tolist(), result.labels.tolist(),
                    [asset_id(c) for c in result.node_object.tolist()])
-        if not write_points(sink, fields, *result.nodes_lonlat(), rows, transform, feedback, (80.0, 97.0)):
-            return False
+        write_points(sink, fields, *result.nodes_lonlat(), rows, transform, feedback, (80.0, 97.0))
         frame, rays = result.frame, result.rays
         if TriangulateAlgorithm.SITES in sinks:
             sink, _, fields = sinks[TriangulateAlgorithm.SITES]
@@ -401,8 +421,7 @@ class TriangulateAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
             rows = zip(range(s0 + 1, s0 + len(sites) + 1), fid[sites.ray].tolist(), [str(c) for c in cameras],
                        sites.n_nodes.tolist(), [asset_id(c) for c in objects.site_object.tolist()], weights,
                        [asset_class] * len(sites), bearing.tolist(), result.site_ranges().tolist(), depth)
-            if not write_points(sink, fields, lon, lat, rows, transform, feedback, (97.0, 99.0)):
-                return False
+            write_points(sink, fields, lon, lat, rows, transform, feedback, (97.0, 99.0))
         sink, _, fields = sinks[TriangulateAlgorithm.ASSETS]
         lon, lat = result.objects_lonlat()
         unc = result.uncertainty
@@ -410,12 +429,9 @@ class TriangulateAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
         ids = np.arange(a0 + 1, a0 + len(objects) + 1)
         rows = asset_rows(ids, objects.n_views, objects.n_sites, objects.spread_m, refinement, asset_class, unc,
                           orientation, None if result.multiview is None else result.multiview.residual)
-        if not write_points(sink, fields, lon, lat, rows, transform, feedback, (99.0, 100.0)):
-            return False
+        write_points(sink, fields, lon, lat, rows, transform, feedback, (99.0, 100.0))
         if TriangulateAlgorithm.ELLIPSES in sinks:
             sink, _, fields = sinks[TriangulateAlgorithm.ELLIPSES]
-            if not write_ellipses(sink, fields, frame, *result.objects_xy(), unc, ids, asset_class, orientation,
-                                  transform, feedback):
-                return False
+            write_ellipses(sink, fields, frame, *result.objects_xy(), unc, ids, asset_class, orientation, transform,
+                           feedback)
         offsets[:] = [n0 + len(nodes), s0 + len(sites), a0 + len(objects)]
-        return True

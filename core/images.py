@@ -1,10 +1,21 @@
 """Reading and writing images through memory buffers: cv2.imread and cv2.imwrite cannot open
 a path with non-ASCII characters on Windows, while numpy's file I/O can."""
 import os
+import re
 
 import numpy as np
 
 from ..dependencies import require
+
+_UNSAFE = re.compile(r"[^A-Za-z0-9._-]")
+
+
+def safe_name(image_id):
+    """An image's id as a file-name stem: characters other than ASCII letters, digits, '.', '_'
+    and '-' replaced by '_', no leading or trailing dot (the views of splitpanoramas are named
+    by it, and COLMAP's images with a digest added: core.sfm_job.colmap_stem)."""
+    name = _UNSAFE.sub("_", str(image_id)).strip(".")
+    return name or "_"
 
 
 def read_image(path):

@@ -10,6 +10,7 @@ so W is 0 on a road or wall and 1 far from them, and a cluster of sites is place
 W-weighted mean of its sites. Nodes farther than `cutoff` σ are ignored (exp(−8) ≈ 3e-4 at 4σ),
 which lets a k-d tree per σ find the few nodes that matter instead of summing over all.
 """
+import re
 from dataclasses import dataclass
 
 import numpy as np
@@ -210,3 +211,40 @@ def dedupe_nodes(x, y, tolerance=0.01):
     group = single_linkage(np.asarray(x, float), np.asarray(y, float), tolerance)
     _, first = np.unique(group, return_index=True)
     return np.sort(first)
+
+
+def class_priors(prior, table, classes):
+    """{class: (lon, lat, sigma) of the prior nodes acting on it} from a CLASS_PRIOR table,
+    a flat [class, kinds, class, kinds, …] list as Processing gives a matrix (kinds: node
+    kinds separated by spaces or '+', e.g. 'road building'); classes not named get every node.
+    classes None: one unnamed class ''. None for every class without a prior."""
+    classes = [""] if classes is None else list(classes)
+    table = list(table or [])
+    if all(str(v or "").strip() == "" for v in table):  # an optional matrix left out comes as ['']
+        table = []
+    if len(table) % 2:
+        raise ValueError("CLASS_PRIOR needs pairs of class and node kinds (e.g. pole, building).")
+    kinds = {}
+    for cls, names in zip(table[0::2], table[1::2]):
+        cls, names = str(cls).strip(), [k for k in re.split(r"[\s+|]+", str(names or "")) if k]
+        if not cls or not names:
+            raise ValueError(f"CLASS_PRIOR row '{cls}', '{' '.join(names)}': give a class and at "
+                                         "least one node kind (road, building).")
+        kinds[cls] = set(names)
+    if prior is None:
+        return {c: None for c in classes}
+    lon, lat, sigma, kind = prior
+    known = {k for k in kind.tolist() if k is not None}
+    unknown = sorted(set().union(*kinds.values()) - known) if kinds else []
+    if unknown:
+        raise ValueError(
+            f"CLASS_PRIOR names node kind(s) {', '.join(unknown)} that the prior layer does not have "
+            f"(it has: {', '.join(sorted(known)) or 'no kind field'}).")
+    out = {}
+    for c in classes:
+        if c in kinds:
+            use = np.isin(kind, list(kinds[c]))
+            out[c] = (lon[use], lat[use], sigma[use]) if use.any() else None
+        else:
+            out[c] = (lon, lat, sigma)
+    return out

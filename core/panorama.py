@@ -154,6 +154,12 @@ def views(n=8, fov_deg=90.0, width=None, height=None, pano_width=None):
     return [View(i, i * 360.0 / n, float(fov_deg), int(width), int(height)) for i in range(int(n))]
 
 
+def pano_width_of_view(view_width, fov_deg):
+    """The width of the panorama a view `view_width` pixels wide with field of view `fov_deg`
+    was cut from (views' default width, inverted, to the pixel): for views without pano_width."""
+    return np.round(np.asarray(view_width, float) * 360.0 / np.asarray(fov_deg, float))
+
+
 def remap_table(view, pano_width, pano_height):
     """(map_x, map_y): float32 arrays of shape (view.height, view.width) giving, for each view
     pixel, the panorama pixel it samples, for

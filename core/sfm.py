@@ -23,7 +23,7 @@ import numpy as np
 from .sfm_geometry import (camera_pairs, fused_yaw_correction, heading_from_rotation, robust_similarity_2d,
                            rotation_between, up_in_model, view_pairs)
 from .sfm_job import (DATABASE, IMAGES, MANIFEST, PANORAMA, PERSPECTIVE, RESULT, CameraResult, SfmCamera,  # noqa: F401
-                      SfmJob, SfmOptions, clean_partial, read_manifest, safe_name, stage_key, write_json_atomic)
+                      SfmJob, SfmOptions, clean_partial, colmap_stem, read_manifest, stage_key, write_json_atomic)
 
 
 # ----------------------------------------------------------------------------- the pipeline
@@ -42,7 +42,7 @@ class Pipeline:
         self.ws = Path(job.workspace)
         self.ws.mkdir(parents=True, exist_ok=True)
         self.report = report or (lambda stage, fraction, message="": None)
-        self.names = [safe_name(c.pano_id) for c in job.cameras]
+        self.names = [colmap_stem(c.pano_id) for c in job.cameras]
         if len(set(self.names)) != len(self.names):
             raise ValueError("camera ids must be unique")
 

@@ -12,6 +12,8 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import List, Optional
 
+from .images import safe_name
+
 PANORAMA = "panorama"
 PERSPECTIVE = "perspective"
 #: Folder (inside the workspace) of the images COLMAP reads.
@@ -98,11 +100,11 @@ class CameraResult:
 
 # ----------------------------------------------------------------------------- pure helpers
 
-def safe_name(pano_id):
-    """A file-name-safe, unique-preserving form of an id (COLMAP images are named by it)."""
-    keep = "".join(c if c.isalnum() or c in "-_." else "_" for c in str(pano_id))
+def colmap_stem(pano_id):
+    """The stem of a camera's COLMAP image names: its id's safe name (core.images.safe_name,
+    shortened) and a digest of the id, so that two ids never share a name."""
     digest = hashlib.sha1(str(pano_id).encode()).hexdigest()[:8]
-    return f"{keep[:80]}-{digest}"
+    return f"{safe_name(pano_id)[:80]}-{digest}"
 
 
 # ----------------------------------------------------------------------------- workspace
@@ -119,7 +121,7 @@ def stage_key(job: SfmJob, stage):
     """A hash of what a stage's output depends on: unchanged inputs → reuse the stage."""
     o = job.options
     base = {"kind": o.kind, "n_views": o.n_views, "fov": o.fov_deg, "view_size": o.view_size,
-            "images": sorted([c.pano_id, *file_signature(c.image)] for c in job.cameras),
+            "images": sorted([c.pano_id, colmap_stem(c.pano_id), *file_signature(c.image)] for c in job.cameras),
             "max_features": o.max_features}
     if stage == "matches":
         base.update(neighbours=o.neighbours, max_pair_distance=o.max_pair_distance_m,

@@ -39,7 +39,7 @@ def write_yolo(street, survey, folder, seed, box_sd_px=1.0, min_height_px=4.0):
     min_height_px tall. Returns the number of boxes."""
     import numpy as np
 
-    from street_asset_geotagger.algorithms.splitpanoramas import safe_name
+    from street_asset_geotagger.core.images import safe_name
     from street_asset_geotagger.testing import render
     from street_asset_geotagger.core.panorama import views
     from street_asset_geotagger.testing.survey import object_boxes, view_of
@@ -175,7 +175,8 @@ def main():
                                     label, osm))
         # the paper's method (METHOD 1) on the same cameras, beside it
         tri = qp.run("geotagger:triangulate", INPUT=detections,
-                     CAMERAS=table(f"cameras_{key}") if mode else cameras["CAMERAS"], METHOD=1, SEED=args.seed, NODES=layer(f"nodes_paper_{key}"), SITES=layer(f"sites_paper_{key}"),
+                     CAMERAS=table(f"cameras_{key}") if mode else cameras["CAMERAS"], METHOD=1, SEED=args.seed,
+                     NODES=layer(f"nodes_paper_{key}"), SITES=layer(f"sites_paper_{key}"),
                      ASSETS=layer(f"assets_paper_{key}"))["results"]
         ref = qp.run("geotagger:refineassets", SITES=tri["SITES"], PRIOR=table("osm_prior"), METHOD=1,
                      ASSETS=layer(f"assets_osm_paper_{key}"))["results"]

@@ -369,7 +369,7 @@ def _descriptors(workspace, pano_id):
     """The SIFT descriptors (bytes) in the workspace's database of the camera's view 0."""
     import sqlite3
 
-    name = f"pano_camera0/{sfm.safe_name(pano_id)}.jpg"
+    name = f"pano_camera0/{sfm.colmap_stem(pano_id)}.jpg"
     with sqlite3.connect(workspace / sfm.DATABASE) as db:
         row = db.execute("SELECT d.data FROM descriptors d JOIN images i ON i.image_id = d.image_id "
                          "WHERE i.name = ?", (name,)).fetchone()

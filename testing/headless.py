@@ -95,5 +95,9 @@ def start_qgis():
 
 
 def gpkg_layer(path, table):
-    """A Processing destination that writes `table` into the GeoPackage at `path`."""
-    return f"ogr:dbname='{path}' table=\"{table}\" (geom)"
+    """A Processing destination that writes `table` into the GeoPackage at `path`, spelled as
+    the plugin spells it (algorithms.layers.gpkg_table; imported here, when first needed, so
+    that this module stays free of qgis for scripts that only drive qgis_process)."""
+    from ..algorithms.layers import gpkg_table
+
+    return gpkg_table(path, table)
