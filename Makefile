@@ -25,7 +25,7 @@ PYTEST_ARGS ?=
 
 export QT_QPA_PLATFORM ?= offscreen
 
-.PHONY: all system deps test-deps test test-lts lts-rootfs demo bench mutation package install-plugin uninstall-plugin clean
+.PHONY: all system deps test-deps lint test test-lts lts-rootfs demo bench mutation package install-plugin uninstall-plugin clean
 
 all: test
 
@@ -61,6 +61,15 @@ test-deps: $(TEST_DEPS_DIR)/.installed
 $(TEST_DEPS_DIR)/.installed: $(TEST_REQUIREMENTS) $(BUILD)/system-$(PYTAG).stamp
 	$(PYTHON) -m pip install --quiet --disable-pip-version-check --no-deps --upgrade --require-hashes \
 	  --target $(TEST_DEPS_DIR) -r $(TEST_REQUIREMENTS)
+	@touch $@
+
+# The lint rules of ruff.toml, with ruff pinned and hash-checked (requirements-lint.txt) in .build/lint.
+LINT_DIR := $(BUILD)/lint
+lint: $(LINT_DIR)/.installed
+	PYTHONPATH=$(LINT_DIR) $(PYTHON) -m ruff check .
+$(LINT_DIR)/.installed: requirements-lint.txt $(BUILD)/system-$(PYTAG).stamp
+	$(PYTHON) -m pip install --quiet --disable-pip-version-check --no-deps --upgrade --require-hashes \
+	  --target $(LINT_DIR) -r requirements-lint.txt
 	@touch $@
 
 # pytest exits 5 when it ran no test: that fails here as any other failure does.

@@ -22,8 +22,9 @@ from .resources import ICON
 
 class GeotaggerProvider(QgsProcessingProvider):
     ALGORITHMS = (ImportPanoramasAlgorithm, SplitPanoramasAlgorithm, ImportDetectionsAlgorithm, DetectObjectsAlgorithm,
-                  CorrectCamerasAlgorithm, TriangulateAlgorithm, MapPriorAlgorithm, RefineAssetsAlgorithm, GeotagObjectsAlgorithm, EvaluateAlgorithm,
-                  SimulateDetectionsAlgorithm, ReportAlgorithm, EvidenceAlgorithm, ImportMapillaryAlgorithm)
+                  CorrectCamerasAlgorithm, TriangulateAlgorithm, MapPriorAlgorithm, RefineAssetsAlgorithm,
+                  GeotagObjectsAlgorithm, EvaluateAlgorithm, SimulateDetectionsAlgorithm, ReportAlgorithm,
+                  EvidenceAlgorithm, ImportMapillaryAlgorithm)
 
     def id(self):
         return "geotagger"

@@ -82,7 +82,8 @@ def main():
     print(f"| full run, GeoPackage in and out | {wall:.1f} | |")
     for at in (5, 20, 50, 85):
         _, wall, delay, p = run(at)
-        print(f"| cancel at {p:.0f} % ({'reading' if p < 10 else 'intersections' if p < 34 else 'ICM' if p < 80 else 'writing'}) "
+        stage = 'reading' if p < 10 else 'intersections' if p < 34 else 'ICM' if p < 80 else 'writing'
+        print(f"| cancel at {p:.0f} % ({stage}) "
               f"| {wall:.1f} | {delay:.2f} |")
 
 

@@ -106,7 +106,8 @@ class Chromium:
             if ready:
                 chunk = os.read(self._from_child, 1 << 20)
                 if not chunk:
-                    err = self.proc.stderr.read().decode(errors="replace")[-2000:] if self.proc.poll() is not None else ""
+                    ended = self.proc.poll() is not None
+                    err = self.proc.stderr.read().decode(errors="replace")[-2000:] if ended else ""
                     raise BrowserError(f"chromium closed the pipe {err}")
                 self._buffer += chunk
         raw, self._buffer = self._buffer.split(b"\0", 1)

@@ -84,6 +84,7 @@ def test_loaded_outputs_are_styled_in_one_group_in_order(scene, qgis_app):
             if layer.renderer().dump() == reference.renderer().dump():
                 styles.append(style)
                 break
-    assert len(layers) == 4 and styles == ["assets", "assets", "ellipses", "nodes"], (styles, [x.name() for x in layers])
+    assert len(layers) == 4 and styles == ["assets", "assets", "ellipses", "nodes"], \
+        (styles, [x.name() for x in layers])
     assert not [n for n in project.layerTreeRoot().findLayers() if n.parent() != group]
     project.clear()

@@ -1,4 +1,5 @@
-"""core.metadata: EXIF/XMP camera metadata written (testing.metadata_writer) and read back, real photos, broken files."""
+"""core.metadata: EXIF/XMP camera metadata written (testing.metadata_writer) and read back, real
+photos, broken files."""
 import shutil
 import subprocess
 import sys

@@ -66,7 +66,8 @@ def test_too_large_heat_map_is_refused_and_not_written(tmp_path):
     with pytest.raises(QgsProcessingException, match="too large: choose a larger cell size") as info:
         mapprior(ROADS=roads_layer(), HEATMAP=str(heat), CELL_SIZE=cell,
                  EXTENT=extent_string(-side_m / 2, -side_m / 2, side_m / 2, side_m / 2))
-    width, height = (int(v.replace(",", "")) for v in re.search(r"of ([\d,]+) × ([\d,]+) cells", str(info.value)).groups())
+    size = re.search(r"of ([\d,]+) × ([\d,]+) cells", str(info.value))
+    width, height = (int(v.replace(",", "")) for v in size.groups())
     # a 2 km square in UTM (turned by ~2° of grid convergence) at 0.1 m: 20 000 cells a side, + ≤ 4 %
     assert 20000 <= width <= 20800 and 20000 <= height <= 20800
     assert width * height > MAX_HEATMAP_CELLS and f"{MAX_HEATMAP_CELLS:,}" in str(info.value)

@@ -8,7 +8,8 @@ runs differ only by a CRS round trip (~1e-9 m) of their inputs: 1 mm (a milliont
 scene, 1/500 of the 0.5 m GPS noise) bounds float noise, while any CRS mistake (a projected
 coordinate read as degrees, metres of a map projection taken as true metres: ITM's scale is
 0.999985 and UTM 29N's 1.000008 here (pyproj's factors), 1–2 mm over 120 m, a forgotten grid
-convergence of 1.4° (ITM) or 2.2° (UTM), decimetres over the scene) is above it. The correctcameras run in EPSG:2157 is in test_paths_correctcameras.py."""
+convergence of 1.4° (ITM) or 2.2° (UTM), decimetres over the scene) is above it. The correctcameras run in
+EPSG:2157 is in test_paths_correctcameras.py."""
 import numpy as np
 import processing
 import pytest
