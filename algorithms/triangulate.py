@@ -1,5 +1,8 @@
 """geotagger:triangulate: detections (camera position + bearing + depth) → MRF nodes and
 assets."""
+from dataclasses import dataclass
+from typing import Optional
+
 import numpy as np
 from qgis.core import (
     QgsProcessing,
@@ -90,6 +93,40 @@ PARAMETER_HELP = {
 #: The MRF's tuning and the search's bounds: the toolbox shows them under Advanced parameters.
 ADVANCED = ("MIN_CAMERA_SEPARATION", "MAX_CAMERA_SEPARATION", "DEPTH_WEIGHT", "MULTIVIEW_WEIGHT", "ICM_ITERATIONS",
             "SEED", "KERNEL_CUTOFF")
+
+
+@dataclass
+class Detections:
+    """The detections as read: a ray per feature from its camera (lon, lat) along its compass
+    bearing, and which of them are usable (`usable`: indices; `fid`: their feature ids)."""
+
+    lon: np.ndarray
+    lat: np.ndarray
+    bearing: np.ndarray
+    depth: np.ndarray
+    camera_key: np.ndarray  # a camera id per detection, or its (x, y) where there is no id
+    has_camera_ids: bool  # camera_key holds ids (written to the sites' camera field)
+    classes: Optional[np.ndarray]  # None without a class field
+    usable: np.ndarray
+    fid: np.ndarray
+    total: int  # features read, usable or not
+    crs: object  # the CRS the outputs are written in
+
+    def class_labels(self):
+        """The class of each usable detection as text ('' for all without a class field)."""
+        if self.classes is None:
+            return np.full(len(self.usable), "")
+        return np.array([str(c) for c in self.classes[self.usable]], object)
+
+
+@dataclass
+class SinkCounts:
+    """What has been written to the sinks so far, so that the next class's ids follow on."""
+
+    nodes: int = 0
+    sites: int = 0
+    assets: int = 0
+    positive_nodes: int = 0
 
 
 class TriangulateAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
@@ -204,10 +241,51 @@ class TriangulateAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
         self.describe_parameters(PARAMETER_HELP, ADVANCED)
 
     def processAlgorithm(self, parameters, context, feedback):  # noqa: N802
-        source = self.source_or_raise(parameters, self.INPUT, context)
-        cameras_source = self.parameterAsSource(parameters, self.CAMERAS, context)
-        i_depth = self.field_index(parameters, context, source, self.DEPTH_FIELD, "depth", False)
-        i_class = self.field_index(parameters, context, source, self.CLASS_FIELD, "class", False)
+        """Read the detections (and the prior), triangulate each class, write the sinks."""
+        options = self._mrf_options(parameters, context)
+        noise = self.noise_options(parameters, context)
+        method = self.method(parameters, context)
+        prior_source = self.parameterAsSource(parameters, self.PRIOR, context)
+        prior = read_prior(prior_source, context, feedback) if prior_source is not None else None
+        det = self._read_detections(parameters, context, feedback)
+        per_class = class_priors(prior, self.parameterAsMatrix(parameters, self.CLASS_PRIOR, context),
+                                 None if det.classes is None else sorted(set(det.class_labels().tolist())))
+        results = None
+        if len(det.usable):
+            results = triangulate_by_class(
+                det.lon[det.usable], det.lat[det.usable], det.bearing[det.usable],
+                det.depth[det.usable] * self.parameterAsDouble(parameters, self.DEPTH_SCALE, context),
+                det.camera_key[det.usable], det.class_labels(), per_class,
+                progress_bridge(feedback, 10.0, 80.0), options=options,
+                cluster_distance=self.parameterAsDouble(parameters, self.CLUSTER_DISTANCE, context),
+                min_views=self.parameterAsInt(parameters, self.MIN_VIEWS, context),
+                kernel_cutoff=self.parameterAsDouble(parameters, self.KERNEL_CUTOFF, context), uncertainty=noise,
+                method=method)
+            n_cameras = int(camera_index(det.camera_key[det.usable]).max()) + 1
+            feedback.pushInfo(f"{len(det.usable)} detection(s) from {n_cameras} camera(s)"
+                              + (f", {len(results)} class(es): " + ", ".join(c for c, _, _ in results)
+                                 if det.classes is not None else "") + ".")
+        else:
+            feedback.reportError("There are no usable detections: the outputs are empty.")
+
+        sinks = self._open_sinks(parameters, context, det.crs)
+        done = SinkCounts()
+        transform = from_wgs84(det.crs, context)
+        for cls, idx, result in results or []:
+            ids = det.camera_key[det.usable][idx] if det.has_camera_ids else None
+            self._write(result, det.fid[idx], ids, None if det.classes is None else cls, sinks, done, transform,
+                        feedback)
+        for name, style in ((self.NODES, "nodes"), (self.ASSETS, "assets"), (self.ELLIPSES, "ellipses"),
+                            (self.SITES, "sites")):
+            if name in sinks:
+                style_on_load(context, sinks[name][1], style)
+        feedback.setProgress(100)
+        return {**{name: dest for name, (_, dest, _) in sinks.items()}, "DETECTIONS": len(det.usable),
+                "SKIPPED": det.total - len(det.usable), "METHOD_USED": method, "NODE_COUNT": done.nodes,
+                "POSITIVE_NODES": done.positive_nodes, "ASSET_COUNT": done.assets, **self._estimates(results)}
+
+    def _mrf_options(self, parameters, context):
+        """The MRF's options (core.mrf.MRFOptions), checked."""
         max_sep = parameters.get(self.MAX_CAMERA_SEPARATION)
         options = MRFOptions(
             max_distance=self.parameterAsDouble(parameters, self.MAX_DISTANCE, context),
@@ -219,52 +297,31 @@ class TriangulateAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
             icm_iterations=self.parameterAsInt(parameters, self.ICM_ITERATIONS, context),
             seed=self.parameterAsInt(parameters, self.SEED, context),
         )
-        noise = self.noise_options(parameters, context)
-        method = self.method(parameters, context)
-        depth_scale = self.parameterAsDouble(parameters, self.DEPTH_SCALE, context)
-        cluster_distance = self.parameterAsDouble(parameters, self.CLUSTER_DISTANCE, context)
-        min_views = self.parameterAsInt(parameters, self.MIN_VIEWS, context)
         options.validate()
+        return options
 
-        prior = None
-        prior_source = self.parameterAsSource(parameters, self.PRIOR, context)
-        if prior_source is not None:
-            prior = read_prior(prior_source, context, feedback)
-        cutoff = self.parameterAsDouble(parameters, self.KERNEL_CUTOFF, context)
-
+    def _read_detections(self, parameters, context, feedback):
+        """The Detections of INPUT (with CAMERAS: of the panoramas they name), those without a
+        class left out where there is a class field."""
+        source = self.source_or_raise(parameters, self.INPUT, context)
+        cameras_source = self.parameterAsSource(parameters, self.CAMERAS, context)
+        i_depth = self.field_index(parameters, context, source, self.DEPTH_FIELD, "depth", False)
+        i_class = self.field_index(parameters, context, source, self.CLASS_FIELD, "class", False)
         feedback.pushInfo("Reading detections…")
         if cameras_source is None:
             det = self._detections_with_bearings(parameters, context, source, i_depth, i_class, feedback)
         else:
             det = self._detections_in_panoramas(parameters, context, source, cameras_source, i_depth, i_class,
                                                 feedback)
-        keys, fid, sel, depth = det["keys"], det["fid"], det["sel"], det["depth"] * depth_scale
-        classes = det["classes"]
-        if classes is not None:
-            missing = np.array([is_null(c) for c in classes], bool)
-            if missing[sel].any():
-                feedback.reportError(f"Skipped {int(missing[sel].sum())} detection(s) whose class is NULL.")
-                keep = ~missing[sel]
-                sel, fid = sel[keep], fid[keep]
-        n_used = len(sel)
-        skipped = det["total"] - n_used
-        per_class = class_priors(prior, self.parameterAsMatrix(parameters, self.CLASS_PRIOR, context),
-                                 None if classes is None else sorted({str(c) for c in classes[sel]}))
-        results = None
-        if n_used:
-            labels = np.full(n_used, "") if classes is None else np.array([str(c) for c in classes[sel]], object)
-            results = triangulate_by_class(
-                det["lon"][sel], det["lat"][sel], det["bearing"][sel], depth[sel], keys[sel], labels, per_class,
-                progress_bridge(feedback, 10.0, 80.0), options=options, cluster_distance=cluster_distance,
-                min_views=min_views, kernel_cutoff=cutoff, uncertainty=noise, method=method)
-            n_cameras = int(camera_index(keys[sel]).max()) + 1
-            feedback.pushInfo(f"{n_used} detection(s) from {n_cameras} camera(s)"
-                              + (f", {len(results)} class(es): " + ", ".join(c for c, _, _ in results)
-                                 if classes is not None else "") + ".")
-        else:
-            feedback.reportError("There are no usable detections: the outputs are empty.")
+        if det.classes is not None:
+            missing = np.array([is_null(c) for c in det.classes], bool)[det.usable]
+            if missing.any():
+                feedback.reportError(f"Skipped {int(missing.sum())} detection(s) whose class is NULL.")
+                det.usable, det.fid = det.usable[~missing], det.fid[~missing]
+        return det
 
-        crs = det["crs"]
+    def _open_sinks(self, parameters, context, crs):
+        """{name: (sink, destination, fields)} of the nodes, sites, assets and ellipses asked for."""
         sinks = {}
         for name, schema, optional, kind in (
                 (self.NODES, NODE_FIELDS, False, QgsWkbTypes.Point), (self.SITES, SITE_FIELDS, True, QgsWkbTypes.Point),
@@ -274,36 +331,20 @@ class TriangulateAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
             sink, dest = self.sink_or_raise(parameters, name, context, fields, kind, crs, optional)
             if sink is not None:
                 sinks[name] = (sink, dest, fields)
+        return sinks
 
-        counts = {"DETECTIONS": n_used, "SKIPPED": skipped, "NODE_COUNT": 0,
-                  "POSITIVE_NODES": 0, "ASSET_COUNT": 0, "METHOD_USED": method}
-        estimates = [r.multiview.noise_estimated for _, _, r in results or [] if r.multiview is not None
-                     and r.multiview.noise_estimated is not None]
-        weights = [len(idx) for _, idx, r in results or [] if r.multiview is not None
-                   and r.multiview.noise_estimated is not None]
+    @staticmethod
+    def _estimates(results):
+        """The noise multiview estimated, over the classes weighted by their detections (None each
+        without an estimate)."""
+        estimated = [(r.multiview.noise_estimated, len(idx)) for _, idx, r in results or []
+                     if r.multiview is not None and r.multiview.noise_estimated is not None]
+        out = {}
         for key, attr in (("BEARING_SD_ESTIMATED", "bearing_sd_deg"), ("CAMERA_SD_ESTIMATED", "camera_sd_m"),
                           ("DEPTH_SD_ESTIMATED", "depth_sd_fraction"), ("DEPTH_SCALE_ESTIMATED", "depth_scale")):
-            # over classes: weighted by their detections
-            counts[key] = (float(np.average([e.as_dict()[attr] for e in estimates], weights=weights))
-                           if estimates else None)
-        if results:
-            offsets = [0, 0, 0]
-            transform = from_wgs84(crs, context)
-            for cls, idx, result in results:
-                ids = keys[sel][idx] if det["camera_ids"] else None
-                self._write(result, fid[idx], ids, None if classes is None else cls, sinks, offsets, transform,
-                            feedback)
-                counts["NODE_COUNT"] += len(result.nodes)
-                counts["POSITIVE_NODES"] += int(result.labels.sum())
-                counts["ASSET_COUNT"] += len(result.objects)
-        style_on_load(context, sinks[self.NODES][1], "nodes")
-        style_on_load(context, sinks[self.ASSETS][1], "assets")
-        if self.ELLIPSES in sinks:
-            style_on_load(context, sinks[self.ELLIPSES][1], "ellipses")
-        if self.SITES in sinks:
-            style_on_load(context, sinks[self.SITES][1], "sites")
-        feedback.setProgress(100)
-        return {**{name: dest for name, (_, dest, _) in sinks.items()}, **counts}
+            out[key] = (float(np.average([e.as_dict()[attr] for e, _ in estimated], weights=[n for _, n in estimated]))
+                        if estimated else None)
+        return out
 
     def _detections_with_bearings(self, parameters, context, source, i_depth, i_class, feedback):
         """Detections as points at their cameras with a bearing field."""
@@ -328,10 +369,9 @@ class TriangulateAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
         else:
             keys = np.column_stack([table.x, table.y])
         sel = np.flatnonzero(usable)
-        return {"lon": table.lon, "lat": table.lat, "bearing": bearing, "depth": table.numbers(i_depth),
-                "keys": keys, "fid": table.fid[sel], "sel": sel, "camera_ids": i_camera >= 0,
-                "classes": self._classes(table, i_class),
-                "total": len(table) + table.skipped_geometry, "crs": source.sourceCrs()}
+        return Detections(table.lon, table.lat, bearing, table.numbers(i_depth), keys, i_camera >= 0,
+                          self._classes(table, i_class), sel, table.fid[sel], len(table) + table.skipped_geometry,
+                          source.sourceCrs())
 
     def _detections_in_panoramas(self, parameters, context, source, cameras_source, i_depth, i_class, feedback):
         """Detections that name a panorama and a pixel column: the ray starts at the camera of
@@ -372,18 +412,17 @@ class TriangulateAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
                                                      np.where(usable, heading[k], 0.0)), np.nan)
         keys = np.array([str(v) for v in table.values(i_pano)], dtype=object)
         sel = np.flatnonzero(usable)
-        return {"lon": cams.lon[k], "lat": cams.lat[k], "bearing": bearing, "depth": table.numbers(i_depth),
-                "keys": keys, "fid": table.fid[sel], "sel": sel, "camera_ids": True,
-                "classes": self._classes(table, i_class), "total": len(table), "crs": cameras_source.sourceCrs()}
+        return Detections(cams.lon[k], cams.lat[k], bearing, table.numbers(i_depth), keys, True,
+                          self._classes(table, i_class), sel, table.fid[sel], len(table), cameras_source.sourceCrs())
 
     @staticmethod
     def _classes(table, i_class):
         return None if i_class < 0 else np.array(table.values(i_class), dtype=object)
 
     @staticmethod
-    def _write(result, fid, camera_ids, asset_class, sinks, offsets, transform, feedback):
+    def _write(result, fid, camera_ids, asset_class, sinks, done, transform, feedback):
         """Write one class's nodes, sites, assets (and ellipses) after those already written
-        (offsets: nodes, sites, assets so far; updated)."""
+        (a SinkCounts, updated)."""
         nodes, sites, objects, refinement = result.nodes, result.sites, result.objects, result.refinement
         label = f"{asset_class}: " if asset_class is not None else ""
         if result.multiview is None:
@@ -402,7 +441,7 @@ class TriangulateAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
         if refinement is not None and len(objects):
             feedback.pushInfo(f"{label}map prior: mean shift {refinement.shift_m.mean():.2f} m, "
                               f"{int(refinement.zero_weight.sum())} asset(s) with all site weights 0.")
-        n0, s0, a0 = offsets
+        n0, s0, a0 = done.nodes, done.sites, done.assets
         asset_id = lambda k: None if k < 0 else a0 + k + 1  # noqa: E731
         sink, _, fields = sinks[TriangulateAlgorithm.NODES]
         rows = zip(range(n0 + 1, n0 + len(nodes) + 1), fid[nodes.ray_a].tolist(), fid[nodes.ray_b].tolist(),
@@ -434,4 +473,5 @@ class TriangulateAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
             sink, _, fields = sinks[TriangulateAlgorithm.ELLIPSES]
             write_ellipses(sink, fields, frame, *result.objects_xy(), unc, ids, asset_class, orientation, transform,
                            feedback)
-        offsets[:] = [n0 + len(nodes), s0 + len(sites), a0 + len(objects)]
+        done.nodes, done.sites, done.assets = n0 + len(nodes), s0 + len(sites), a0 + len(objects)
+        done.positive_nodes += int(result.labels.sum())
