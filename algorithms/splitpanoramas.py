@@ -2,6 +2,8 @@
 JPEG files and a point layer describing them."""
 import math
 import os
+from dataclasses import dataclass, field
+from typing import NamedTuple, Optional
 
 from qgis.core import (
     QgsFeature,
@@ -54,6 +56,48 @@ VIEW_FIELDS = (
     ("pano_width", FieldType.Int),
 )
 
+class CameraColumns(NamedTuple):
+    """The field indices of a cameras layer (−1: no such field)."""
+
+    pano_id: int
+    image: int
+    heading: int
+
+
+@dataclass
+class ViewOptions:
+    """How the panoramas are cut: n views of fov_deg each, the same views for every panorama
+    with a fixed size, the remap tables shared by panoramas of one size, the JPEG quality."""
+
+    n_views: int
+    fov_deg: float
+    fixed_views: Optional[list]
+    jpeg_quality: int
+    tables: panorama.RemapTables = field(default_factory=panorama.RemapTables)
+
+
+@dataclass
+class Panorama:
+    """A panorama read and cut: its id, the stem of its views' file names, its width, heading
+    (NaN: unknown) and point (None: no single point), its views and their pixels."""
+
+    pano_id: str
+    stem: str
+    width: int
+    heading: float
+    point: object
+    views: list
+    crops: list
+
+
+class SkippedPanorama(Exception):
+    """A panorama that cannot be split, with the reason (said to the user, never raised out)."""
+
+    def __init__(self, label, reason):
+        super().__init__(reason)
+        self.label = label
+
+
 class SplitPanoramasAlgorithm(CameraFields, GeotaggerAlgorithm):
     NAME = "splitpanoramas"
     DISPLAY_NAME = "Split panoramas into rectilinear views"
@@ -92,27 +136,21 @@ class SplitPanoramasAlgorithm(CameraFields, GeotaggerAlgorithm):
         self.addOutput(QgsProcessingOutputNumber("SKIPPED", self.tr("Panoramas skipped")))
 
     def processAlgorithm(self, parameters, context, feedback):  # noqa: N802
-        cv2 = require("cv2")
+        """Check the parameters, then each panorama: read it, cut its views, write them and their
+        features; a panorama that cannot be used is skipped with a message."""
+        require("cv2")  # before any work: the message says what to install
         source = self.source_or_raise(parameters, self.INPUT, context)
         if QgsWkbTypes.geometryType(source.wkbType()) != QgsWkbTypes.PointGeometry:
             raise QgsProcessingException(
                 f"'{source.sourceName()}' is not a point layer "
                 f"({QgsWkbTypes.displayString(source.wkbType())}).")
-        i_id = self.field_index(parameters, context, source, self.PANO_ID_FIELD, "panorama id", True)
-        i_image = self.field_index(parameters, context, source, self.IMAGE_FIELD, "image path", True)
-        i_heading = self.field_index(parameters, context, source, self.HEADING_FIELD, "heading", False)
-        if i_heading < 0:
+        columns = CameraColumns(*(self.field_index(parameters, context, source, name, label, required) for
+                                  name, label, required in ((self.PANO_ID_FIELD, "panorama id", True),
+                                                            (self.IMAGE_FIELD, "image path", True),
+                                                            (self.HEADING_FIELD, "heading", False))))
+        if columns.heading < 0:
             feedback.reportError("The input layer has no heading field: every bearing will be NULL.")
-        n_views = self.parameterAsInt(parameters, self.N_VIEWS, context)
-        fov = self.parameterAsDouble(parameters, self.FOV, context)
-        view_size = self.parameterAsInt(parameters, self.VIEW_SIZE, context)
-        quality = self.parameterAsInt(parameters, self.JPEG_QUALITY, context)
-        if view_size > 0:
-            fixed_views = panorama.views(n_views, fov, view_size, view_size)
-        else:
-            fixed_views = None
-            panorama.views(n_views, fov, pano_width=360)  # validates n and fov
-
+        cut = self._view_options(parameters, context)
         folder = self.parameterAsString(parameters, self.OUTPUT_FOLDER, context)
         if not folder:
             raise QgsProcessingException("No output folder given.")
@@ -124,73 +162,22 @@ class SplitPanoramasAlgorithm(CameraFields, GeotaggerAlgorithm):
         sink, dest = self.sink_or_raise(parameters, self.VIEWS, context, fields, QgsWkbTypes.Point,
                                         source.sourceCrs())
         self.written(self.OUTPUT_FOLDER, folder)
-
-        indices = [i for i in (i_id, i_image, i_heading) if i >= 0]
-        request = QgsFeatureRequest().setSubsetOfAttributes(indices)
+        request = QgsFeatureRequest().setSubsetOfAttributes([i for i in columns if i >= 0])
         total = source.featureCount()
-        tables = panorama.RemapTables()
-        jpeg_params = [cv2.IMWRITE_JPEG_QUALITY, quality]
         used_names = {}
         done = skipped = n_written = no_point = 0
         for n, feature in enumerate(source.getFeatures(request)):
             if feedback.isCanceled():  # the views written so far are complete, and in the layer
                 raise Cancelled()
-            pano_id = feature.attribute(i_id)
-            raw_path = feature.attribute(i_image)
-            label = f"'{pano_id}'" if not is_blank(pano_id) else f"feature {feature.id()}"
-
-            def skip(reason):
-                nonlocal skipped
-                skipped += 1
-                feedback.reportError(f"Skipped panorama {label}: {reason}.")
-
-            if is_blank(pano_id):
-                skip("its panorama id is empty")
-                continue
-            pano_id = str(pano_id)
-            stem = safe_name(pano_id)
-            if stem in used_names:
-                skip(f"its file names would clash with those of panorama '{used_names[stem]}' "
-                     f"(the same id, or the same after replacing unsafe characters)")
-                continue
-            if is_blank(raw_path):
-                skip("its image path is empty")
-                continue
-            path = self._resolve(str(raw_path), layer_dir)
-            if not os.path.isfile(path):
-                skip(f"the image '{path}' does not exist")
-                continue
-            image = read_image(path)
-            if image is None:
-                skip(f"the image '{path}' cannot be read (not an image OpenCV can decode)")
-                continue
-            height, width = image.shape[:2]
             try:
-                pano_views = fixed_views or panorama.views(n_views, fov, pano_width=width)
-                crops = panorama.split_panorama(image, pano_views, tables)
-            except ValueError as exc:
-                skip(f"'{path}': {exc}")
+                pano = self._read_panorama(feature, columns, used_names, layer_dir, cut)
+            except SkippedPanorama as exc:
+                skipped += 1
+                feedback.reportError(f"Skipped panorama {exc.label}: {exc}.")
                 continue
-            del image
-            used_names[stem] = pano_id
-
-            heading = to_float(feature.attribute(i_heading)) if i_heading >= 0 else float("nan")
-            point = single_point(feature.geometry())
-            if point is None:
-                no_point += 1
-            geometry = QgsGeometry.fromPointXY(point) if point is not None else QgsGeometry()
-            features = []
-            for view, crop in zip(pano_views, crops):
-                target = os.path.join(folder, f"{stem}_v{view.index}.jpg")
-                self._write_view(cv2, target, crop, jpeg_params)
-                bearing = None if not math.isfinite(heading) else float((heading + view.yaw_deg) % 360.0)
-                f = QgsFeature(fields)
-                f.setGeometry(geometry)
-                f.setAttributes([pano_id, view.index, view.yaw_deg, bearing, view.fov_deg,
-                                 view.focal_px, view.width, view.height, target, width])
-                features.append(f)
-            sink.addFeatures(features, QgsFeatureSink.FastInsert)
-            n_written += len(features)
+            used_names[pano.stem] = pano.pano_id
+            no_point += pano.point is None
+            n_written += self._write_views(pano, folder, cut.jpeg_quality, sink, fields)
             done += 1
             if total > 0:
                 feedback.setProgress(100.0 * (n + 1) / total)
@@ -202,6 +189,66 @@ class SplitPanoramasAlgorithm(CameraFields, GeotaggerAlgorithm):
                           f"{skipped} panorama(s) skipped.")
         style_on_load(context, dest, "views")
         return {self.VIEWS: dest, self.OUTPUT_FOLDER: folder, "PANORAMAS": done, "SKIPPED": skipped}
+
+    def _view_options(self, parameters, context):
+        """The ViewOptions of the parameters (N_VIEWS and FOV checked)."""
+        n_views = self.parameterAsInt(parameters, self.N_VIEWS, context)
+        fov = self.parameterAsDouble(parameters, self.FOV, context)
+        view_size = self.parameterAsInt(parameters, self.VIEW_SIZE, context)
+        if view_size > 0:
+            fixed = panorama.views(n_views, fov, view_size, view_size)
+        else:
+            fixed = None
+            panorama.views(n_views, fov, pano_width=360)  # validates n and fov
+        return ViewOptions(n_views, fov, fixed, self.parameterAsInt(parameters, self.JPEG_QUALITY, context))
+
+    def _read_panorama(self, feature, columns, used_names, layer_dir, cut):
+        """The Panorama of a camera feature, cut into its views; SkippedPanorama (with the reason)
+        when its id is empty or its views' names are taken, or its image is missing or not a
+        panorama."""
+        pano_id = feature.attribute(columns.pano_id)
+        raw_path = feature.attribute(columns.image)
+        label = f"'{pano_id}'" if not is_blank(pano_id) else f"feature {feature.id()}"
+        if is_blank(pano_id):
+            raise SkippedPanorama(label, "its panorama id is empty")
+        pano_id = str(pano_id)
+        stem = safe_name(pano_id)
+        if stem in used_names:
+            raise SkippedPanorama(label, f"its file names would clash with those of panorama '{used_names[stem]}' "
+                                         f"(the same id, or the same after replacing unsafe characters)")
+        if is_blank(raw_path):
+            raise SkippedPanorama(label, "its image path is empty")
+        path = self._resolve(str(raw_path), layer_dir)
+        if not os.path.isfile(path):
+            raise SkippedPanorama(label, f"the image '{path}' does not exist")
+        image = read_image(path)
+        if image is None:
+            raise SkippedPanorama(label, f"the image '{path}' cannot be read (not an image OpenCV can decode)")
+        width = image.shape[1]
+        try:
+            pano_views = cut.fixed_views or panorama.views(cut.n_views, cut.fov_deg, pano_width=width)
+            crops = panorama.split_panorama(image, pano_views, cut.tables)
+        except ValueError as exc:
+            raise SkippedPanorama(label, f"'{path}': {exc}") from exc
+        heading = to_float(feature.attribute(columns.heading)) if columns.heading >= 0 else float("nan")
+        return Panorama(pano_id, stem, width, heading, single_point(feature.geometry()), pano_views, crops)
+
+    @staticmethod
+    def _write_views(pano, folder, quality, sink, fields):
+        """Write a panorama's views (JPEG, never half-written) and their features; how many."""
+        geometry = QgsGeometry.fromPointXY(pano.point) if pano.point is not None else QgsGeometry()
+        features = []
+        for view, crop in zip(pano.views, pano.crops):
+            target = os.path.join(folder, f"{pano.stem}_v{view.index}.jpg")
+            write_jpeg(target, crop, quality)
+            bearing = None if not math.isfinite(pano.heading) else float((pano.heading + view.yaw_deg) % 360.0)
+            f = QgsFeature(fields)
+            f.setGeometry(geometry)
+            f.setAttributes([pano.pano_id, view.index, view.yaw_deg, bearing, view.fov_deg,
+                             view.focal_px, view.width, view.height, target, pano.width])
+            features.append(f)
+        sink.addFeatures(features, QgsFeatureSink.FastInsert)
+        return len(features)
 
     def _input_folder(self, parameters, context):
         """The folder of a file-based input layer (relative image paths are taken from there)."""
@@ -219,8 +266,3 @@ class SplitPanoramasAlgorithm(CameraFields, GeotaggerAlgorithm):
         if layer_dir is not None and os.path.exists(os.path.join(layer_dir, path)):
             return os.path.join(layer_dir, path)
         return os.path.abspath(path)
-
-    @staticmethod
-    def _write_view(cv2, target, image, jpeg_params):
-        """Write a view under a temporary name and rename it into place (never half-written)."""
-        write_jpeg(target, image, jpeg_params[1])
