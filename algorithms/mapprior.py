@@ -1,6 +1,7 @@
 """geotagger:mapprior: OpenStreetMap roads and buildings → map-prior nodes (and a heat map)."""
 import os
 import shutil
+from typing import NamedTuple, Optional
 
 import numpy as np
 from qgis.core import (
@@ -77,6 +78,15 @@ def utm_crs(lon, lat):
     return QgsCoordinateReferenceSystem(f"EPSG:{32600 + zone if lat >= 0 else 32700 + zone}")
 
 
+class PriorInput(NamedTuple):
+    """A ROADS or BUILDINGS input: its node kind, parameter name, source and filter (None: all)."""
+
+    kind: str
+    name: str
+    source: object
+    expression: Optional[str]
+
+
 def vertices_xy(layer):
     xs, ys = [], []
     for f in layer.getFeatures():
@@ -145,6 +155,47 @@ class MapPriorAlgorithm(GeotaggerAlgorithm):
             self.addOutput(QgsProcessingOutputNumber(name, self.tr(text)))
 
     def processAlgorithm(self, parameters, context, feedback):  # noqa: N802
+        """The roads' and buildings' vertices (child algorithms), written as the prior's nodes,
+        then the heat map."""
+        inputs = self._inputs(parameters, context, feedback)
+        target = self.parameterAsCrs(parameters, self.TARGET_CRS, context)
+        if not target.isValid():
+            target = inputs[0].source.sourceCrs()
+        extent = None
+        if parameters.get(self.EXTENT):
+            extent = self.parameterAsExtent(parameters, self.EXTENT, context, WGS84)
+            if extent.isEmpty():
+                raise QgsProcessingException("The extent is empty.")
+        heat_dest = self.parameterAsOutputLayer(parameters, self.HEATMAP, context) \
+            if parameters.get(self.HEATMAP) else None
+
+        runner = ChildRunner(context, feedback, (4 + (extent is not None)) * len(inputs) + 2)
+        frame, x, y, kind = self._nodes(parameters, context, feedback, inputs, extent, runner)
+        counts = {k: int((kind == k).sum()) for k in ("road", "building")}
+        sigma = {"road": self.parameterAsDouble(parameters, self.ROAD_SIGMA, context),
+                 "building": self.parameterAsDouble(parameters, self.BUILDING_SIGMA, context)}
+        node_sigma = np.where(kind == "road", sigma["road"], sigma["building"])
+
+        runner.multi.setCurrentStep(runner.step)
+        fields = make_fields(PRIOR_FIELDS)
+        sink, prior_id = self.sink_or_raise(parameters, self.PRIOR, context, fields, QgsWkbTypes.Point, target)
+        lon, lat = frame.to_lonlat(x, y)
+        write_points(sink, fields, lon, lat, zip(kind.tolist(), node_sigma.tolist()), from_wgs84(target, context),
+                     runner.multi)
+        style_on_load(context, prior_id, "prior")
+        outputs = {self.PRIOR: prior_id, "ROAD_NODES": counts["road"], "BUILDING_NODES": counts["building"]}
+        feedback.pushInfo(f"{counts['road']} road node(s), {counts['building']} building node(s).")
+
+        if heat_dest:
+            runner.multi.setCurrentStep(runner.step + 1)
+            cutoff = self.parameterAsDouble(parameters, self.KERNEL_CUTOFF, context)
+            cell = self.parameterAsDouble(parameters, self.CELL_SIZE, context)
+            self._heatmap(heat_dest, lon, lat, node_sigma, cutoff, cell, target, extent, frame, context, runner.multi)
+            outputs[self.HEATMAP] = heat_dest
+        return outputs
+
+    def _inputs(self, parameters, context, feedback):
+        """The PriorInputs given (roads, buildings or both), each with its filter expression."""
         inputs = []
         for kind, name, filt, geometry in (
                 ("road", self.ROADS, self.ROAD_FILTER, QgsWkbTypes.LineGeometry),
@@ -162,82 +213,47 @@ class MapPriorAlgorithm(GeotaggerAlgorithm):
                 feedback.reportError(
                     f"{name}: no '{'highway' if kind == 'road' else 'building'}' tag (column or "
                     "other_tags): every feature is used.")
-            inputs.append((kind, name, source, expression))
+            inputs.append(PriorInput(kind, name, source, expression))
         if not inputs:
             raise QgsProcessingException("Give ROADS, BUILDINGS or both: there is nothing to build a prior from.")
+        return inputs
 
-        spacing = self.parameterAsDouble(parameters, self.NODE_SPACING, context)
-        sigma = {"road": self.parameterAsDouble(parameters, self.ROAD_SIGMA, context),
-                 "building": self.parameterAsDouble(parameters, self.BUILDING_SIGMA, context)}
-        cutoff = self.parameterAsDouble(parameters, self.KERNEL_CUTOFF, context)
-        target = self.parameterAsCrs(parameters, self.TARGET_CRS, context)
-        if not target.isValid():
-            target = inputs[0][2].sourceCrs()
-        extent = None
-        if parameters.get(self.EXTENT):
-            extent = self.parameterAsExtent(parameters, self.EXTENT, context, WGS84)
-            if extent.isEmpty():
-                raise QgsProcessingException("The extent is empty.")
-        heat_dest = self.parameterAsOutputLayer(parameters, self.HEATMAP, context) \
-            if parameters.get(self.HEATMAP) else None
-
-        # child algorithms: per input filter (+ clip), then reproject, densify, extract vertices
-        clip = extent is not None
-        runner = ChildRunner(context, feedback, (4 + clip) * len(inputs) + 2)
-        multi = runner.multi
-
+    def _nodes(self, parameters, context, feedback, inputs, extent, runner):
+        """(frame, x, y, kind) of the prior's nodes: each input filtered (and clipped to the
+        extent), reprojected into the local frame, densified and its vertices taken once, by
+        child algorithms."""
         def output_of(algorithm, **params):
             return runner.run(algorithm, {**params, "OUTPUT": QgsProcessing.TEMPORARY_OUTPUT})["OUTPUT"]
 
         selected = []
-        for kind, name, _, expression in inputs:
-            layer = parameters[name]
-            if expression:
-                layer = output_of("native:extractbyexpression", INPUT=layer, EXPRESSION=expression)
-            if clip:
+        for given in inputs:
+            layer = parameters[given.name]
+            if given.expression:
+                layer = output_of("native:extractbyexpression", INPUT=layer, EXPRESSION=given.expression)
+            if extent is not None:
                 layer = output_of("native:extractbyextent", INPUT=layer, EXTENT=parameters[self.EXTENT], CLIP=True)
-            if expression or clip:  # a child algorithm's output: a layer held by the context
+            if given.expression or extent is not None:  # a child algorithm's output: a layer held by the context
                 layer = QgsProcessingUtils.mapLayerFromString(layer, context)
-            selected.append((kind, name, layer))
-        frame = self._frame([(s, layer) for (_, _, s, _), (_, _, layer) in zip(inputs, selected)],
-                            extent, context)
+            selected.append(layer)
+        frame = self._frame([(given.source, layer) for given, layer in zip(inputs, selected)], extent, context)
+        spacing = self.parameterAsDouble(parameters, self.NODE_SPACING, context)
         xs, ys, kinds = [], [], []
-        counts = {"road": 0, "building": 0}
-        for kind, name, layer in selected:
+        for given, layer in zip(inputs, selected):
             layer = output_of("native:reprojectlayer", INPUT=layer, TARGET_CRS=local_crs(frame))
             layer = output_of("native:densifygeometriesgivenaninterval", INPUT=layer, INTERVAL=spacing)
             layer = output_of("native:extractvertices", INPUT=layer)
             x, y = vertices_xy(QgsProcessingUtils.mapLayerFromString(layer, context))
             keep = dedupe_nodes(x, y)
             if len(keep) == 0:
-                feedback.reportError(f"{name}: the filter (and extent) left no features: no {kind} nodes.")
+                feedback.reportError(f"{given.name}: the filter (and extent) left no features: no {given.kind} nodes.")
             xs.append(x[keep])
             ys.append(y[keep])
-            kinds.append(np.full(len(keep), kind, dtype=object))
-            counts[kind] = len(keep)
-        step = runner.step
+            kinds.append(np.full(len(keep), given.kind, dtype=object))
         x, y, kind = np.concatenate(xs), np.concatenate(ys), np.concatenate(kinds)
         if len(x) == 0:
             raise QgsProcessingException(
                 "The map prior is empty: the filters (and extent) matched no road or building.")
-        node_sigma = np.where(kind == "road", sigma["road"], sigma["building"])
-
-        multi.setCurrentStep(step)
-        fields = make_fields(PRIOR_FIELDS)
-        sink, prior_id = self.sink_or_raise(parameters, self.PRIOR, context, fields, QgsWkbTypes.Point, target)
-        lon, lat = frame.to_lonlat(x, y)
-        write_points(sink, fields, lon, lat, zip(kind.tolist(), node_sigma.tolist()), from_wgs84(target, context),
-                     multi)
-        style_on_load(context, prior_id, "prior")
-        outputs = {self.PRIOR: prior_id, "ROAD_NODES": counts["road"], "BUILDING_NODES": counts["building"]}
-        feedback.pushInfo(f"{counts['road']} road node(s), {counts['building']} building node(s).")
-
-        if heat_dest:
-            multi.setCurrentStep(step + 1)
-            cell = self.parameterAsDouble(parameters, self.CELL_SIZE, context)
-            self._heatmap(heat_dest, lon, lat, node_sigma, cutoff, cell, target, extent, frame, context, multi)
-            outputs[self.HEATMAP] = heat_dest
-        return outputs
+        return frame, x, y, kind
 
     def _frame(self, pairs, extent, context):
         """The local metric frame: centred on the extent, else on the selected features.
