@@ -1,4 +1,6 @@
 """geotagger:refineassets: objects moved to the probable places of a map prior."""
+from dataclasses import dataclass
+
 import numpy as np
 from qgis.core import (
     QgsProcessing,
@@ -38,6 +40,23 @@ Output ASSETS, in the sites' CRS: """ + ASSETS_HELP + """. The same as triangula
 """
 
 
+@dataclass
+class SiteLayer:
+    """The sites of the assets as read (WGS84), each with its asset (cluster_id), camera, class
+    and, with has_rays, its ray's bearing, range and depth (NaN where unknown)."""
+
+    lon: np.ndarray
+    lat: np.ndarray
+    cluster: np.ndarray
+    camera: np.ndarray
+    site_class: np.ndarray
+    has_rays: bool
+    bearing: np.ndarray
+    range_m: np.ndarray
+    depth: np.ndarray
+    crs: object
+
+
 class RefineAssetsAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
     NAME = "refineassets"
     DISPLAY_NAME = "Refine object positions with a map prior"
@@ -68,6 +87,70 @@ class RefineAssetsAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
             self.addOutput(QgsProcessingOutputNumber(name, self.tr(text)))
 
     def processAlgorithm(self, parameters, context, feedback):  # noqa: N802
+        """Read the sites and the prior, refine each class's assets (core.refinement), write them."""
+        sites = self._read_sites(parameters, context, feedback)
+        prior = read_prior(self.source_or_raise(parameters, self.PRIOR, context), context, feedback)
+        noise = self.noise_options(parameters, context)
+        method = self.method(parameters, context)
+        if method == "multiview" and not sites.has_rays:
+            feedback.reportError("The sites have no bearing and range_m fields (older triangulate output): "
+                                 "the paper's weighted mean is used.")
+            method = "paper"
+        ids, obj = np.unique(sites.cluster.astype(np.int64), return_inverse=True)
+
+        out_fields = make_fields(ASSET_FIELDS)
+        sink, dest = self.sink_or_raise(parameters, self.ASSETS, context, out_fields, QgsWkbTypes.Point, sites.crs)
+        e_fields = make_fields(ELLIPSE_FIELDS)
+        e_sink, e_dest = self.sink_or_raise(parameters, self.ELLIPSES, context, e_fields, QgsWkbTypes.Polygon,
+                                            sites.crs, optional=True)
+        outputs = {self.ASSETS: dest, "ASSET_COUNT": len(ids), "MEAN_SHIFT_M": None, "ZERO_WEIGHT_COUNT": 0}
+        if e_sink is not None:
+            outputs[self.ELLIPSES] = e_dest
+        if not len(ids):
+            return outputs
+
+        frame = LocalFrame.around(sites.lon, sites.lat)
+        x, y = frame.to_local(sites.lon, sites.lat)
+        mean_x, mean_y, n_sites, n_views, spread = cluster_summary(x, y, obj, sites.camera, len(ids))
+        # the class of an asset: that of its sites (triangulate never mixes them)
+        asset_class = np.full(len(ids), None, dtype=object)
+        asset_class[obj] = sites.site_class
+        names = sorted({c for c in asset_class.tolist() if c is not None})
+        priors = class_priors(prior, self.parameterAsMatrix(parameters, self.CLASS_PRIOR, context),
+                              names + ([None] if any(c is None for c in asset_class.tolist()) else []))
+        site_data = Sites(x, y, obj, sites.camera)
+        if sites.has_rays:
+            site_data.dx, site_data.dy = frame.bearing_to_direction(sites.bearing, sites.lon, sites.lat)
+            site_data.range_m, site_data.depth = sites.range_m, sites.depth
+        # every class has prior nodes here: the prior is required and class_priors rejects kinds it lacks
+        refinement, residual = refine_by_class(site_data, asset_class.tolist(), priors, mean_x, mean_y, frame,
+                                               method, noise, self.parameterAsDouble(parameters, self.KERNEL_CUTOFF,
+                                                                                     context))
+        out_lon, out_lat = frame.to_lonlat(refinement.x, refinement.y)
+        unc = orientation = None
+        if sites.has_rays:
+            unc = object_uncertainty(refinement.x, refinement.y, x, y, site_data.dx, site_data.dy, sites.range_m,
+                                     sites.depth, obj, n_views, noise)
+            orientation = compass_from_grid(frame, out_lon, out_lat, unc.orientation_deg) % 180.0
+        elif e_sink is not None:
+            feedback.reportError("The sites have no bearing and range_m fields (older triangulate output): "
+                                 "no uncertainty, no ellipses.")
+        rows = asset_rows(ids, n_views, n_sites, spread, refinement, asset_class.tolist(), unc, orientation, residual)
+        transform = from_wgs84(sites.crs, context)
+        write_points(sink, out_fields, out_lon, out_lat, rows, transform, feedback, (60.0, 95.0))
+        if e_sink is not None and unc is not None:
+            write_ellipses(e_sink, e_fields, frame, refinement.x, refinement.y, unc, ids, asset_class.tolist(),
+                           orientation, transform, feedback)
+        style_on_load(context, dest, "assets")
+        if e_sink is not None:
+            style_on_load(context, e_dest, "ellipses")
+        outputs.update(MEAN_SHIFT_M=float(refinement.shift_m.mean()), ZERO_WEIGHT_COUNT=int(refinement.zero_weight.sum()))
+        feedback.pushInfo(f"{len(ids)} asset(s) refined ({method}): mean shift {outputs['MEAN_SHIFT_M']:.2f} m, "
+                          f"{outputs['ZERO_WEIGHT_COUNT']} with all site weights 0.")
+        return outputs
+
+    def _read_sites(self, parameters, context, feedback):
+        """The SiteLayer of SITES: the sites that belong to an asset (cluster_id not NULL)."""
         source = self.source_or_raise(parameters, self.SITES, context)
         fields = source.fields()
         missing = [f for f in ("cluster_id", "camera") if fields.lookupField(f) < 0]
@@ -76,79 +159,16 @@ class RefineAssetsAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
                 f"The sites layer has no {' or '.join(missing)} field: use the Sites output of "
                 "geotagger:triangulate.")
         idx = {n: fields.lookupField(n) for n in ("cluster_id", "camera", "class", "bearing", "range_m", "depth")}
-        sites = PointTable(source, context, feedback, tuple(i for i in idx.values() if i >= 0), (0.0, 30.0))
-        prior = read_prior(self.source_or_raise(parameters, self.PRIOR, context), context, feedback)
-        cutoff = self.parameterAsDouble(parameters, self.KERNEL_CUTOFF, context)
-        noise = self.noise_options(parameters, context)
-        method = self.method(parameters, context)
-        has_rays = all(idx[n] >= 0 for n in ("bearing", "range_m"))
-        if method == "multiview" and not has_rays:
-            feedback.reportError("The sites have no bearing and range_m fields (older triangulate output): "
-                                 "the paper's weighted mean is used.")
-            method = "paper"
-
-        cluster = sites.numbers(idx["cluster_id"])
+        table = PointTable(source, context, feedback, tuple(i for i in idx.values() if i >= 0), (0.0, 30.0))
+        cluster = table.numbers(idx["cluster_id"])
         keep = np.isfinite(cluster)
         if not keep.any():
             feedback.reportError("No site belongs to an asset (every cluster_id is NULL): no assets.")
-        ids, obj = np.unique(cluster[keep].astype(np.int64), return_inverse=True)
-        camera = np.array([str(v) for v in sites.values(idx["camera"])], dtype=object)[keep]
-        site_class = (np.array([None if is_null(v) else str(v) for v in sites.values(idx["class"])], dtype=object)
-                      if idx["class"] >= 0 else np.full(len(sites), None, dtype=object))[keep]
-        lon, lat = sites.lon[keep], sites.lat[keep]
-
-        out_fields = make_fields(ASSET_FIELDS)
-        sink, dest = self.sink_or_raise(parameters, self.ASSETS, context, out_fields, QgsWkbTypes.Point, sites.crs)
-        ellipses = None
-        if parameters.get(self.ELLIPSES):
-            e_fields = make_fields(ELLIPSE_FIELDS)
-            e_sink, e_dest = self.sink_or_raise(parameters, self.ELLIPSES, context, e_fields, QgsWkbTypes.Polygon,
-                                                sites.crs)
-            ellipses = (e_sink, e_dest, e_fields)
-        outputs = {self.ASSETS: dest, "ASSET_COUNT": len(ids), "MEAN_SHIFT_M": None, "ZERO_WEIGHT_COUNT": 0}
-        if ellipses:
-            outputs[self.ELLIPSES] = ellipses[1]
-        if not len(ids):
-            return outputs
-
-        frame = LocalFrame.around(lon, lat)
-        x, y = frame.to_local(lon, lat)
-        mean_x, mean_y, n_sites, n_views, spread = cluster_summary(x, y, obj, camera, len(ids))
-        # the class of an asset: that of its sites (triangulate never mixes them)
-        asset_class = np.full(len(ids), None, dtype=object)
-        asset_class[obj] = site_class
-        names = sorted({c for c in asset_class.tolist() if c is not None})
-        priors = class_priors(prior, self.parameterAsMatrix(parameters, self.CLASS_PRIOR, context),
-                              names + ([None] if any(c is None for c in asset_class.tolist()) else []))
-        site_data = Sites(x, y, obj, camera)
-        if method == "multiview":
-            site_data.dx, site_data.dy = frame.bearing_to_direction(sites.numbers(idx["bearing"])[keep], lon, lat)
-            site_data.range_m = sites.numbers(idx["range_m"])[keep]
-            site_data.depth = sites.numbers(idx["depth"])[keep] if idx["depth"] >= 0 else None
-        # every class has prior nodes here: the prior is required and class_priors rejects kinds it lacks
-        refinement, residual = refine_by_class(site_data, asset_class.tolist(), priors, mean_x, mean_y, frame,
-                                               method, noise, cutoff)
-        rx, ry, shift, zero = refinement.x, refinement.y, refinement.shift_m, refinement.zero_weight
-        out_lon, out_lat = frame.to_lonlat(rx, ry)
-        unc = orientation = None
-        if has_rays:
-            dx, dy = frame.bearing_to_direction(sites.numbers(idx["bearing"])[keep], lon, lat)
-            unc = object_uncertainty(rx, ry, x, y, dx, dy, sites.numbers(idx["range_m"])[keep],
-                                     sites.numbers(idx["depth"])[keep], obj, n_views, noise)
-            orientation = compass_from_grid(frame, out_lon, out_lat, unc.orientation_deg) % 180.0
-        elif ellipses:
-            feedback.reportError("The sites have no bearing and range_m fields (older triangulate output): "
-                                 "no uncertainty, no ellipses.")
-        rows = asset_rows(ids, n_views, n_sites, spread, refinement, asset_class.tolist(), unc, orientation, residual)
-        transform = from_wgs84(sites.crs, context)
-        write_points(sink, out_fields, out_lon, out_lat, rows, transform, feedback, (60.0, 95.0))
-        if ellipses and unc is not None:
-            write_ellipses(ellipses[0], ellipses[2], frame, rx, ry, unc, ids, asset_class.tolist(), orientation,
-                           transform, feedback)
-        style_on_load(context, dest, "assets")
-        if ellipses is not None:
-            style_on_load(context, e_dest, "ellipses")
-        outputs.update(MEAN_SHIFT_M=float(shift.mean()), ZERO_WEIGHT_COUNT=int(zero.sum()))
-        feedback.pushInfo(f"{len(ids)} asset(s) refined ({method}): mean shift {outputs['MEAN_SHIFT_M']:.2f} m, "
-                          f"{outputs['ZERO_WEIGHT_COUNT']} with all site weights 0.")
-        return outputs
+        site_class = (np.array([None if is_null(v) else str(v) for v in table.values(idx["class"])], dtype=object)
+                      if idx["class"] >= 0 else np.full(len(table), None, dtype=object))
+        return SiteLayer(
+            lon=table.lon[keep], lat=table.lat[keep], cluster=cluster[keep],
+            camera=np.array([str(v) for v in table.values(idx["camera"])], dtype=object)[keep],
+            site_class=site_class[keep], has_rays=all(idx[n] >= 0 for n in ("bearing", "range_m")),
+            bearing=table.numbers(idx["bearing"])[keep], range_m=table.numbers(idx["range_m"])[keep],
+            depth=table.numbers(idx["depth"])[keep], crs=table.crs)
