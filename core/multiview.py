@@ -127,6 +127,8 @@ class MultiviewResult:
     n_rays: np.ndarray
     residual: np.ndarray  # RMS normalised residual of the asset's rays (√(χ²/terms))
     inflation: np.ndarray  # jackknife / noise-model covariance (trace ratio, ≥ 1)
+    model_cov: np.ndarray  # (n, 2, 2) J⁻¹ of the asset's rays under the rays' own noise (asset_covariance)
+    common_camera_sd: float  # σ per axis of the GPS error all the cameras of an asset share (asset_covariance)
     camera_offset_x: np.ndarray  # per camera, the joint adjustment's offset (0 when off)
     camera_offset_y: np.ndarray
     prior_shift_m: Optional[np.ndarray]  # how far the map prior moved each asset (None without one)
@@ -142,6 +144,12 @@ class MultiviewResult:
 
     def __len__(self):
         return len(self.x)
+
+    def covariance(self, scale_by_residuals=True):
+        """(n, 2, 2) covariance of each asset: the rays' J⁻¹, inflated by the jackknife (unless
+        told not to trust the residuals), plus the common camera error's σ² on both axes."""
+        cov = self.model_cov * (self.inflation[:, None, None] if scale_by_residuals else 1.0)
+        return cov + self.common_camera_sd ** 2 * np.eye(2)[None]
 
 
 def _ray_frame(rays: Rays):
@@ -456,6 +464,42 @@ def form_tracks(rays: Rays, options: MultiviewOptions, noise: Noise, candidates=
     return tx, ty, ray_track, ca, cb, rounds
 
 
+def leverages(rays: Rays, track, ray, x, y, noise: Noise, n_tracks):
+    """Per (track, ray) the leverage of the ray's lateral and log-depth terms in its track's
+    least-squares fit: w nᵀ J⁻¹ n (w the term's weight, n its gradient, J the normal matrix)."""
+    jxx, jxy, jyy, _, _ = normal_equations(rays, track, ray, x, y, noise, n_tracks)
+    det = jxx * jyy - jxy ** 2
+    det = np.where(det > 0, det, np.inf)
+    ixx, ixy, iyy = (jyy / det)[track], (-jxy / det)[track], (jxx / det)[track]
+    ux, uy = rays.dx[ray], rays.dy[ray]
+    t = np.maximum((x[track] - rays.x[ray]) * ux + (y[track] - rays.y[ray]) * uy, _MIN_RANGE)
+    has = np.isfinite(rays.depth[ray])
+
+    def quad(ax, ay):
+        return ax * ax * ixx + 2 * ax * ay * ixy + ay * ay * iyy
+
+    lateral = quad(uy, -ux) / noise.lateral_var(t)
+    depth = np.where(has, quad(ux, uy) / (noise.log_depth_var(t) * t * t), 0.0)
+    return lateral, depth
+
+
+def _lateral_noise(t, lat2, bearing_sd, camera_sd):
+    """σ_b and σ_c from squared lateral residuals at ranges t: var(t) = σ_c² + t² σ_b²; in 8 range
+    bins the median of lat² / median of χ²(1) is the variance there; a least-squares line in t²
+    (both terms ≥ 0) gives σ_c and σ_b (the given ones when under 3 bins hold 10 residuals)."""
+    edges = np.quantile(t, np.linspace(0.0, 1.0, 9))
+    b_idx = np.clip(np.searchsorted(edges, t, side="right") - 1, 0, 7)
+    filled = [k for k in range(8) if (b_idx == k).sum() >= 10]
+    if len(filled) < 3:
+        return bearing_sd, camera_sd
+    from scipy.optimize import nnls
+
+    tb = np.array([np.median(t[b_idx == k] ** 2) for k in filled])
+    vb = np.array([np.median(lat2[b_idx == k]) / _CHI2_1_MEDIAN for k in filled])
+    (c2, b2), _ = nnls(np.column_stack([np.ones(len(tb)), tb]), vb)
+    return float(np.sqrt(b2)), float(np.sqrt(c2))
+
+
 def estimate_noise(rays: Rays, tx, ty, ray_track, noise: Noise, min_views=_ESTIMATE_MIN_VIEWS):
     """The noise of the data from tracks seen by ≥ min_views cameras: the log-depth bias
     (median) and σ (MAD), corrected for the camera noise's share; the bearing σ that makes
@@ -468,33 +512,23 @@ def estimate_noise(rays: Rays, tx, ty, ray_track, noise: Noise, min_views=_ESTIM
     members, tr = members[good], tr[good]
     if len(np.unique(tr)) < 5:
         return None
-    m = views[tr].astype(float)
     t, lat, _, _, has = residuals(rays, members, tx[tr], ty[tr], replace(noise, depth_bias=0.0))
     t = np.maximum(t, _MIN_RANGE)
-    # a track fitted to m rays leaves residuals shrunk by about (m − 2)/m in variance (2 unknowns of 2m terms
-    # with depth, of m without): inflate them back
-    inflate = np.sqrt(m / np.maximum(m - 1.0, 1.0))
+    # a least-squares fit shrinks each residual's variance by its leverage h (1 − h of it is left; the h of a
+    # track's terms sum to its 2 fitted coordinates): each squared residual divided by 1 − h is unbiased
+    lateral_leverage, depth_leverage = leverages(rays, tr, members, tx, ty, noise, len(tx))
+    inflate_lateral = 1.0 / np.sqrt(np.maximum(1.0 - lateral_leverage, 0.05))
+    inflate_depth = 1.0 / np.sqrt(np.maximum(1.0 - depth_leverage, 0.05))
     bias, depth_sd = noise.depth_bias, noise.depth_sd
     dh = has & (rays.depth[members] > 0)
     if dh.sum() >= 20:
         a = np.log(t[dh] / rays.depth[members][dh])
         bias = float(np.median(a))
-        mad = 1.4826 * float(np.median(np.abs(a - bias))) * float(np.median(inflate[dh]))
+        mad = 1.4826 * float(np.median(np.abs(a - bias) * inflate_depth[dh]))
         cam_part = float(np.median((noise.camera_sd / t[dh]) ** 2))
         depth_sd = float(np.sqrt(max(mad ** 2 - cam_part, (0.02) ** 2)))
-    # lateral: var(t) = σ_c² + t² σ_b²; in range bins, the median of lat² / median of χ²(1) is the variance
-    # there; a least-squares line in t² (both terms ≥ 0) gives σ_c and σ_b
-    lat2 = (lat * inflate) ** 2
-    edges = np.quantile(t, np.linspace(0.0, 1.0, 9))
-    b_idx = np.clip(np.searchsorted(edges, t, side="right") - 1, 0, 7)
-    tb = np.array([np.median(t[b_idx == k] ** 2) for k in range(8) if (b_idx == k).sum() >= 10])
-    vb = np.array([np.median(lat2[b_idx == k]) / _CHI2_1_MEDIAN for k in range(8) if (b_idx == k).sum() >= 10])
-    bearing_sd, camera_sd = noise.bearing_sd, noise.camera_sd
-    if len(tb) >= 3:
-        from scipy.optimize import nnls
-
-        (c2, b2), _ = nnls(np.column_stack([np.ones(len(tb)), tb]), vb)
-        bearing_sd, camera_sd = float(np.sqrt(b2)), float(np.sqrt(c2))
+    lat2 = (lat * inflate_lateral) ** 2
+    bearing_sd, camera_sd = _lateral_noise(t, lat2, noise.bearing_sd, noise.camera_sd)
     return Noise(bearing_sd, camera_sd, depth_sd, bias)
 
 
@@ -628,6 +662,33 @@ def jackknife_inflation(rays: Rays, asset, ray, x, y, noise: Noise, n_assets):
     d = jxx * jyy - jxy ** 2
     tr_model = np.where(d > 0, (jxx + jyy) / np.where(d > 0, d, 1.0), np.inf)
     return np.where(m >= 3, np.maximum(1.0, tr_j / tr_model), 1.0)
+
+
+def independent_and_common_camera_sd(given: Noise, estimated: Optional[Noise]):
+    """Split the given GPS σ into the part that differs between the cameras that see one
+    asset and the part they share. The rays' scatter about their assets shows only the first
+    (a shift common to all the cameras moves the asset with them and leaves the residuals
+    alone): it is what estimate_noise measures as the camera σ. What the given σ says beyond
+    it, √(σ_given² − σ_scatter²), is common to the cameras — GPS error correlated along the
+    drive — and moves the asset as a whole. Returns (independent σ, common σ) per axis."""
+    if estimated is None or not estimated.camera_sd < given.camera_sd:
+        return given.camera_sd, 0.0
+    return estimated.camera_sd, float(np.sqrt(given.camera_sd ** 2 - estimated.camera_sd ** 2))
+
+
+def asset_covariance(rays: Rays, asset, ray, x, y, noise: Noise, n_assets):
+    """(n, 2, 2) J⁻¹ of each asset's rays at (x, y) (normal_equations under `noise`): the
+    covariance of its least-squares position when the rays' errors are independent of each
+    other; NaN where its rays are parallel without depth. (Measured on the DublinTL grid: the
+    joint adjustment's posterior camera covariance in place of the camera σ makes the ellipses
+    too small, 84–99 % coverage, as the adjustment works from assets that hold stray rays.)"""
+    jxx, jxy, jyy, _, _ = normal_equations(rays, asset, ray, x, y, noise, n_assets)
+    det = jxx * jyy - jxy ** 2
+    det = np.where(det > 1e-12 * np.maximum(jxx + jyy, 1e-12) ** 2, det, np.nan)
+    cov = np.empty((n_assets, 2, 2))
+    cov[:, 0, 0], cov[:, 0, 1], cov[:, 1, 1] = jyy / det, -jxy / det, jxx / det
+    cov[:, 1, 0] = cov[:, 0, 1]
+    return cov
 
 
 def place(rays: Rays, asset, ray, x0, y0, noise: Noise, n_assets, prior: MapPrior = None, cutoff=DEFAULT_CUTOFF):
@@ -776,7 +837,18 @@ def multiview(rays: Rays, options: MultiviewOptions = None, prior: MapPrior = No
     n_views = np.bincount(views[:, 0], minlength=n_assets) if len(views) else np.zeros(n_assets, np.int64)
     report(progress, 1.0)
     inflation = jackknife_inflation(rays, a, members, px, py, noise, n_assets)
+    # the covariance: the rays' own noise (the larger of the estimated and the given bearing σ: the estimate
+    # trades off against the camera σ at street ranges) with the cameras' independent GPS error, and the GPS
+    # error the cameras share on top (independent_and_common_camera_sd)
+    independent_sd, common_sd = independent_and_common_camera_sd(given, estimated)
+    ellipse_noise = replace(noise, bearing_sd=max(noise.bearing_sd, given.bearing_sd), camera_sd=independent_sd)
+    model_cov = asset_covariance(rays, a, members, px, py, ellipse_noise, n_assets)
+    if common_sd > 0:
+        log.append("GPS error common to the cameras of an asset (correlated along the drive): {:.2f} m of the "
+                   "given {:.2f} m; the rays scatter as if {:.2f} m were independent".format(
+                       common_sd, given.camera_sd, independent_sd))
     return MultiviewResult(x=px, y=py, ray_asset=ray_asset, n_views=n_views, n_rays=n_rays, residual=residual,
-                           inflation=inflation, camera_offset_x=ex, camera_offset_y=ey,
+                           inflation=inflation, model_cov=model_cov, common_camera_sd=common_sd,
+                           camera_offset_x=ex, camera_offset_y=ey,
                            prior_shift_m=shift, unrefined_x=ux, unrefined_y=uy, candidate_a=ca, candidate_b=cb,
                            noise_given=given, noise_used=noise, noise_estimated=estimated, rounds=rounds, log=log)

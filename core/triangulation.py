@@ -167,17 +167,7 @@ def _triangulate_multiview(lon, lat, bearing_deg, depth_m, camera_key, options, 
     node_object = ray_asset[nodes.ray_a]
     result = TriangulationResult(frame, rays, nodes, np.ones(len(nodes), np.uint8), sites, objects, node_object,
                                  [], refinement, method="multiview", multiview=mv_result)
-    used = mv_result.noise_used
-    # the ellipses: the larger of the estimated and the given bearing noise (the estimate trades off against
-    # the camera noise at street ranges)
-    noise = UncertaintyOptions(bearing_sd_deg=max(float(np.degrees(used.bearing_sd)), uncertainty.bearing_sd_deg),
-                               camera_sd_m=used.camera_sd,
-                               depth_sd_fraction=used.depth_sd, scale_by_residuals=uncertainty.scale_by_residuals)
-    result.uncertainty = object_uncertainty(mv_result.x, mv_result.y, sx, sy, rays.dx[member], rays.dy[member], t,
-                                            rays.depth[member] * np.exp(used.depth_bias), asset, objects.n_views,
-                                            noise)
-    # the noise model trusts the rays' assignment; the jackknife does not (a neighbour's ray in an asset)
-    result.uncertainty = summarise(result.uncertainty.cov * mv_result.inflation[:, None, None], objects.n_views)
+    result.uncertainty = summarise(mv_result.covariance(uncertainty.scale_by_residuals), objects.n_views)
     if progress is not None:
         progress(1.0)
     return result
