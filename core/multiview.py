@@ -70,7 +70,7 @@ class MultiviewOptions:
     min_views: int = 2
     estimate_noise: bool = True
     max_rejections: int = 3
-    reassign_rounds: int = 1
+    reassign_rounds: int = 2
     merge_fragments: bool = True
     adjust_cameras: bool = True
 
@@ -100,18 +100,25 @@ class MultiviewOptions:
 class Noise:
     """The noise model: bearing σ (radians), camera σ per axis (m), σ of ln(depth), and the
     mean of ln(range / depth) (0 when the depths are in metres; exp of it, depth_scale, is
-    what the depths must be multiplied by to be metres, as triangulate's DEPTH_SCALE)."""
+    what the depths must be multiplied by to be metres, as triangulate's DEPTH_SCALE).
+    `camera_var`, when set, is each camera's own position variance per axis (m², indexed by
+    camera): after the joint adjustment a camera that sees many assets is known better than
+    one that sees a single one."""
 
     bearing_sd: float
     camera_sd: float
     depth_sd: float
     depth_bias: float = 0.0
+    camera_var: Optional[np.ndarray] = field(default=None, compare=False, repr=False)
 
-    def lateral_var(self, t):
-        return (np.maximum(t, _MIN_RANGE) * self.bearing_sd) ** 2 + self.camera_sd ** 2
+    def _camera_var(self, camera):
+        return self.camera_sd ** 2 if self.camera_var is None or camera is None else self.camera_var[camera]
 
-    def log_depth_var(self, t):
-        return self.depth_sd ** 2 + (self.camera_sd / np.maximum(t, _MIN_RANGE)) ** 2
+    def lateral_var(self, t, camera=None):
+        return (np.maximum(t, _MIN_RANGE) * self.bearing_sd) ** 2 + self._camera_var(camera)
+
+    def log_depth_var(self, t, camera=None):
+        return self.depth_sd ** 2 + self._camera_var(camera) / np.maximum(t, _MIN_RANGE) ** 2
 
     def as_dict(self):
         return {"bearing_sd_deg": float(np.degrees(self.bearing_sd)), "camera_sd_m": float(self.camera_sd),
@@ -162,12 +169,13 @@ def residuals(rays: Rays, ray, px, py, noise: Noise):
     ux, uy = rays.dx[ray], rays.dy[ray]
     t = vx * ux + vy * uy
     lat = vx * uy - vy * ux
-    zl2 = lat ** 2 / noise.lateral_var(t)
+    cam = rays.camera[ray]
+    zl2 = lat ** 2 / noise.lateral_var(t, cam)
     d = rays.depth[ray]
     has = np.isfinite(d)
     with np.errstate(invalid="ignore", divide="ignore"):
         a = np.log(np.maximum(t, 1e-3) / np.where(has, d, 1.0)) - noise.depth_bias
-    za2 = np.where(has, a ** 2 / noise.log_depth_var(t), 0.0)
+    za2 = np.where(has, a ** 2 / noise.log_depth_var(t, cam), 0.0)
     return t, lat, zl2, za2, has
 
 
@@ -224,7 +232,7 @@ def supports(rays: Rays, px, py, noise: Noise, gates: _Gates, max_distance, cam_
         pairs = pt_tree.sparse_distance_matrix(cam_tree, reach, output_type="ndarray")
         ci, cam, rho = pairs["i"].astype(np.int64) + s, pairs["j"].astype(np.int64), pairs["v"]
         phi = np.mod(np.arctan2(px[ci] - cam_xy[cam, 0], py[ci] - cam_xy[cam, 1]), 2 * np.pi)
-        half = np.sqrt(gates.g2 * noise.lateral_var(rho))
+        half = np.sqrt(gates.g2 * noise.lateral_var(rho, cam))
         w = np.where(rho > half, np.arcsin(np.minimum(1.0, half / np.maximum(rho, 1e-9))) * 1.5, np.pi)
         w = np.minimum(w, np.pi - 1e-9)
         centre = cam * 16.0 + phi + 2 * np.pi
@@ -288,9 +296,10 @@ def normal_equations(rays: Rays, track, ray, x, y, noise: Noise, n_tracks):
     vx, vy = x[track] - rays.x[ray], y[track] - rays.y[ray]
     t = np.maximum(vx * ux + vy * uy, _MIN_RANGE)
     lat = vx * uy - vy * ux  # along the normal (uy, −ux)
-    wl = 1.0 / noise.lateral_var(t)
+    cam = rays.camera[ray]
+    wl = 1.0 / noise.lateral_var(t, cam)
     a = np.where(has, np.log(t) - logd - noise.depth_bias, 0.0)
-    wa = np.where(has, 1.0 / (noise.log_depth_var(t) * t * t), 0.0)
+    wa = np.where(has, 1.0 / (noise.log_depth_var(t, cam) * t * t), 0.0)
     nx, ny = uy, -ux
 
     def acc(w):
@@ -478,8 +487,8 @@ def leverages(rays: Rays, track, ray, x, y, noise: Noise, n_tracks):
     def quad(ax, ay):
         return ax * ax * ixx + 2 * ax * ay * ixy + ay * ay * iyy
 
-    lateral = quad(uy, -ux) / noise.lateral_var(t)
-    depth = np.where(has, quad(ux, uy) / (noise.log_depth_var(t) * t * t), 0.0)
+    lateral = quad(uy, -ux) / noise.lateral_var(t, rays.camera[ray])
+    depth = np.where(has, quad(ux, uy) / (noise.log_depth_var(t, rays.camera[ray]) * t * t), 0.0)
     return lateral, depth
 
 
@@ -571,22 +580,41 @@ def merge_tracks(rays: Rays, tx, ty, ray_track, noise: Noise, gates: _Gates, dis
     return asset, np.where(ray_track >= 0, asset[np.maximum(ray_track, 0)], -1)
 
 
+def _match_rays(cand, ray, zn, camera, n_cameras, rounds=8):
+    """Rays to assets, at most one ray per (asset, camera), by deferred acceptance over the
+    pairs (cand, ray, zn) within the gate: each free ray proposes to its best asset not yet
+    refused, each (asset, camera) keeps the best ray proposed so far and refuses the rest,
+    whose rays propose again. So a camera's ray of light A is not left out because its ray of
+    the neighbour B fitted A a little better: B's ray goes to B. Returns the indices of the
+    pairs kept."""
+    alive = np.ones(len(cand), bool)
+    held = np.zeros(len(cand), bool)
+    for _ in range(rounds):
+        free = ~np.isin(ray, ray[held]) & alive
+        if not free.any():
+            break
+        idx = np.flatnonzero(free)
+        order = idx[_sort_groups(ray[idx], np.zeros(len(idx), np.int64), 1, zn[idx])]
+        proposals = order[_first_of_groups(ray[order])]
+        contest = np.concatenate([np.flatnonzero(held), proposals])
+        order = contest[_sort_groups(cand[contest], camera[ray[contest]], n_cameras, zn[contest])]
+        winner = _first_of_groups(cand[order], camera[ray[order]])
+        held[:] = False
+        held[order[winner]] = True
+        alive[order[~winner]] = False
+    return np.flatnonzero(held)
+
+
 def reassign(rays: Rays, ax, ay, ray_asset, noise: Noise, gates: _Gates, max_distance, min_views, rounds=2):
-    """Each ray to the asset it fits best (within the gate; at most one ray per camera and
-    asset, the best), assets refitted, those left with < min_views cameras dropped; repeated.
-    Rays may change assets: a track formed early may have taken a ray of a neighbour."""
+    """Each ray to an asset it fits within the gate, at most one ray per camera and asset
+    (_match_rays: the best fits first, a ray refused by one asset goes to its next best),
+    assets refitted, those left with < min_views cameras dropped; repeated. Rays may change
+    assets: a track formed early may have taken a ray of a neighbour."""
     for _ in range(rounds):
         if len(ax) == 0:
             break
         cand, ray, zn = supports(rays, ax, ay, noise, gates, max_distance)
-        # per ray its best asset
-        order = _sort_groups(ray, np.zeros(len(ray), np.int64), 1, zn)
-        first = _first_of_groups(ray[order])
-        best = order[first]
-        cand, ray, zn = cand[best], ray[best], zn[best]
-        # per (asset, camera) its best ray
-        order = _sort_groups(cand, rays.camera[ray], rays.n_cameras, zn)
-        keep = order[_first_of_groups(cand[order], rays.camera[ray[order]])]
+        keep = _match_rays(cand, ray, zn, rays.camera, rays.n_cameras)
         cand, ray = cand[keep], ray[keep]
         views = np.bincount(cand, minlength=len(ax))
         ok = views[cand] >= min_views
@@ -599,47 +627,112 @@ def reassign(rays: Rays, ax, ay, ray_asset, noise: Noise, gates: _Gates, max_dis
     return ax, ay, ray_asset
 
 
+def merge_close(rays: Rays, ax, ay, ray_asset, noise: Noise, gates: _Gates, distance):
+    """Assets closer than `distance` made one (merge_tracks by distance only) and refitted over
+    all their rays: after a reassignment two heads on one pole can each hold an asset, as each
+    (asset, camera) takes one ray and the camera's ray of the other head goes to the other."""
+    if len(ax) < 2:
+        return ax, ay, ray_asset
+    asset_of, ray_asset = merge_tracks(rays, ax, ay, ray_asset, noise, gates, distance, fragments=False)
+    n = int(asset_of.max()) + 1
+    if n == len(ax):
+        return ax, ay, ray_asset
+    cnt = np.bincount(asset_of, minlength=n)
+    x0, y0 = np.bincount(asset_of, ax, n) / cnt, np.bincount(asset_of, ay, n) / cnt
+    members = np.flatnonzero(ray_asset >= 0)
+    x, y = fit(rays, ray_asset[members], members, x0, y0, noise, n)
+    return x, y, ray_asset
+
+
 def shifted(rays: Rays, ex, ey):
     """The rays with their cameras moved by (ex, ey) (per camera)."""
     return Rays(x=rays.x + ex[rays.camera], y=rays.y + ey[rays.camera], dx=rays.dx, dy=rays.dy, depth=rays.depth,
                 camera=rays.camera)
 
 
-def adjust_cameras(rays: Rays, asset, ray, ax, ay, noise: Noise, n_assets, iterations=4):
-    """Joint least squares of camera position offsets and asset positions: each camera's GPS
-    error (σc per axis, the offsets' prior) is shared by all its rays, so a camera that sees
-    several assets is moved to where they agree, and the assets are refitted from the moved
-    cameras with the rays' own noise only (bearing, depth). Alternating blocks: per camera a
-    2×2 Gauss–Newton step of Σ z² + |e|²/σc² over its rays, then every asset refitted. Offsets
-    are clipped to 3 σc (a camera is never moved further than its GPS error allows); with
-    correlated GPS errors along a drive the independent prior is wrong, but the adjustment
-    only moves cameras towards agreement of their own rays: measured on the DublinTL grid it
-    never raised the mean error by more than 0.5 %. Returns ax, ay, ex, ey."""
+def adjust_cameras(rays: Rays, asset, ray, ax, ay, noise: Noise, n_assets, start=None, max_evaluations=30):
+    """Joint least squares of camera position offsets and asset positions
+    (scipy.optimize.least_squares, trust-region reflective with LSMR on the sparse Jacobian):
+    each camera's GPS error is shared by all its rays, so a camera that sees several assets is
+    moved to where they agree. Unknowns: every asset's (x, y) and every seeing camera's offset
+    (ex, ey); residuals: each ray's lateral and log-depth residual under the rays' own noise
+    (bearing, depth; the camera term left at 5 % of σc so a ray at its camera keeps a finite
+    weight), and each offset over σc, its prior. A ray's residuals depend on its asset and its
+    camera only: 4 non-zeros per row. With GPS errors correlated along a drive the independent
+    prior is wrong, but a common shift of a drive's cameras leaves every residual as it is, so
+    the adjustment does not move the cameras by it (measured on the DublinTL grid, README).
+    `start`: offsets (ex, ey) to start from (a previous adjustment's). Returns ax, ay, ex, ey
+    (per camera, 0 for unseen ones) and each camera's posterior
+    position variance per axis (its 2×2 block of the normal matrix, the assets' own
+    covariance projected on its rays; σc² for unseen cameras)."""
+    from scipy.optimize import least_squares
+    from scipy.sparse import csr_matrix
+
     nc = rays.n_cameras
     ex, ey = np.zeros(nc), np.zeros(nc)
+    camera_var = np.full(nc, noise.camera_sd ** 2)
     if not len(ray) or noise.camera_sd <= 0:
-        return ax, ay, ex, ey
-    inner = replace(noise, camera_sd=0.05 * noise.camera_sd)
-    sc2 = noise.camera_sd ** 2
-    cam = rays.camera[ray]
-    one = np.arange(len(ray))
-    for _ in range(iterations):
-        moved = shifted(rays, ex, ey)
-        # a ray's residual moves with its camera as it moves against the asset: the same normal matrix, the
-        # gradient's sign flipped
-        jxx, jxy, jyy, gx, gy = normal_equations(moved, one, ray, ax[asset], ay[asset], inner, len(ray))
-        cxx = np.bincount(cam, jxx, nc) + 1.0 / sc2
-        cxy = np.bincount(cam, jxy, nc)
-        cyy = np.bincount(cam, jyy, nc) + 1.0 / sc2
-        hx = -np.bincount(cam, gx, nc) + ex / sc2
-        hy = -np.bincount(cam, gy, nc) + ey / sc2
-        det = cxx * cyy - cxy ** 2
-        ex, ey = ex - (cyy * hx - cxy * hy) / det, ey - (cxx * hy - cxy * hx) / det
-        r = np.hypot(ex, ey)
-        clip = np.minimum(1.0, 3.0 * noise.camera_sd / np.maximum(r, 1e-12))
-        ex, ey = ex * clip, ey * clip
-        ax, ay = fit(shifted(rays, ex, ey), asset, ray, ax, ay, inner, n_assets, iterations=2)
-    return ax, ay, ex, ey
+        return ax, ay, ex, ey, camera_var
+    seen, cam = np.unique(rays.camera[ray], return_inverse=True)
+    n_seen, m = len(seen), len(ray)
+    ux, uy = rays.dx[ray], rays.dy[ray]
+    nx, ny = uy, -ux
+    has = np.isfinite(rays.depth[ray])
+    logd = np.log(np.where(has, rays.depth[ray], 1.0)) + noise.depth_bias
+    inner = replace(noise, camera_sd=0.05 * noise.camera_sd, camera_var=None)
+    sc = noise.camera_sd
+    n_xy = 2 * n_assets
+
+    def parts(theta):
+        vx = theta[0:n_xy:2][asset] - rays.x[ray] - theta[n_xy::2][cam]
+        vy = theta[1:n_xy:2][asset] - rays.y[ray] - theta[n_xy + 1::2][cam]
+        t = np.maximum(vx * ux + vy * uy, _MIN_RANGE)
+        return vx, vy, t, np.sqrt(inner.lateral_var(t)), np.sqrt(inner.log_depth_var(t))
+
+    def residual_vector(theta):
+        vx, vy, t, sl, sa = parts(theta)
+        return np.concatenate([(vx * nx + vy * ny) / sl, np.where(has, (np.log(t) - logd) / sa, 0.0),
+                               theta[n_xy:] / sc])
+
+    rows = np.concatenate([np.repeat(np.arange(m), 4), np.repeat(m + np.arange(m), 4),
+                           2 * m + np.arange(2 * n_seen)])
+    cols_ray = np.column_stack([2 * asset, 2 * asset + 1, n_xy + 2 * cam, n_xy + 2 * cam + 1]).ravel()
+    cols = np.concatenate([cols_ray, cols_ray, n_xy + np.arange(2 * n_seen)])
+
+    def jacobian(theta):
+        # d/d(asset) = n / σ (lateral), u / (t σ) (log-depth); d/d(offset) the same, negated
+        _, _, t, sl, sa = parts(theta)
+        wd = np.where(has, 1.0 / (t * sa), 0.0)
+        lat = np.column_stack([nx / sl, ny / sl, -nx / sl, -ny / sl]).ravel()
+        dep = np.column_stack([ux * wd, uy * wd, -ux * wd, -uy * wd]).ravel()
+        vals = np.concatenate([lat, dep, np.full(2 * n_seen, 1.0 / sc)])
+        return csr_matrix((vals, (rows, cols)), shape=(2 * m + 2 * n_seen, n_xy + 2 * n_seen))
+
+    theta0 = np.zeros(n_xy + 2 * n_seen)
+    theta0[0:n_xy:2], theta0[1:n_xy:2] = ax, ay
+    if start is not None:
+        theta0[n_xy::2], theta0[n_xy + 1::2] = start[0][seen], start[1][seen]
+    solution = least_squares(residual_vector, theta0, jac=jacobian, method="trf", tr_solver="lsmr",
+                             x_scale="jac", ftol=1e-6, xtol=1e-6, max_nfev=max_evaluations,
+                             tr_options={"atol": 1e-4, "btol": 1e-4})
+    theta = solution.x
+    ax, ay = theta[0:n_xy:2].copy(), theta[1:n_xy:2].copy()
+    ex[seen], ey[seen] = theta[n_xy::2], theta[n_xy + 1::2]
+    # each camera's posterior: its prior plus the information of its rays, each ray's variance raised by its
+    # asset's own covariance along the ray's normal (or direction) — the asset is estimated, not known
+    moved = shifted(rays, ex, ey)
+    cov = asset_covariance(moved, asset, ray, ax, ay, noise, n_assets)
+    cxx, cxy, cyy = (np.nan_to_num(cov[asset, i, j], nan=1e6) for i, j in ((0, 0), (0, 1), (1, 1)))
+    _, _, t, _, _ = parts(theta)
+    wl = 1.0 / (inner.lateral_var(t) + nx * nx * cxx + 2 * nx * ny * cxy + ny * ny * cyy)
+    wa = np.where(has, 1.0 / (inner.log_depth_var(t) * t * t + ux * ux * cxx + 2 * ux * uy * cxy + uy * uy * cyy),
+                  0.0)
+    pxx = np.bincount(cam, wl * nx * nx + wa * ux * ux, n_seen) + 1.0 / sc ** 2
+    pxy = np.bincount(cam, wl * nx * ny + wa * ux * uy, n_seen)
+    pyy = np.bincount(cam, wl * ny * ny + wa * uy * uy, n_seen) + 1.0 / sc ** 2
+    det = pxx * pyy - pxy ** 2
+    camera_var[seen] = 0.5 * (pxx + pyy) / det  # half the trace of the inverse
+    return ax, ay, ex, ey, camera_var
 
 
 def jackknife_inflation(rays: Rays, asset, ray, x, y, noise: Noise, n_assets):
@@ -679,9 +772,10 @@ def independent_and_common_camera_sd(given: Noise, estimated: Optional[Noise]):
 def asset_covariance(rays: Rays, asset, ray, x, y, noise: Noise, n_assets):
     """(n, 2, 2) J⁻¹ of each asset's rays at (x, y) (normal_equations under `noise`): the
     covariance of its least-squares position when the rays' errors are independent of each
-    other; NaN where its rays are parallel without depth. (Measured on the DublinTL grid: the
-    joint adjustment's posterior camera covariance in place of the camera σ makes the ellipses
-    too small, 84–99 % coverage, as the adjustment works from assets that hold stray rays.)"""
+    other; NaN where its rays are parallel without depth. (Measured on the DublinTL grid, seeds
+    0–2: each ray's camera with the joint adjustment's posterior variance from its other rays,
+    in place of the camera σ, gives 77–100 % coverage, against 89–100 % with the σ: assets that
+    hold a neighbour's ray are off by more than the adjusted cameras say.)"""
     jxx, jxy, jyy, _, _ = normal_equations(rays, asset, ray, x, y, noise, n_assets)
     det = jxx * jyy - jxy ** 2
     det = np.where(det > 1e-12 * np.maximum(jxx + jyy, 1e-12) ** 2, det, np.nan)
@@ -787,7 +881,9 @@ def multiview(rays: Rays, options: MultiviewOptions = None, prior: MapPrior = No
             tx, ty, rt, _, _, rounds = form_tracks(sub_rays, options, given, sub_candidates, stage(0.0, 0.45))
             estimated = estimate_noise(sub_rays, tx, ty, rt, given)
         if estimated is not None:
-            noise = Noise(max(estimated.bearing_sd, 0.25 * given.bearing_sd), given.camera_sd,
+            # the bearing σ only raised by its estimate: one below the given σ is as likely the camera σ taking its
+            # share (the two trade off at street ranges, and the estimate from a few tracks is poor)
+            noise = Noise(max(estimated.bearing_sd, given.bearing_sd), given.camera_sd,
                           max(estimated.depth_sd, 0.02), estimated.depth_bias)
             log.append("noise estimated from {} track(s) with ≥ {} cameras: bearing {:.2f}°, camera {:.2f} m, "
                        "depth {:.0%}, depth scale {:.3f} (given: bearing {:.2f}°, camera {:.2f} m, "
@@ -822,7 +918,20 @@ def multiview(rays: Rays, options: MultiviewOptions = None, prior: MapPrior = No
     ex = ey = np.zeros(rays.n_cameras)
     fit_rays, fit_noise = rays, noise
     if options.adjust_cameras:
-        ux, uy, ex, ey = adjust_cameras(rays, a, members, ux, uy, noise, n_assets)
+        # adjust, then give each ray again to the asset it fits best from the moved cameras, each camera with its
+        # own posterior σ (a neighbour's ray that fitted within the GPS σ no longer does), and adjust again
+        for _ in range(1 + options.reassign_rounds):
+            ux, uy, ex, ey, camera_var = adjust_cameras(rays, a, members, ux, uy, noise, n_assets,
+                                                        None if _ == 0 else (ex, ey))
+            if _ == options.reassign_rounds:
+                break
+            moved, moved_noise = shifted(rays, ex, ey), replace(noise, camera_var=camera_var)
+            ux, uy, ray_asset = reassign(moved, ux, uy, ray_asset, moved_noise, gates, options.max_distance,
+                                         options.min_views, 1)
+            ux, uy, ray_asset = merge_close(moved, ux, uy, ray_asset, moved_noise, gates, options.merge_distance)
+            n_assets = len(ux)
+            members = np.flatnonzero(ray_asset >= 0)
+            a = ray_asset[members]
         fit_rays, fit_noise = shifted(rays, ex, ey), replace(noise, camera_sd=0.05 * noise.camera_sd)
         seen = np.bincount(rays.camera[members], minlength=rays.n_cameras) > 0
         log.append("cameras adjusted jointly with the assets: RMS offset {:.2f} m over {} camera(s)".format(
@@ -837,11 +946,10 @@ def multiview(rays: Rays, options: MultiviewOptions = None, prior: MapPrior = No
     n_views = np.bincount(views[:, 0], minlength=n_assets) if len(views) else np.zeros(n_assets, np.int64)
     report(progress, 1.0)
     inflation = jackknife_inflation(rays, a, members, px, py, noise, n_assets)
-    # the covariance: the rays' own noise (the larger of the estimated and the given bearing σ: the estimate
-    # trades off against the camera σ at street ranges) with the cameras' independent GPS error, and the GPS
-    # error the cameras share on top (independent_and_common_camera_sd)
+    # the covariance: the rays' own noise with the cameras' independent GPS error, and the GPS error the cameras
+    # share on top (independent_and_common_camera_sd)
     independent_sd, common_sd = independent_and_common_camera_sd(given, estimated)
-    ellipse_noise = replace(noise, bearing_sd=max(noise.bearing_sd, given.bearing_sd), camera_sd=independent_sd)
+    ellipse_noise = replace(noise, camera_sd=independent_sd)
     model_cov = asset_covariance(rays, a, members, px, py, ellipse_noise, n_assets)
     if common_sd > 0:
         log.append("GPS error common to the cameras of an asset (correlated along the drive): {:.2f} m of the "

@@ -10,7 +10,9 @@ that are false; `gps_correlation_m`, GPS errors correlated along the drive (a sm
 field of that correlation length per drive: neighbouring cameras of one drive are off alike,
 as a GNSS receiver's error drifts slowly; drives are independent); `twin_rate`, the share of
 objects that are two heads `twin_offset_m` (0.3 m) apart on one pole: both heads are seen and
-detected, and both count as the one object (the ground truth has one asset per pole).
+detected, and both count as the one object (the ground truth has one asset per pole);
+`heading_sd_deg`, an error of each panorama's heading (its metadata's compass), which turns
+all of that camera's bearings alike, on top of each detection's own bearing noise.
 """
 from dataclasses import dataclass
 
@@ -34,6 +36,7 @@ class SimulationOptions:
     gps_correlation_m: float = 0.0  # 0: independent per camera; else correlation length along a drive
     twin_rate: float = 0.0  # share of objects with a second head beside the first (one asset)
     twin_offset_m: float = 0.3
+    heading_sd_deg: float = 0.0  # per camera: one heading error shared by all its detections
 
     def validate(self):
         if not 0 <= self.min_range_m < self.max_range_m:
@@ -45,7 +48,7 @@ class SimulationOptions:
         if not 0 <= self.twin_rate <= 1:
             raise ValueError("the twin rate must lie in [0, 1]")
         for name in ("bearing_sd_deg", "depth_sd_fraction", "gps_sd_m", "false_per_camera", "gps_correlation_m",
-                     "twin_offset_m"):
+                     "twin_offset_m", "heading_sd_deg"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} must not be negative")
         if not self.depth_scale > 0:
@@ -148,6 +151,8 @@ def simulate_detections(camera_lon, camera_lat, object_lon, object_lat,
     else:
         gx = cx + rng.normal(0, options.gps_sd_m, n_cam)
         gy = cy + rng.normal(0, options.gps_sd_m, n_cam)
+    if options.heading_sd_deg > 0:  # drawn last: the other draws stay those of the same seed without it
+        bearing = np.mod(bearing + rng.normal(0, options.heading_sd_deg, n_cam)[cam], 360.0)
     rep_lon, rep_lat = frame.to_lonlat(gx, gy)
     return SimulatedDetections(
         camera=cam, lon=rep_lon[cam], lat=rep_lat[cam], bearing=bearing, depth=depth,

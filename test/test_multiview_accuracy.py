@@ -90,7 +90,39 @@ def test_multiview_beats_the_paper_and_its_ellipses_hold_with_false_heads_and_tw
     assert mv.recall >= 0.97 and mv.precision >= 0.75
     assert mv.f_measure > paper.f_measure + 0.2  # one asset per light instead of a few fragments each
     assert mv.mean_error_m < paper.mean_error_m
-    assert 0.88 <= inside.mean() <= 0.98
+    # ~190 matched lights: 3 binomial sd of a calibrated 95 % ellipse (1.6 %) below the target's 90 % floor is
+    # 0.85; the 90 % floor itself is asserted (the upper end over the whole grid's corners, below)
+    assert inside.mean() >= 0.90
+
+
+#: The noise grid's corners: GPS σ (m), bearing σ (°), depth σ, GPS correlated along the drive (30 m)
+GRID_CORNERS = [(gps, bearing, depth, correlated) for gps in (0.5, 2.0) for bearing in (1.0, 4.0)
+                for depth in (0.1, 0.3) for correlated in (False, True)]
+
+
+def test_ellipses_are_calibrated_at_every_corner_of_the_noise_grid(dublin):
+    # the covariance must hold what the rays cannot see: the GPS error the cameras of a drive share moves an
+    # asset as a whole (before the common part was added: 66–88 % with correlated GPS, 83–87 % at GPS 2 m)
+    coverage, common = {}, {}
+    for gps, bearing, depth, correlated in GRID_CORNERS:
+        det = _simulate(dublin, gps, bearing, depth, 0, false_rate=0.05, twin_rate=0.1,
+                        gps_correlation_m=30.0 if correlated else 0.0)
+        res = _run(det, "multiview", gps, bearing, depth)
+        _, inside = _score(dublin, res)
+        coverage[gps, bearing, depth, correlated] = inside
+        common[gps, bearing, depth, correlated] = res.multiview.common_camera_sd / gps
+        print(f"GPS {gps} m {'correlated' if correlated else 'independent'}, {bearing}°, {depth:.0%}: coverage "
+              f"{inside.mean():.3f} (common camera σ {res.multiview.common_camera_sd:.2f} m)")
+    pooled = np.mean(np.concatenate(list(coverage.values())))
+    assert 0.90 <= pooled <= 0.98  # the band, over ~3,000 matched lights
+    # per corner ~190 lights: a calibrated 95 % ellipse covers 95 % ± 1.6 % (binomial sd); the 90 % floor less
+    # 3 sd of that
+    assert min(v.mean() for v in coverage.values()) >= 0.85
+    # where the GPS σ dominates the rays' lateral noise (2 m against t σb ≤ 1 m at 15 m and 4°) the rays' scatter
+    # tells the two apart: with GPS correlated along the drive more of the σ is common than with independent GPS
+    for gps, bearing, depth, _ in GRID_CORNERS[::2]:
+        if gps == 2.0:
+            assert common[gps, bearing, depth, True] > common[gps, bearing, depth, False]
 
 
 @pytest.mark.parametrize("gps,bearing,seed,expected", [
