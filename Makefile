@@ -25,7 +25,7 @@ PYTEST_ARGS ?=
 
 export QT_QPA_PLATFORM ?= offscreen
 
-.PHONY: all system deps test-deps test test-lts lts-rootfs demo bench mutation package install-plugin uninstall-plugin clean
+.PHONY: all system deps test-deps test test-lts lts-rootfs demo bench mutation dask-worker package install-plugin uninstall-plugin clean
 
 all: test
 
@@ -117,3 +117,13 @@ clean:
 	  { echo "mounts under $(BUILD)/ (an interrupted make test-lts?): umount them first"; exit 1; }
 	rm -rf --one-file-system $(BUILD) demo/out dist .pytest_cache
 	find . -name __pycache__ -prune -exec rm -rf {} +
+
+# A Dask worker that runs the plugin's tiles for a cluster (README, "Tiles on Dask"): QGIS's
+# Python with the plugin package and its pinned packages on its path. SCHEDULER=tcp://host:8786;
+# WORKER_ARGS: any `dask worker` option, e.g. "--nworkers 4 --nthreads 1".
+SCHEDULER ?=
+WORKER_ARGS ?=
+dask-worker: system deps
+	@[ -n "$(SCHEDULER)" ] || { echo "Say which scheduler: make dask-worker SCHEDULER=tcp://host:8786"; exit 2; }
+	PYTHONPATH="$$($(PYTHON) -c 'import sys; sys.path.insert(0, "tools"); import bootstrap; print(bootstrap.plugins_folder())')" \
+	  $(PYTHON) -m $(PLUGIN).dask_worker $(SCHEDULER) $(WORKER_ARGS)

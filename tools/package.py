@@ -13,7 +13,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 PACKAGE = "street_asset_geotagger"
 #: What goes into the ZIP, relative to the repository.
-INCLUDE = ("LICENSE", "metadata.txt", "__init__.py", "plugin.py", "provider.py", "compat.py", "dependencies.py",
+INCLUDE = ("LICENSE", "metadata.txt", "__init__.py", "plugin.py", "provider.py", "compat.py", "dependencies.py", "dask_worker.py",
            "headless.py", "requirements.txt", "requirements-py*.txt", "README.md", "algorithms", "core", "resources")
 EXCLUDED_PARTS = {"__pycache__", ".pytest_cache"}
 EXCLUDED_SUFFIXES = {".pyc", ".pyo"}

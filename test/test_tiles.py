@@ -1,0 +1,197 @@
+"""Tiles (issue 16): their geometry against brute force, and their run on a real Dask cluster —
+a scheduler and two workers started here as processes on 127.0.0.1 (one killed mid-run), a
+LocalCluster started from an interpreter whose sys.executable is not QGIS's."""
+import os
+import signal
+import subprocess
+import time
+
+import numpy as np
+import pytest
+
+from conftest import PLUGIN_PATH, REPO
+from street_asset_geotagger import dependencies
+from street_asset_geotagger.core.progress import Cancelled
+from street_asset_geotagger.core.tile_runner import run_tiles
+from street_asset_geotagger.core.tiles import space_cells, trajectory_tiles
+from tile_tasks import slow_square
+
+
+def l_street(step=5.0, leg=400.0):
+    """Cameras every `step` m along a street with a right-angle corner; their distance along it."""
+    s = np.arange(0.0, 2 * leg + step / 2, step)
+    x = np.where(s <= leg, s, leg)
+    y = np.where(s <= leg, 0.0, s - leg)
+    return x, y, s
+
+
+def test_trajectory_tiles_follow_the_street_and_share_the_overlap():
+    x, y, s = l_street()
+    length, overlap = 200.0, 30.0
+    tiles = trajectory_tiles(x, y, length, overlap)
+    # farthest-point seeds with covering radius length/2: at least total/length tiles, at most 2×
+    assert 800 / length <= len(tiles) <= 2 * 800 / length + 1
+    assert set(np.concatenate(tiles.members).tolist()) == set(range(len(x)))
+    for t, members in enumerate(tiles.members):
+        home = np.flatnonzero(tiles.home == t)
+        assert set(home.tolist()) <= set(members.tolist())
+        # a home region is within length/2 of its seed along the street, the tile within + overlap
+        seed_s = s[tiles.seeds[t]]
+        assert np.abs(s[home] - seed_s).max() <= length / 2 + 1e-9
+        assert np.abs(s[members] - seed_s).max() <= length / 2 + overlap + 1e-9
+    # home = the nearest seed along the street (here the along-street distance is |Δs|)
+    along = np.abs(s[:, None] - s[tiles.seeds][None, :])
+    assert np.allclose(along[np.arange(len(s)), tiles.home], along.min(axis=1))
+    # shared cameras lie in the overlap band: |d(other seed) − d(home seed)| ≤ overlap
+    for i in range(len(s)):
+        shared = [t for t, m in enumerate(tiles.members) if i in set(m.tolist())]
+        for t in shared:
+            assert along[i, t] - along[i, tiles.home[i]] <= overlap + 1e-9
+    # a positive overlap makes neighbouring tiles share cameras; zero makes a partition
+    assert sum(len(m) for m in tiles.members) > len(x)
+    assert sum(len(m) for m in trajectory_tiles(x, y, length, 0.0).members) == len(x)
+
+
+def test_trajectory_tiles_measure_along_the_street_not_across():
+    # two parallel streets 60 m apart, not linked (gap ≥ max_gap): no tile takes both
+    s = np.arange(0.0, 300.0, 5.0)
+    x = np.concatenate([s, s])
+    y = np.concatenate([np.zeros_like(s), np.full_like(s, 60.0)])
+    tiles = trajectory_tiles(x, y, 1000.0, 20.0, max_gap=30.0)
+    assert len(tiles) == 2
+    for members in tiles.members:
+        assert len(set(y[members].tolist())) == 1
+
+
+def test_trajectory_tiles_of_length_zero_are_one_job_and_bad_input_is_refused():
+    x, y, _ = l_street()
+    one = trajectory_tiles(x, y, 0.0, 10.0)
+    assert len(one) == 1 and np.array_equal(one.members[0], np.arange(len(x)))
+    with pytest.raises(ValueError, match="overlap"):
+        trajectory_tiles(x, y, 100.0, -1.0)
+    with pytest.raises(ValueError, match="No cameras"):
+        trajectory_tiles([], [], 100.0, 0.0)
+
+
+def test_space_cells_hold_every_point_within_the_margin_and_own_each_asset_once():
+    rng = np.random.default_rng(3)
+    cx, cy = rng.uniform(-500, 500, 400), rng.uniform(-300, 300, 400)
+    size, margin = 150.0, 60.0
+    cells = space_cells(cx, cy, size, margin)
+    for cell in cells:
+        brute = np.flatnonzero((cx >= cell.x0 - margin) & (cx <= cell.x1 + margin)
+                               & (cy >= cell.y0 - margin) & (cy <= cell.y1 + margin))
+        assert np.array_equal(cell.members, brute)
+    # assets within `margin` of some camera (as rays of that reach make them): one owner each,
+    # and the owner sees every camera within `margin` of the asset
+    ax = cx + rng.uniform(-40, 40, 400)
+    ay = cy + rng.uniform(-40, 40, 400)
+    ax[:4], ay[:4] = [0.0, 150.0, -150.0, 150.0], [0.0, 0.0, 150.0, -150.0]  # on grid lines
+    owners = np.array([[c.owns(ax, ay)[i] for c in cells] for i in range(len(ax))])
+    assert (owners.sum(axis=1) == 1).all()
+    for i in range(len(ax)):
+        cell = cells[int(np.argmax(owners[i]))]
+        near = np.flatnonzero(np.hypot(cx - ax[i], cy - ay[i]) <= margin)
+        assert set(near.tolist()) <= set(cell.members.tolist())
+    assert len(space_cells(cx, cy, 0.0, margin)) == 1
+
+
+# ----------------------------------------------------------------------------- Dask
+
+@pytest.fixture
+def dask_cluster(tmp_path):
+    """A real scheduler and two single-thread workers (the plugin's dask_worker), on 127.0.0.1."""
+    python = dependencies.python_executable()
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(PLUGIN_PATH), str(REPO / "test")]))
+    scheduler_file = tmp_path / "scheduler.json"
+    procs = [subprocess.Popen([python, "-m", "street_asset_geotagger.dask_worker", "--help"], env=env,
+                              stdout=subprocess.DEVNULL)]  # the entry point answers
+    assert procs.pop().wait(timeout=60) == 0
+    scheduler = subprocess.Popen([python, "-c", "import sys; sys.argv[0] = 'dask scheduler'; "
+                                  "from street_asset_geotagger import dependencies as d; d.add_vendor_paths(); "
+                                  "from distributed.cli.dask_scheduler import main; main()",
+                                  "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
+                                  "--scheduler-file", str(scheduler_file)], env=env,
+                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=tmp_path)
+    procs = [scheduler]
+    try:
+        for _ in range(300):
+            if scheduler_file.exists() and scheduler_file.stat().st_size:
+                break
+            time.sleep(0.1)
+        workers = [subprocess.Popen([python, "-m", "street_asset_geotagger.dask_worker", "--scheduler-file",
+                                     str(scheduler_file), "--nthreads", "1", "--no-nanny", "--no-dashboard"],
+                                    env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=tmp_path)
+                   for k in range(2)]
+        procs += workers
+        import json
+
+        address = json.loads(scheduler_file.read_text())["address"]
+        import distributed
+
+        with distributed.Client(address, timeout=30) as client:
+            client.wait_for_workers(2, timeout=60)
+        yield address, workers
+    finally:
+        for p in procs:
+            p.kill()
+            p.wait(timeout=30)
+
+
+def test_tiles_run_on_a_cluster_survive_a_killed_worker_and_report_a_failing_tile(dask_cluster):
+    address, workers = dask_cluster
+    killed = []
+
+    def progress(fraction):
+        if fraction > 0 and not killed:  # a first tile is done: kill a worker while others run
+            workers[0].send_signal(signal.SIGKILL)
+            killed.append(workers[0].pid)
+
+    messages = []
+    run = run_tiles(slow_square, list(range(10)), scheduler=address, progress=progress, log=messages.append)
+    assert killed, "the run ended before a worker could be killed"
+    assert run.workers == 2
+    assert [f.index for f in run.failures] == [3], run.failures
+    assert "cannot register" in run.failures[0].error
+    assert run.results[3] is None
+    assert [r[1] for i, r in enumerate(run.results) if i != 3] == [i * i for i in range(10) if i != 3]
+    # after the kill every remaining tile ran on the surviving worker
+    assert {r[0] for r in run.results if r is not None} <= {w.pid for w in workers}
+    assert any("Tile 4 of 10 failed" in m for m in messages)
+
+
+def test_a_cancel_stops_the_pending_tiles(dask_cluster):
+    address, _ = dask_cluster
+    started = time.monotonic()
+    with pytest.raises(Cancelled):
+        run_tiles(slow_square, list(range(4, 40)), scheduler=address,
+                  progress=lambda f: time.monotonic() - started < 0.5)
+    assert time.monotonic() - started < 5  # 36 tiles × 0.4 s on 2 workers would take 7 s
+    import distributed
+
+    with distributed.Client(address, timeout=30) as client:
+        deadline = time.monotonic() + 10
+        while client.processing() and any(client.processing().values()) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert not any(client.processing().values())
+
+
+def test_an_unreachable_scheduler_is_a_clear_error():
+    with pytest.raises(ValueError, match="No Dask scheduler answers at tcp://127.0.0.1:9"):
+        run_tiles(slow_square, [1], scheduler="tcp://127.0.0.1:9")
+
+
+def test_a_local_cluster_runs_on_the_interpreter_it_is_given():
+    """Inside qgis_process sys.executable is the PATH's python3, which has no numpy here: the
+    LocalCluster's workers must start on the interpreter named, not on sys.executable."""
+    script = (
+        "import sys; sys.path.insert(0, sys.argv[1]); import street_asset_geotagger.dependencies as d; "
+        "d.add_vendor_paths(); python = d.python_executable(); sys.executable = '/nonexistent/python3'; "
+        "import numpy; from street_asset_geotagger.core.tile_runner import run_tiles; "
+        "run = run_tiles(numpy.sum, [[1, 2], [3, 4, 5]], n_workers=2, python=python); "
+        "print(*run.results, run.workers, len(run.failures))"
+    )
+    out = subprocess.run([dependencies.python_executable(), "-c", script, str(PLUGIN_PATH)],
+                         capture_output=True, text=True, timeout=180, cwd=REPO)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.split() == ["3", "12", "2", "0"]
