@@ -43,12 +43,14 @@ def _local_cluster(n_workers, python):
 
 
 def run_tiles(function: Callable, payloads: Sequence, scheduler: str = "", n_workers: Optional[int] = None,
-              python: Optional[str] = None, progress: Callable = None, log: Callable = None) -> TileRun:
+              python: Optional[str] = None, progress: Callable = None, log: Callable = None,
+              connect_timeout: float = 30.0) -> TileRun:
     """function(payload) for every payload, as Dask tasks; results in the payloads' order.
 
     scheduler: "" for a LocalCluster of n_workers processes (default: the cores), else the
     address of a running scheduler (tcp://host:8786). python: the interpreter local workers run
-    on. progress(fraction) is told the share of tiles finished; returning False cancels."""
+    on. progress(fraction) is told the share of tiles finished; returning False cancels.
+    connect_timeout: seconds to wait for the scheduler to answer."""
     try:
         import distributed
     except ImportError as exc:
@@ -58,7 +60,7 @@ def run_tiles(function: Callable, payloads: Sequence, scheduler: str = "", n_wor
     try:
         if scheduler:
             try:
-                client = distributed.Client(scheduler, timeout=30)
+                client = distributed.Client(scheduler, timeout=connect_timeout)
             except (OSError, TimeoutError) as exc:
                 raise ValueError(f"No Dask scheduler answers at {scheduler}: {exc}") from exc
         else:

@@ -178,7 +178,7 @@ def test_a_cancel_stops_the_pending_tiles(dask_cluster):
 
 def test_an_unreachable_scheduler_is_a_clear_error():
     with pytest.raises(ValueError, match="No Dask scheduler answers at tcp://127.0.0.1:9"):
-        run_tiles(slow_square, [1], scheduler="tcp://127.0.0.1:9")
+        run_tiles(slow_square, [1], scheduler="tcp://127.0.0.1:9", connect_timeout=2)
 
 
 def test_a_local_cluster_runs_on_the_interpreter_it_is_given():
@@ -195,3 +195,62 @@ def test_a_local_cluster_runs_on_the_interpreter_it_is_given():
                          capture_output=True, text=True, timeout=180, cwd=REPO)
     assert out.returncode == 0, out.stderr[-2000:]
     assert out.stdout.split() == ["3", "12", "2", "0"]
+
+
+# ----------------------------------------------------------------------------- SfM tiles
+
+def street_job(tmp_path, n=40, step=5.0):
+    from street_asset_geotagger.core.sfm import SfmCamera, SfmJob
+
+    cams = [SfmCamera(pano_id=f"p{i:02d}", image=f"/nowhere/p{i:02d}.jpg", x=i * step, y=0.0, z=2.5, heading=90.0,
+                      width=1024, height=512) for i in range(n)]
+    return SfmJob(workspace=str(tmp_path / "ws"), cameras=cams)
+
+
+def test_sfm_tiles_have_workspaces_named_by_their_cameras(tmp_path):
+    from street_asset_geotagger.core.sfm_tiles import tile_jobs
+
+    job = street_job(tmp_path)
+    tiles, jobs = tile_jobs(job, 80.0, 20.0, threads_per_tile=1)
+    assert len(jobs) >= 3
+    assert all(j.options.num_threads == 1 for j in jobs) and job.options.num_threads == 2
+    assert len({j.workspace for j in jobs}) == len(jobs)
+    assert all(j.workspace.startswith(str(tmp_path / "ws" / "tiles")) for j in jobs)
+    # the same cameras give the same tiles and folders (a rerun reuses them); one camera moved
+    # changes only the tiles that hold it
+    _, again = tile_jobs(street_job(tmp_path), 80.0, 20.0)
+    assert [j.workspace for j in again] == [j.workspace for j in jobs]
+    moved = street_job(tmp_path)
+    moved.cameras = moved.cameras[:-1]
+    _, fewer = tile_jobs(moved, 80.0, 20.0)
+    assert len(set(j.workspace for j in fewer) & set(j.workspace for j in jobs)) >= len(jobs) - 2
+
+
+def test_sfm_tiles_combine_takes_the_home_tile_and_measures_the_disagreement(tmp_path):
+    from street_asset_geotagger.core.sfm import CameraResult
+    from street_asset_geotagger.core.sfm_tiles import combine, tile_jobs
+
+    job = street_job(tmp_path)
+    tiles, jobs = tile_jobs(job, 80.0, 20.0)
+    # each tile "registers" its cameras shifted north by its index (metres): a known disagreement
+    results = [[CameraResult(c.pano_id, True, c.x, c.y + t, c.z, 90.0) for c in j.cameras]
+               for t, j in enumerate(jobs)]
+    failed = 1
+    results[failed] = None
+    out = combine(job, tiles, results, ["tile 2 failed"])
+    for i, c in enumerate(job.cameras):
+        tiles_with = [t for t, m in enumerate(tiles.members) if i in set(m.tolist()) and t != failed]
+        if not tiles_with:
+            assert not out.results[c.pano_id].registered and out.tile_of[c.pano_id] == -1
+            continue
+        home = int(tiles.home[i])
+        expected = home if home in tiles_with else min(
+            tiles_with, key=lambda t: abs(c.x - job.cameras[tiles.seeds[t]].x))
+        assert out.tile_of[c.pano_id] == expected
+        assert out.results[c.pano_id].y == pytest.approx(float(expected))
+        if len(tiles_with) > 1:
+            assert out.disagreement_m[c.pano_id] == pytest.approx(max(tiles_with) - min(tiles_with))
+        else:
+            assert c.pano_id not in out.disagreement_m
+    assert out.failures == ["tile 2 failed"]
+    assert any(len([t for t, m in enumerate(tiles.members) if i in set(m.tolist())]) > 1 for i in range(40))
