@@ -98,3 +98,27 @@ def combine(job: SfmJob, tiles: TrajectoryTiles, tile_results: List[Optional[lis
             disagreement[c.pano_id] = float(np.max(np.hypot(p[:, None, 0] - p[None, :, 0],
                                                             p[:, None, 1] - p[None, :, 1])))
     return TiledCorrection(out, disagreement, tile_of, list(failures))
+
+
+def correct_in_tiles(job: SfmJob, length, overlap, scheduler="", python=None, progress=None, log=None,
+                     n_workers=None) -> TiledCorrection:
+    """The SfM of `job` as tiles on Dask (core.tile_runner): a LocalCluster of this machine's
+    cores when `scheduler` is empty, else the cluster at that address. Raises ValueError when no
+    tile could be reconstructed; tiles that failed are in the result's `failures`."""
+    from .tile_runner import run_tiles
+
+    cores = os.cpu_count() or 1
+    workers = n_workers or (max(1, min(cores, 8)) if not scheduler else None)
+    # pycolmap's threads per tile: the local cores shared by the local workers
+    threads = max(1, cores // workers) if workers else job.options.num_threads
+    tiles, jobs = tile_jobs(job, length, overlap, threads_per_tile=threads)
+    if log:
+        sizes = [len(j.cameras) for j in jobs]
+        log(f"{len(jobs)} SfM tile(s) of {min(sizes)}–{max(sizes)} cameras along the trajectories "
+            f"({length:g} m, {overlap:g} m shared)")
+    run = run_tiles(run_tile, [j.to_json() for j in jobs], scheduler=scheduler, n_workers=workers, python=python,
+                    progress=progress, log=log)
+    failures = [f"tile {f.index + 1} ({len(jobs[f.index].cameras)} cameras): {f.error}" for f in run.failures]
+    if len(run.failures) == len(jobs):
+        raise ValueError("Structure from Motion failed in every tile: " + "; ".join(failures))
+    return combine(job, tiles, run.results, failures)
