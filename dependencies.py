@@ -249,6 +249,7 @@ OPTIONAL = {
     "pycolmap": ("pycolmap", "Structure from Motion (camera correction)"),
     "cv2": ("opencv-python-headless", "panorama splitting"),
     "onnxruntime": ("onnxruntime", "running an ONNX detection model (Detect objects)"),
+    "distributed": ("distributed", "running work in tiles on Dask (TILE_LENGTH, TILE_SIZE)"),
 }
 
 

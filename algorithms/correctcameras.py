@@ -16,7 +16,9 @@ from qgis.core import (
     QgsProcessingParameterFeatureSink,
     QgsProcessingParameterFeatureSource,
     QgsProcessingParameterFile,
+    QgsProcessingParameterDefinition,
     QgsProcessingParameterNumber,
+    QgsProcessingParameterString,
     QgsProcessingUtils,
     QgsWkbTypes,
 )
@@ -26,7 +28,8 @@ from ..core import sfm_geometry, sfm_job
 from ..core.geodesy import LocalFrame
 from ..core.metadata import EQUIRECTANGULAR, MetadataError, read_image_metadata
 from ..core.sfm_client import corrected_camera, run_worker, sfm_camera
-from ..dependencies import MissingDependency, require
+from ..core.sfm_tiles import correct_in_tiles
+from ..dependencies import MissingDependency, python_executable, require
 from .base import CameraFields, GeotaggerAlgorithm, progress_bridge, style_on_load
 from .layers import PointTable, from_wgs84, make_fields
 
@@ -34,7 +37,8 @@ CAMERA_FIELDS = (("pano_id", FieldType.String), ("image", FieldType.String),
                  ("heading", FieldType.Double), ("heading_raw", FieldType.Double),
                  ("heading_delta_deg", FieldType.Double), ("shift_m", FieldType.Double),
                  ("registered", FieldType.Bool), ("n_observations", FieldType.Int),
-                 ("reprojection_error_px", FieldType.Double))
+                 ("reprojection_error_px", FieldType.Double), ("tile", FieldType.Int),
+                 ("tile_disagreement_m", FieldType.Double))
 CORRECTION_FIELDS = (("pano_id", FieldType.String), ("shift_m", FieldType.Double),
                      ("heading_delta_deg", FieldType.Double))
 MODES = ("Position only (τ)", "Position and heading (R and τ)")
@@ -46,8 +50,10 @@ Input: a cameras layer (from "Import panoramas", or any point layer with an imag
 MODE: position only (τ) keeps the metadata's headings, position and heading (R and τ) also corrects the headings — the two corrections of the paper's Table 1. Heading: compass bearing of the panorama's centre column (the photo's optical axis), degrees clockwise from true north.
 
 Outputs
-- CAMERAS (input CRS): pano_id, image, heading (corrected, or the raw one in τ mode), heading_raw, heading_delta_deg (corrected − raw), shift_m (raw → corrected position), registered, n_observations (3-D points seen), reprojection_error_px. A camera SfM cannot register, or whose image is missing or not a panorama, keeps its raw metadata with registered = false: none is dropped.
+- CAMERAS (input CRS): pano_id, image, heading (corrected, or the raw one in τ mode), heading_raw, heading_delta_deg (corrected − raw), shift_m (raw → corrected position), registered, n_observations (3-D points seen), reprojection_error_px, tile (tiles only: the tile its pose comes from, from 1), tile_disagreement_m (tiles only: largest distance between the poses of the tiles holding the camera; empty for a camera in one tile). A camera SfM cannot register, or whose image is missing or not a panorama, keeps its raw metadata with registered = false: none is dropped.
 - CORRECTIONS: a line from each raw to each corrected position.
+
+Large surveys: TILE_LENGTH > 0 splits the cameras along their trajectories into tiles of about that many metres sharing TILE_OVERLAP metres, each an SfM job of its own (its own folder under WORKSPACE/tiles, so a rerun redoes only the tiles whose cameras changed), run on Dask: on this machine's cores (SCHEDULER empty) or on the cluster whose scheduler address SCHEDULER gives (tcp://host:8786; workers are started with the plugin's dask_worker, see README). A camera in two tiles takes its pose from the tile where it lies most central; tile_disagreement_m says how far the tiles' poses of it lie apart (a measure of the correction's own uncertainty). A tile that fails is reported and its cameras keep their raw metadata unless another tile registered them.
 
 WORKSPACE keeps the COLMAP database (features and matches) and model: a second run on the same images reuses the features and matches. pycolmap runs in a worker process, so a cancel ends it at once and leaves the workspace as it was before the interrupted stage.
 """
@@ -69,6 +75,9 @@ class CorrectCamerasAlgorithm(CameraFields, GeotaggerAlgorithm):
     N_VIEWS = "N_VIEWS"
     SEED = "SEED"
     WORKSPACE = "WORKSPACE"
+    TILE_LENGTH = "TILE_LENGTH"
+    TILE_OVERLAP = "TILE_OVERLAP"
+    SCHEDULER = "SCHEDULER"
     CAMERAS = "CAMERAS"
     CORRECTIONS = "CORRECTIONS"
 
@@ -100,6 +109,15 @@ class CorrectCamerasAlgorithm(CameraFields, GeotaggerAlgorithm):
         self.addParameter(QgsProcessingParameterFile(
             self.WORKSPACE, self.tr("Workspace folder (kept between runs) [empty: a temporary one]"),
             QgsProcessingParameterFile.Folder, optional=True))
+        for parameter in (
+                QgsProcessingParameterNumber(self.TILE_LENGTH, self.tr("Tile length along the trajectories (m) "
+                                                                       "[0: one job]"), double, 0.0, minValue=0.0),
+                QgsProcessingParameterNumber(self.TILE_OVERLAP, self.tr("Overlap of neighbouring tiles (m)"), double,
+                                             50.0, minValue=0.0),
+                QgsProcessingParameterString(self.SCHEDULER, self.tr("Dask scheduler of the tiles [empty: this "
+                                                                     "machine's cores]"), "", optional=True)):
+            parameter.setFlags(parameter.flags() | QgsProcessingParameterDefinition.FlagAdvanced)
+            self.addParameter(parameter)
         self.addParameter(QgsProcessingParameterFeatureSink(
             self.CAMERAS, self.tr("Corrected cameras"), QgsProcessing.TypeVectorPoint))
         self.addParameter(QgsProcessingParameterFeatureSink(
@@ -174,12 +192,29 @@ class CorrectCamerasAlgorithm(CameraFields, GeotaggerAlgorithm):
                 f"No two cameras are close enough to be matched (within {options.max_pair_distance_m} m): "
                 "raise the maximum distance of matched cameras, or check the positions.")
         feedback.pushInfo(f"{len(cameras)} {options.kind} camera(s); workspace {workspace}")
-        results = run_worker(job, progress_bridge(feedback, 2.0, 95.0), feedback.pushInfo)
+        results, tiles = self._correct(job, parameters, context, feedback)
         return self._write(parameters, context, feedback, table, ids, images, heading_raw, usable,
-                           results, frame, mode)
+                           results, tiles, frame, mode)
+
+    def _correct(self, job, parameters, context, feedback):
+        """{pano_id: CameraResult}, and the TiledCorrection when it ran in tiles (else None)."""
+        length = self.parameterAsDouble(parameters, self.TILE_LENGTH, context)
+        progress = progress_bridge(feedback, 2.0, 95.0)
+        if length <= 0:
+            return run_worker(job, progress, feedback.pushInfo), None
+        try:
+            require("distributed")
+        except MissingDependency as exc:
+            raise QgsProcessingException(str(exc)) from exc
+        tiled = correct_in_tiles(job, length, self.parameterAsDouble(parameters, self.TILE_OVERLAP, context),
+                                 scheduler=(self.parameterAsString(parameters, self.SCHEDULER, context) or "").strip(),
+                                 python=python_executable(), progress=progress, log=feedback.pushInfo)
+        for failure in tiled.failures:
+            feedback.reportError(f"SfM {failure}")
+        return tiled.results, tiled
 
     def _write(self, parameters, context, feedback, table, ids, images, heading_raw, usable, results,
-               frame, mode):
+               tiles, frame, mode):
         crs = table.crs
         cam_fields = make_fields(CAMERA_FIELDS)
         cor_fields = make_fields(CORRECTION_FIELDS)
@@ -203,11 +238,13 @@ class CorrectCamerasAlgorithm(CameraFields, GeotaggerAlgorithm):
                 if c.heading_delta_deg is not None:
                     deltas.append(abs(c.heading_delta_deg))
             point = back.transform(QgsPointXY(c.lon, c.lat))
+            tile_number = tiles.tile_of.get(pano_id, -1) + 1 if tiles else 0  # 0: one job, or no tile registered it
             f = QgsFeature(cam_fields)
             f.setGeometry(QgsGeometry.fromPointXY(point))
             f.setAttributes([pano_id, images[i], c.heading,
                              float(heading_raw[i]) if np.isfinite(heading_raw[i]) else None,
-                             c.heading_delta_deg, c.shift_m, c.registered, c.n_observations, c.reprojection_error_px])
+                             c.heading_delta_deg, c.shift_m, c.registered, c.n_observations, c.reprojection_error_px,
+                             tile_number or None, tiles.disagreement_m.get(pano_id) if tiles else None])
             if not cams_sink.addFeature(f, QgsFeatureSink.FastInsert):
                 raise QgsProcessingException(f"Could not write camera {pano_id}: {cams_sink.lastError()}")
             line = QgsFeature(cor_fields)

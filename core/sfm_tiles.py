@@ -14,7 +14,7 @@ from typing import Dict, List, Optional
 
 import numpy as np
 
-from .sfm import CameraResult, SfmJob
+from .sfm_job import CameraResult, SfmJob
 from .tiles import TrajectoryTiles, trajectory_tiles
 
 #: Fewest cameras an SfM tile may have; smaller tiles join their nearest neighbour's cameras.

@@ -1,6 +1,7 @@
 """Tiles (issue 16): their geometry against brute force, and their run on a real Dask cluster —
 a scheduler and two workers started here as processes on 127.0.0.1 (one killed mid-run), a
 LocalCluster started from an interpreter whose sys.executable is not QGIS's."""
+import json
 import os
 import signal
 import subprocess
@@ -10,6 +11,7 @@ import numpy as np
 import pytest
 
 from conftest import PLUGIN_PATH, REPO
+from sfm_scenes import FRAME
 from street_asset_geotagger import dependencies
 from street_asset_geotagger.core.progress import Cancelled
 from street_asset_geotagger.core.tile_runner import run_tiles
@@ -120,7 +122,8 @@ def dask_cluster(tmp_path):
                 break
             time.sleep(0.1)
         workers = [subprocess.Popen([python, "-m", "street_asset_geotagger.dask_worker", "--scheduler-file",
-                                     str(scheduler_file), "--nthreads", "1", "--no-nanny", "--no-dashboard"],
+                                     str(scheduler_file), "--nthreads", "1", "--no-nanny", "--no-dashboard",
+                                     "--name", f"w{k}"],
                                     env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=tmp_path)
                    for k in range(2)]
         procs += workers
@@ -199,8 +202,12 @@ def test_a_local_cluster_runs_on_the_interpreter_it_is_given():
 
 # ----------------------------------------------------------------------------- SfM tiles
 
+def is_null(value):
+    return value is None or (hasattr(value, "isNull") and value.isNull())
+
+
 def street_job(tmp_path, n=40, step=5.0):
-    from street_asset_geotagger.core.sfm import SfmCamera, SfmJob
+    from street_asset_geotagger.core.sfm_job import SfmCamera, SfmJob
 
     cams = [SfmCamera(pano_id=f"p{i:02d}", image=f"/nowhere/p{i:02d}.jpg", x=i * step, y=0.0, z=2.5, heading=90.0,
                       width=1024, height=512) for i in range(n)]
@@ -227,7 +234,7 @@ def test_sfm_tiles_have_workspaces_named_by_their_cameras(tmp_path):
 
 
 def test_sfm_tiles_combine_takes_the_home_tile_and_measures_the_disagreement(tmp_path):
-    from street_asset_geotagger.core.sfm import CameraResult
+    from street_asset_geotagger.core.sfm_job import CameraResult
     from street_asset_geotagger.core.sfm_tiles import combine, tile_jobs
 
     job = street_job(tmp_path)
@@ -254,3 +261,71 @@ def test_sfm_tiles_combine_takes_the_home_tile_and_measures_the_disagreement(tmp
             assert c.pano_id not in out.disagreement_m
     assert out.failures == ["tile 2 failed"]
     assert any(len([t for t, m in enumerate(tiles.members) if i in set(m.tolist())]) > 1 for i in range(40))
+
+
+def test_correctcameras_in_tiles_on_a_cluster_through_qgis_process(dask_cluster, tmp_path, qgis_plugin):
+    """40 rendered panoramas in ≥ 3 tiles on the two workers, through the real qgis_process; the
+    worker running a tile is killed once a first tile is done: its tile is rerun on the other."""
+    import distributed
+
+    from sfm_scenes import render_survey, similarity_lsq
+    from street_asset_geotagger.core.sfm_job import SfmCamera, SfmJob
+    from street_asset_geotagger.core.sfm_tiles import tile_jobs
+    from street_asset_geotagger.testing.headless import QgisProcess, gpkg_layer
+
+    address, workers = dask_cluster
+    n, length, overlap = 40, 60.0, 20.0
+    survey = render_survey(tmp_path / "panoramas", n=n, width=1024, seed=7)
+    qp = QgisProcess(tmp_path / "qgis_process")
+    gpkg = tmp_path / "run.gpkg"
+    cams = qp.run("geotagger:importpanoramas", FOLDER=survey.folder, CAMERAS=gpkg_layer(gpkg, "cameras"))
+    workspace = tmp_path / "ws"
+    args = {"INPUT": cams["results"]["CAMERAS"], "GPS_SIGMA": 2.0, "MAX_FEATURES": 2000, "WORKSPACE": workspace,
+            "TILE_LENGTH": length, "TILE_OVERLAP": overlap, "SCHEDULER": address,
+            "CAMERAS": gpkg_layer(gpkg, "corrected"), "CORRECTIONS": gpkg_layer(gpkg, "corrections")}
+    proc = subprocess.Popen([qp.executable, "--json", "run", "geotagger:correctcameras", "--",
+                             *[f"{k}={v}" for k, v in args.items()]], env=qp.env, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, stdin=subprocess.DEVNULL)
+    killed = None
+    with distributed.Client(address, timeout=30) as client:
+        while proc.poll() is None and killed is None:
+            finished = list(workspace.glob("tiles/*/result.json"))
+            busy = [a for a, keys in client.processing().items() if keys]
+            if finished and busy:
+                name = client.scheduler_info()["workers"][busy[0]]["name"]
+                killed = workers[int(name[1:])]
+                killed.send_signal(signal.SIGKILL)
+            time.sleep(0.2)
+    stdout, stderr = proc.communicate(timeout=900)
+    assert proc.returncode == 0, stdout[-3000:] + stderr[-3000:]
+    assert killed is not None, "the run ended before a busy worker could be killed"
+    out = json.loads(stdout[stdout.index("{"):])
+    assert out["results"]["REGISTERED"] == out["results"]["CAMERA_COUNT"] == n
+
+    from helpers import layer_points_wgs84
+    from qgis.core import QgsVectorLayer
+
+    lon, lat, attrs = layer_points_wgs84(QgsVectorLayer(out["results"]["CAMERAS"], "corrected", "ogr"))
+    order = np.argsort([a["pano_id"] for a in attrs])
+    attrs = [attrs[i] for i in order]
+    x, y = FRAME.to_local(np.asarray(lon)[order], np.asarray(lat)[order])
+    # the tiles as the algorithm made them (from the GPS positions, camera order = the survey's)
+    job = SfmJob("unused", [SfmCamera(a["pano_id"], "", float(gx), float(gy), 0.0, None)
+                            for a, (gx, gy) in zip(attrs, survey.gps_xy)])
+    tiles, jobs = tile_jobs(job, length, overlap)
+    assert len(jobs) >= 3
+    assert [a["tile"] for a in attrs] == (tiles.home + 1).tolist()
+    # the floor of a tiled registration: each tile's true layout placed by its best similarity onto
+    # its GPS positions, measured at the cameras that take their pose from it (computed here)
+    floor_sq = np.zeros(n)
+    for t, members in enumerate(tiles.members):
+        placed = similarity_lsq(survey.true_xy[members], survey.gps_xy[members])
+        home = tiles.home[members] == t
+        floor_sq[members[home]] = np.sum((placed[home] - survey.true_xy[members[home]]) ** 2, axis=1)
+    floor = float(np.sqrt(floor_sq.mean()))
+    rmse = float(np.sqrt(np.mean((x - survey.true_xy[:, 0]) ** 2 + (y - survey.true_xy[:, 1]) ** 2)))
+    assert rmse <= 1.25 * floor + 0.1, (rmse, floor)  # the one-job test's bound, at the tiles' floor
+    shared = [a["tile_disagreement_m"] for a in attrs if not is_null(a["tile_disagreement_m"])]
+    assert shared and all(d >= 0 for d in shared)
+    # tiles register to the GPS apart, so their poses of a shared camera differ by about the floor
+    assert np.median(shared) <= 4 * floor
