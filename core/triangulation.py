@@ -69,7 +69,7 @@ def triangulate(lon, lat, bearing_deg, depth_m, camera_key, options: MRFOptions 
                 cluster_distance=1.0, min_views=2, progress: Callable = None,
                 prior=None, kernel_cutoff=DEFAULT_CUTOFF,
                 uncertainty: UncertaintyOptions = None, method="paper",
-                multiview_options: MultiviewOptions = None) -> TriangulationResult:
+                multiview_options: MultiviewOptions = None, frame: LocalFrame = None) -> TriangulationResult:
     """Geotag objects from detections given as camera lon/lat, bearing and depth in metres.
 
     `camera_key` identifies the camera of each detection (ids, or an (n, 2) array of
@@ -83,12 +83,16 @@ def triangulate(lon, lat, bearing_deg, depth_m, camera_key, options: MRFOptions 
     least-squares fit and the noise estimated from the data; its noise model is `uncertainty`,
     its geometry limits those of `options`, `cluster_distance` merges tracks (two heads on one
     pole) and `multiview_options` overrides the rest.
+
+    `frame`: the local metric frame to compute in (default: one around the detections); tiles of
+    one survey share one (core.triangulation_tiles).
     """
     if method not in METHODS:
         raise ValueError(f"unknown method {method!r}: one of {', '.join(METHODS)}")
     if method == "multiview":
         return _triangulate_multiview(lon, lat, bearing_deg, depth_m, camera_key, options, cluster_distance,
-                                      min_views, progress, prior, kernel_cutoff, uncertainty, multiview_options)
+                                      min_views, progress, prior, kernel_cutoff, uncertainty, multiview_options,
+                                      frame)
     options = options or MRFOptions()
     options.validate()
     if cluster_distance <= 0:
@@ -97,7 +101,7 @@ def triangulate(lon, lat, bearing_deg, depth_m, camera_key, options: MRFOptions 
     lat = np.asarray(lat, float)
     if lon.size == 0:
         raise ValueError("there are no detections")
-    frame = LocalFrame.around(lon, lat)
+    frame = frame or LocalFrame.around(lon, lat)
     camera = camera_index(camera_key)
     rays = rays_from_detections(frame, lon, lat, bearing_deg, depth_m, camera, progress)
     nodes = admissible_intersections(rays, options, _stage(progress, 0.0, _STAGES[0]))
@@ -122,7 +126,7 @@ def triangulate(lon, lat, bearing_deg, depth_m, camera_key, options: MRFOptions 
 
 
 def _triangulate_multiview(lon, lat, bearing_deg, depth_m, camera_key, options, cluster_distance, min_views,
-                           progress, prior, kernel_cutoff, uncertainty, multiview_options):
+                           progress, prior, kernel_cutoff, uncertainty, multiview_options, frame=None):
     uncertainty = uncertainty or UncertaintyOptions()
     uncertainty.validate()
     mrf = options or MRFOptions()
@@ -136,7 +140,7 @@ def _triangulate_multiview(lon, lat, bearing_deg, depth_m, camera_key, options, 
     lat = np.asarray(lat, float)
     if lon.size == 0:
         raise ValueError("there are no detections")
-    frame = LocalFrame.around(lon, lat)
+    frame = frame or LocalFrame.around(lon, lat)
     rays = rays_from_detections(frame, lon, lat, bearing_deg, depth_m, camera_index(camera_key), progress)
     map_prior = None
     if prior is not None:
