@@ -29,7 +29,7 @@ from ..core.geodesy import LocalFrame
 from ..core.metadata import EQUIRECTANGULAR, MetadataError, read_image_metadata
 from ..core.sfm_client import corrected_camera, run_worker, sfm_camera
 from ..core.sfm_tiles import correct_in_tiles
-from ..dependencies import MissingDependency, python_executable, require
+from ..dependencies import python_executable, require
 from .base import CameraFields, GeotaggerAlgorithm, progress_bridge, style_on_load
 from .layers import PointTable, from_wgs84, make_fields
 
@@ -128,11 +128,8 @@ class CorrectCamerasAlgorithm(CameraFields, GeotaggerAlgorithm):
             self.addOutput(QgsProcessingOutputNumber(name, self.tr(text)))
 
     def processAlgorithm(self, parameters, context, feedback):  # noqa: N802
-        try:
-            require("pycolmap")
-            require("cv2")
-        except MissingDependency as exc:
-            raise QgsProcessingException(str(exc)) from exc
+        require("pycolmap")
+        require("cv2")
         source = self.source_or_raise(parameters, self.INPUT, context)
         fields = {}
         for name, label, required in ((self.PANO_ID_FIELD, "camera id", False),
@@ -140,8 +137,6 @@ class CorrectCamerasAlgorithm(CameraFields, GeotaggerAlgorithm):
                                       (self.HEADING_FIELD, "heading", False)):
             fields[name] = self.field_index(parameters, context, source, name, label, required)
         table = PointTable(source, context, feedback, tuple(fields.values()), (0.0, 2.0))
-        if table.cancelled:
-            return {}
         if len(table) == 0:
             raise QgsProcessingException("The cameras layer has no point features.")
         ids = [str(v) for v in table.values(fields[self.PANO_ID_FIELD])] \
@@ -202,10 +197,7 @@ class CorrectCamerasAlgorithm(CameraFields, GeotaggerAlgorithm):
         progress = progress_bridge(feedback, 2.0, 95.0)
         if length <= 0:
             return run_worker(job, progress, feedback.pushInfo), None
-        try:
-            require("distributed")
-        except MissingDependency as exc:
-            raise QgsProcessingException(str(exc)) from exc
+        require("distributed")
         tiled = correct_in_tiles(job, length, self.parameterAsDouble(parameters, self.TILE_OVERLAP, context),
                                  scheduler=(self.parameterAsString(parameters, self.SCHEDULER, context) or "").strip(),
                                  python=python_executable(), progress=progress, log=feedback.pushInfo)
@@ -218,14 +210,9 @@ class CorrectCamerasAlgorithm(CameraFields, GeotaggerAlgorithm):
         crs = table.crs
         cam_fields = make_fields(CAMERA_FIELDS)
         cor_fields = make_fields(CORRECTION_FIELDS)
-        cams_sink, cams_id = self.parameterAsSink(parameters, self.CAMERAS, context, cam_fields,
-                                                  QgsWkbTypes.Point, crs)
-        if cams_sink is None:
-            raise QgsProcessingException(self.invalidSinkError(parameters, self.CAMERAS))
-        cor_sink, cor_id = self.parameterAsSink(parameters, self.CORRECTIONS, context, cor_fields,
-                                                QgsWkbTypes.LineString, crs)
-        if cor_sink is None:
-            raise QgsProcessingException(self.invalidSinkError(parameters, self.CORRECTIONS))
+        cams_sink, cams_id = self.sink_or_raise(parameters, self.CAMERAS, context, cam_fields, QgsWkbTypes.Point, crs)
+        cor_sink, cor_id = self.sink_or_raise(parameters, self.CORRECTIONS, context, cor_fields,
+                                              QgsWkbTypes.LineString, crs)
         back = from_wgs84(crs, context)
         shifts, deltas, n_registered = [], [], 0
         for i, pano_id in enumerate(ids):
