@@ -16,7 +16,6 @@ from qgis.core import (
     QgsProcessingParameterFeatureSink,
     QgsProcessingParameterFeatureSource,
     QgsProcessingParameterFile,
-    QgsProcessingParameterDefinition,
     QgsProcessingParameterNumber,
     QgsProcessingParameterString,
     QgsProcessingUtils,
@@ -109,15 +108,21 @@ class CorrectCamerasAlgorithm(CameraFields, GeotaggerAlgorithm):
         self.addParameter(QgsProcessingParameterFile(
             self.WORKSPACE, self.tr("Workspace folder (kept between runs) [empty: a temporary one]"),
             QgsProcessingParameterFile.Folder, optional=True))
-        for parameter in (
-                QgsProcessingParameterNumber(self.TILE_LENGTH, self.tr("Tile length along the trajectories (m) "
-                                                                       "[0: one job]"), double, 0.0, minValue=0.0),
-                QgsProcessingParameterNumber(self.TILE_OVERLAP, self.tr("Overlap of neighbouring tiles (m)"), double,
-                                             50.0, minValue=0.0),
-                QgsProcessingParameterString(self.SCHEDULER, self.tr("Dask scheduler of the tiles [empty: this "
-                                                                     "machine's cores]"), "", optional=True)):
-            parameter.setFlags(parameter.flags() | QgsProcessingParameterDefinition.FlagAdvanced)
-            self.addParameter(parameter)
+        self.addParameter(QgsProcessingParameterNumber(
+            self.TILE_LENGTH, self.tr("Tile length along the trajectories (m) [0: one job]"), double, 0.0,
+            minValue=0.0))
+        self.addParameter(QgsProcessingParameterNumber(
+            self.TILE_OVERLAP, self.tr("Overlap of neighbouring tiles (m)"), double, 50.0, minValue=0.0))
+        self.addParameter(QgsProcessingParameterString(
+            self.SCHEDULER, self.tr("Dask scheduler of the tiles [empty: this machine's cores]"), "", optional=True))
+        self.describe_parameters({
+            self.TILE_LENGTH: "Large surveys: split the cameras along their trajectories into tiles of about this "
+                              "many metres, each an SfM job of its own, run on Dask. 0: one job.",
+            self.TILE_OVERLAP: "Metres of trajectory neighbouring tiles share: their cameras are reconstructed in "
+                               "both, and tile_disagreement_m says how far apart the two poses lie.",
+            self.SCHEDULER: "Where the tiles run: empty for a Dask cluster of this machine's cores, or the address "
+                            "of a running scheduler (tcp://host:8786) whose workers run the plugin's dask_worker.",
+        }, advanced=(self.TILE_LENGTH, self.TILE_OVERLAP, self.SCHEDULER))
         self.addParameter(QgsProcessingParameterFeatureSink(
             self.CAMERAS, self.tr("Corrected cameras"), QgsProcessing.TypeVectorPoint))
         self.addParameter(QgsProcessingParameterFeatureSink(

@@ -158,8 +158,11 @@ def test_requirements_file_for_the_running_python():
         pins = [line.split("#")[0].split() for line in text.splitlines() if line.split("#")[0].strip()]
         assert pins and all("==" in p[0] and any(w.startswith("--hash=sha256:") for w in p[1:])
                             for p in pins), name
-    assert {r.split("==")[0] for r in dependencies.pinned_requirements(REPO / "requirements-py313.txt")} == \
-        {"pycolmap", "opencv-python-headless"}
+    # the same packages for both Pythons, but importlib_metadata and zipp (in 3.12's standard library)
+    py311 = {r.split("==")[0] for r in dependencies.pinned_requirements(REPO / "requirements.txt")}
+    py313 = {r.split("==")[0] for r in dependencies.pinned_requirements(REPO / "requirements-py313.txt")}
+    assert {"pycolmap", "opencv-python-headless", "dask", "distributed"} <= py313
+    assert py311 - py313 == {"importlib_metadata", "zipp"} and py313 <= py311
 
 
 def test_dependency_installer_command_and_missing_report():
@@ -171,8 +174,9 @@ def test_dependency_installer_command_and_missing_report():
     assert cmd[cmd.index("--target") + 1] == "/some/where"
     pins = Path(dependencies.requirements_file()).resolve()  # requirements-pyXY.txt where there is one
     assert Path(cmd[cmd.index("-r") + 1]).resolve() == pins and pins.parent == REPO
-    assert dependencies.pinned_requirements() == ["pycolmap==4.2.1", "opencv-python-headless==4.10.0.84"]
-    assert dependencies.missing() == []  # make deps installed both
+    assert dependencies.pinned_requirements()[:2] == ["pycolmap==4.2.1", "opencv-python-headless==4.10.0.84"]
+    assert "distributed==2026.11.0" in dependencies.pinned_requirements()
+    assert dependencies.missing() == []  # make deps installed them all
     proc = _python(
         "import sys; sys.modules['cv2'] = None\n"
         "from street_asset_geotagger import dependencies\n"
