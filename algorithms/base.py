@@ -256,6 +256,14 @@ class ClassesAndNoise:
     CAMERA_SD = "CAMERA_SD"
     DEPTH_SD = "DEPTH_SD"
     ELLIPSES = "ELLIPSES"
+    #: The help of these parameters (describe_parameters).
+    PARAMETER_HELP = {
+        CLASS_PRIOR: "Per class, the map-prior node kinds that act on it (e.g. pole: building); other classes get all.",
+        BEARING_SD: "Bearing noise of the detections (degrees): the rays' gates and the assets' uncertainty.",
+        CAMERA_SD: "Camera position noise (m, per axis): the rays' gates and the assets' uncertainty.",
+        DEPTH_SD: "Depth noise as a fraction of the depth: the rays' gates and the assets' uncertainty.",
+        ELLIPSES: "The 95 % error ellipse of each asset (polygons).",
+    }
 
     def add_class_prior_and_noise_parameters(self):
         from qgis.core import QgsProcessingParameterMatrix, QgsProcessingParameterNumber
@@ -310,6 +318,13 @@ class CameraFields:
     IMAGE_FIELD = "IMAGE_FIELD"
     HEADING_FIELD = "HEADING_FIELD"
     DEFAULT_FIELDS = {PANO_ID_FIELD: "pano_id", IMAGE_FIELD: "image", HEADING_FIELD: "heading"}
+    #: The help of these parameters (describe_parameters).
+    PARAMETER_HELP = {
+        PANO_ID_FIELD: "Each camera's id (unique): the views and the detections name their panorama by it.",
+        IMAGE_FIELD: "Each camera's image file (absolute, or relative to the layer's folder).",
+        HEADING_FIELD: "Compass heading of the panorama's centre column (of a photo's optical axis), degrees "
+                       "clockwise from true north.",
+    }
 
     def add_camera_field_parameters(self):
         from qgis.core import QgsProcessingParameterField

@@ -52,6 +52,26 @@ Outputs
 WORKSPACE keeps the COLMAP database (features and matches) and model: a second run on the same images reuses the features and matches. pycolmap runs in a worker process, so a cancel ends it at once and leaves the workspace as it was before the interrupted stage.
 """
 
+#: Each parameter's own help: what it is and why one would change it.
+PARAMETER_HELP = {
+    "INPUT": "The cameras to correct: Import panoramas' output, or any point layer with an image path field.",
+    "MODE": "Position only (τ) keeps the metadata's headings; position and heading (R and τ) corrects them too.",
+    "GPS_SIGMA": "How far the metadata's positions are off (standard deviation): the prior of the registration "
+                 "and of the bundle adjustment.",
+    "HEADING_SIGMA": "How far the metadata's headings are off (standard deviation): how much they count against "
+                     "the GPS positions when the model is turned.",
+    "MAX_FEATURES": "SIFT features per image: more register more cameras, and take longer.",
+    "NEIGHBOURS": "Each camera is matched with this many of its nearest GPS neighbours (never all pairs).",
+    "MAX_PAIR_DISTANCE": "Cameras farther apart than this are never matched.",
+    "N_VIEWS": "A panorama is cut into this many 90° views, one rig frame.",
+    "SEED": "The random seed of matching and mapping: the same input and seed give the same result.",
+    "WORKSPACE": "Keeps the features and matches: a second run on the same images reuses them.",
+    "CAMERAS": "The cameras with corrected positions and headings (one not registered keeps its metadata).",
+    "CORRECTIONS": "A line from each raw to each corrected position.",
+}
+#: The matching's tuning: the toolbox shows it under Advanced parameters.
+ADVANCED = ("NEIGHBOURS", "MAX_PAIR_DISTANCE", "N_VIEWS", "SEED")
+
 
 class CorrectCamerasAlgorithm(CameraFields, GeotaggerAlgorithm):
     NAME = "correctcameras"
@@ -108,6 +128,7 @@ class CorrectCamerasAlgorithm(CameraFields, GeotaggerAlgorithm):
                            ("MEAN_SHIFT_M", "Mean position change (m)"),
                            ("MEAN_HEADING_DELTA_DEG", "Mean absolute heading change (degrees)")):
             self.addOutput(QgsProcessingOutputNumber(name, self.tr(text)))
+        self.describe_parameters({**CameraFields.PARAMETER_HELP, **PARAMETER_HELP}, ADVANCED)
 
     def processAlgorithm(self, parameters, context, feedback):  # noqa: N802
         require("pycolmap")

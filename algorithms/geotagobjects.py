@@ -31,6 +31,33 @@ Inputs
 Outputs: CORRECTED_CAMERAS and CORRECTIONS (when a correction runs), NODES, SITES (one per ray with active nodes: what Refine assets, Image evidence of assets and the report's rays read), ASSETS, REFINED_ASSETS (when roads or buildings are given) and ELLIPSES (the 95 % error ellipses of the final assets: the refined ones when there is a prior). Assets carry their class (with a class field in the detections) and their uncertainty (sd_major_m, sd_minor_m, orientation_deg, confidence). With GEOPACKAGE, every output layer is written to that one GeoPackage (tables cameras, corrections, nodes, sites, assets, prior, refined_assets, ellipses). Cancel stops the running step; the outputs of the steps already finished are kept.
 """
 
+#: Each parameter's own help: what it is and why one would change it.
+PARAMETER_HELP = {
+    "CAMERAS": "The panoramas' cameras (pano_id, image, heading), e.g. from Import panoramas.",
+    "DETECTIONS": "A table of detections: pano_id, column (the pixel column in its panorama) and optionally depth.",
+    "ROADS": "Road lines for the map prior (an OSM file's lines layer is enough).",
+    "BUILDINGS": "Building polygons for the map prior (an OSM file's multipolygons layer is enough).",
+    "CORRECTION": "None: the raw metadata; τ: positions corrected by SfM; R and τ: positions and headings.",
+    "GPS_SIGMA": "How far the metadata's positions are off: the correction's prior, and the rays' camera noise "
+                 "without a correction.",
+    "HEADING_SIGMA": "How far the metadata's headings are off: the correction's prior, and the rays' bearing noise "
+                     "without a heading correction.",
+    "MAX_FEATURES": "SIFT features per image of the correction: more register more cameras, and take longer.",
+    "WORKSPACE": "The correction's workspace: a second run on the same images reuses its features and matches.",
+    "MAX_DISTANCE": "Objects farther than this from a camera are not looked for.",
+    "SEED": "The random seed of every step: the same input and seed give the same output.",
+    "METHOD": "multiview (tracks of all the rays of each asset, least squares) or paper (the MRF), for the "
+              "triangulation and the refinement.",
+    "GEOPACKAGE": "Every output layer as a table of this one GeoPackage.",
+    "CORRECTED_CAMERAS": "The cameras after the correction.",
+    "CORRECTIONS": "A line from each raw to each corrected camera position.",
+    "NODES": "paper: every admissible intersection and its label; multiview: one node per asset.",
+    "SITES": "One point per ray of an asset: what evidence and the report read.",
+    "ASSETS": "The geotagged objects, with their class and uncertainty.",
+    "REFINED_ASSETS": "The assets moved off roads and walls by the map prior.",
+    "ELLIPSES": "The 95 % error ellipse of each final asset (polygons).",
+}
+
 
 class GeotagObjectsAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
     NAME = "geotagobjects"
@@ -98,6 +125,7 @@ class GeotagObjectsAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
             self.addParameter(QgsProcessingParameterFeatureSink(name, self.tr(text), kind, optional=True))
         self.addOutput(QgsProcessingOutputNumber("ASSET_COUNT", self.tr("Assets")))
         self.addOutput(QgsProcessingOutputNumber("REGISTERED", self.tr("Registered cameras")))
+        self.describe_parameters(PARAMETER_HELP, (self.MAX_FEATURES, self.SEED))
 
     #: The group geotagobjects loads its layers into, in base.LAYER_ORDER.
     GROUP_NAME = "Geotagged objects"

@@ -77,6 +77,23 @@ def utm_crs(lon, lat):
     zone = int(np.floor((lon + 180.0) / 6.0)) % 60 + 1
     return QgsCoordinateReferenceSystem(f"EPSG:{32600 + zone if lat >= 0 else 32700 + zone}")
 
+#: Each parameter's own help: what it is and why one would change it.
+PARAMETER_HELP = {
+    "ROADS": "Road lines (an OSM file's lines layer is enough): objects are kept off carriageways.",
+    "ROAD_FILTER": "Which of the lines are roads (an expression); empty: OSM carriageways by their highway tag.",
+    "BUILDINGS": "Building polygons (an OSM file's multipolygons layer is enough): objects are kept off walls.",
+    "BUILDING_FILTER": "Which of the polygons are buildings (an expression); empty: those whose building tag is set.",
+    "EXTENT": "Only the roads and buildings within this extent (faster for a large OSM file).",
+    "NODE_SPACING": "The lines and outlines are sampled every this many metres: the prior's nodes.",
+    "ROAD_SIGMA": "How far a road's pull reaches (the kernel's σ at each road node).",
+    "BUILDING_SIGMA": "How far a wall's pull reaches (the kernel's σ at each building node).",
+    "KERNEL_CUTOFF": "Nodes farther than this many σ are ignored in the heat map (speed, not accuracy).",
+    "TARGET_CRS": "The CRS of the prior layer; empty: the first input's.",
+    "CELL_SIZE": "The heat map's cell size: smaller cells, larger files.",
+    "PRIOR": "The prior's nodes (kind, sigma_m): what triangulate and refineassets take.",
+    "HEATMAP": "W(x), 0 on roads and walls and 1 away from them, as a raster to look at.",
+}
+
 
 class PriorInput(NamedTuple):
     """A ROADS or BUILDINGS input: its node kind, parameter name, source and filter (None: all)."""
@@ -153,6 +170,7 @@ class MapPriorAlgorithm(GeotaggerAlgorithm):
             self.HEATMAP, self.tr("Prior heat map W(x)"), optional=True, createByDefault=False))
         for name, text in (("ROAD_NODES", "Road nodes"), ("BUILDING_NODES", "Building nodes")):
             self.addOutput(QgsProcessingOutputNumber(name, self.tr(text)))
+        self.describe_parameters(PARAMETER_HELP, (self.NODE_SPACING, self.KERNEL_CUTOFF, self.CELL_SIZE))
 
     def processAlgorithm(self, parameters, context, feedback):  # noqa: N802
         """The roads' and buildings' vertices (child algorithms), written as the prior's nodes,

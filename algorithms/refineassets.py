@@ -39,6 +39,16 @@ Uncertainty: with the sites' bearing, range_m and depth fields (triangulate writ
 Output ASSETS, in the sites' CRS: """ + ASSETS_HELP + """. The same as triangulate with a PRIOR gives in one step.
 """
 
+#: Each parameter's own help: what it is and why one would change it.
+PARAMETER_HELP = {
+    "SITES": "The Sites output of Geotag objects from detections: the rays of the assets.",
+    "PRIOR": "The map-prior nodes of Build a map prior (roads and walls, each with its σ).",
+    "KERNEL_CUTOFF": "Prior nodes farther than this many σ from a site are ignored (speed, not accuracy).",
+    "METHOD": "multiview: the prior moves each asset's least-squares position on its rays; paper: the W-weighted "
+              "mean of its sites.",
+    "ASSETS": "The assets moved off roads and walls, with their uncertainty.",
+}
+
 
 @dataclass
 class SiteLayer:
@@ -85,6 +95,7 @@ class RefineAssetsAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
         for name, text in (("ASSET_COUNT", "Assets"), ("MEAN_SHIFT_M", "Mean shift (m)"),
                            ("ZERO_WEIGHT_COUNT", "Assets whose sites all had weight 0")):
             self.addOutput(QgsProcessingOutputNumber(name, self.tr(text)))
+        self.describe_parameters({**ClassesAndNoise.PARAMETER_HELP, **PARAMETER_HELP}, (self.KERNEL_CUTOFF,))
 
     def processAlgorithm(self, parameters, context, feedback):  # noqa: N802
         """Read the sites and the prior, refine each class's assets (core.refinement), write them."""

@@ -81,14 +81,9 @@ PARAMETER_HELP = {
     "PRIOR": "Map-prior nodes (Build a map prior): objects are kept off roads and walls.",
     "KERNEL_CUTOFF": "Prior nodes farther than this many σ from a point are ignored (speed, not accuracy).",
     "CLASS_FIELD": "Rays of different classes never intersect; each asset carries its class.",
-    "CLASS_PRIOR": "Per class, the map-prior node kinds that act on it (e.g. pole: building); other classes get all.",
-    "BEARING_SD": "Bearing noise of the detections (degrees): the rays' gates and the assets' uncertainty.",
-    "CAMERA_SD": "Camera position noise (m, per axis): the rays' gates and the assets' uncertainty.",
-    "DEPTH_SD": "Depth noise as a fraction of the depth: the rays' gates and the assets' uncertainty.",
     "NODES": "paper: every admissible intersection and its label; multiview: one node per asset.",
     "SITES": "One point per ray of an asset: what refineassets, evidence and the report read.",
     "ASSETS": "The geotagged objects, with their class and uncertainty.",
-    "ELLIPSES": "The 95 % error ellipse of each asset (polygons).",
 }
 #: The MRF's tuning and the search's bounds: the toolbox shows them under Advanced parameters.
 ADVANCED = ("MIN_CAMERA_SEPARATION", "MAX_CAMERA_SEPARATION", "DEPTH_WEIGHT", "MULTIVIEW_WEIGHT", "ICM_ITERATIONS",
@@ -238,7 +233,7 @@ class TriangulateAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
                            ("DEPTH_SCALE_ESTIMATED", "Scale of the depths estimated from the data (multiview)")):
             self.addOutput(QgsProcessingOutputNumber(name, self.tr(text)))
         self.addOutput(QgsProcessingOutputString("METHOD_USED", self.tr("Method")))
-        self.describe_parameters(PARAMETER_HELP, ADVANCED)
+        self.describe_parameters({**ClassesAndNoise.PARAMETER_HELP, **PARAMETER_HELP}, ADVANCED)
 
     def processAlgorithm(self, parameters, context, feedback):  # noqa: N802
         """Read the detections (and the prior), triangulate each class, write the sinks."""

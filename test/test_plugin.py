@@ -77,6 +77,21 @@ def test_every_help_renders_as_written(qgis_app):
     assert "&lt;pano_id&gt;_v&lt;i&gt;.jpg" in split
 
 
+def test_the_chains_parameters_each_have_their_own_help_and_the_tuning_is_advanced(qgis_plugin):
+    """setHelp on every parameter of the main chain (the toolbox's tooltip), and the MRF's and
+    the matching's tuning under Advanced parameters, as the algorithms declare them."""
+    from qgis.core import QgsApplication, QgsProcessingParameterDefinition
+
+    registry = QgsApplication.processingRegistry()
+    for name in ("correctcameras", "triangulate", "mapprior", "refineassets", "geotagobjects"):
+        alg = registry.algorithmById(f"geotagger:{name}")
+        assert [p.name() for p in alg.parameterDefinitions() if not p.help().strip()] == [], name
+    advanced = {p.name() for p in registry.algorithmById("geotagger:triangulate").parameterDefinitions()
+                if p.flags() & QgsProcessingParameterDefinition.FlagAdvanced}
+    assert {"DEPTH_WEIGHT", "MULTIVIEW_WEIGHT", "ICM_ITERATIONS"} <= advanced
+    assert not advanced & {"INPUT", "METHOD", "BEARING_SD", "CAMERA_SD", "DEPTH_SD", "NODES", "ASSETS"}
+
+
 def test_unload_removes_the_provider_and_init_restores_it(qgis_plugin):
     from qgis.core import QgsApplication
 
