@@ -1,7 +1,7 @@
 """core.sfm_geometry alone (issue 11): robust_similarity_2d, heading_from_rotation and
 camera_pairs, each checked against an independent computation in the test (a known
 transform, a camera built from its axes, brute-force nearest neighbours). No QGIS, no
-pycolmap: numpy only. (fit_similarity and testing.reference.registration_floor: test_core_sfm_geometry.py.)"""
+pycolmap: numpy only. (fit_similarity and registration_floor: test_core_sfm_geometry.py.)"""
 import itertools
 
 import numpy as np
