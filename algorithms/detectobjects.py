@@ -39,6 +39,11 @@ class DetectObjectsAlgorithm(ImportDetectionsAlgorithm):
             self.INPUT_SIZE, self.tr("Model input size (pixels) [0: the model's]"),
             QgsProcessingParameterNumber.Integer, 0, minValue=0))
         self.add_common_parameters(min_score=0.25)
+        self.describe_parameters({
+            self.MODEL: "Your detection model (ONNX, YOLOv8-style output); none is shipped or downloaded.",
+            self.IOU: "Boxes of one class overlapping more than this are one (non-maximum suppression).",
+            self.INPUT_SIZE: "The model's input size where the model leaves it open; 0: the model's own.",
+        }, (self.IOU, self.INPUT_SIZE))
 
     def checkParameterValues(self, parameters, context):  # noqa: N802
         return super(ImportDetectionsAlgorithm, self).checkParameterValues(parameters, context)

@@ -59,6 +59,13 @@ class EvaluateAlgorithm(GeotaggerAlgorithm):
             self.MATCHES, self.tr("Matches"), QgsProcessing.TypeVectorLine, optional=True))
         for name, _ in METRIC_FIELDS:
             self.addOutput(QgsProcessingOutputNumber(name.upper(), name))
+        self.describe_parameters({
+            self.PREDICTED: "The geotagged objects (e.g. the assets).",
+            self.GROUND_TRUTH: "Where the objects really are.",
+            self.THRESHOLD: "A predicted and a true object farther apart than this are never matched.",
+            self.METRICS: "One row: detected, actual, true positives, precision, recall, F, mean error.",
+            self.MATCHES: "A line from each matched prediction to its true object, with the error.",
+        })
 
     def processAlgorithm(self, parameters, context, feedback):  # noqa: N802
         pred, truth = self.read_points(parameters, (self.PREDICTED, self.GROUND_TRUTH), context, feedback)

@@ -87,6 +87,23 @@ class ImportDetectionsAlgorithm(GeotaggerAlgorithm):
         self.addParameter(QgsProcessingParameterEnum(
             self.FORMAT, self.tr("Format"), list(self.FORMAT_CHOICES), defaultValue=0))
         self.add_common_parameters(min_score=0.0)
+        self.describe_parameters({
+            self.DETECTIONS: "A detector's boxes: a COCO results JSON (or dataset) or a CSV of image, box and class.",
+            self.YOLO_FOLDER: "Or a folder of YOLO txt files, one per image (class cx cy w h [score], normalised).",
+            self.FORMAT: "The file's format; automatic: from its extension and content.",
+        })
+
+    #: The help of the parameters add_common_parameters adds.
+    COMMON_HELP = {
+        "IMAGES": "The images the boxes are on: Split panoramas' views (boxes on 90° views) or panorama cameras.",
+        "CLASS_MAP": "Detector label → asset class, 'label=class' pairs separated by ';'.",
+        "CLASS_HEIGHTS": "Each class's real height (m): a box's height then gives its depth.",
+        "MIN_SCORE": "Boxes scored lower are dropped.",
+        "MERGE_ANGLE": "Boxes of one class in two views of a panorama whose bearings differ by at most this are "
+                       "one object seen through the views' overlap.",
+        "DEPTH_FOLDER": "Depth maps, one raster per image named like it, in metres: a box's depth is their median.",
+        "OUTPUT": "One detection per box: pano_id, column, bearing, class, score, depth.",
+    }
 
     def add_common_parameters(self, min_score):
         """The images, classes, depth and output parameters importdetections and detectobjects share."""
@@ -110,6 +127,7 @@ class ImportDetectionsAlgorithm(GeotaggerAlgorithm):
         for name, text in (("DETECTION_COUNT", "Detections"), ("BOXES", "Boxes read"),
                            ("SKIPPED", "Boxes skipped"), ("MERGED", "Boxes merged into another")):
             self.addOutput(QgsProcessingOutputNumber(name, self.tr(text)))
+        self.describe_parameters(self.COMMON_HELP, (self.MERGE_ANGLE,))
 
     def checkParameterValues(self, parameters, context):  # noqa: N802
         given = [bool(parameters.get(n)) for n in (self.DETECTIONS, self.YOLO_FOLDER)]

@@ -90,6 +90,16 @@ class ImportPanoramasAlgorithm(GeotaggerAlgorithm):
             self.CAMERAS, self.tr("Cameras"), QgsProcessing.TypeVectorPoint))
         self.addOutput(QgsProcessingOutputNumber("IMPORTED", self.tr("Cameras imported")))
         self.addOutput(QgsProcessingOutputNumber("SKIPPED", self.tr("Files skipped")))
+        self.describe_parameters({
+            self.FOLDER: "A folder of panoramas or photos whose EXIF/XMP give their position (and heading).",
+            self.RECURSIVE: "Also the images in the folder's sub-folders.",
+            self.TABLE: "Or a table of image paths, with point geometries or latitude and longitude fields.",
+            self.IMAGE_FIELD: "The table's image path field (absolute, or relative to the table's folder).",
+            self.LAT_FIELD: "The table's latitude field (WGS84 degrees), for a table without geometry.",
+            self.LON_FIELD: "The table's longitude field (WGS84 degrees), for a table without geometry.",
+            self.HEADING_FIELD: "The table's heading field, where the images' metadata has none.",
+            self.CAMERAS: "One point per image (EPSG:4326): pano_id, image, heading, projection, size.",
+        })
 
     # -- which input ----------------------------------------------------------------------------
 

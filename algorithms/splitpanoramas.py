@@ -134,6 +134,16 @@ class SplitPanoramasAlgorithm(CameraFields, GeotaggerAlgorithm):
             self.VIEWS, self.tr("Views"), QgsProcessing.TypeVectorPoint))
         self.addOutput(QgsProcessingOutputNumber("PANORAMAS", self.tr("Panoramas split")))
         self.addOutput(QgsProcessingOutputNumber("SKIPPED", self.tr("Panoramas skipped")))
+        self.describe_parameters({
+            **CameraFields.PARAMETER_HELP,
+            self.INPUT: "The panoramas' cameras (Import panoramas' output): one equirectangular image each.",
+            self.N_VIEWS: "Views per panorama, evenly spaced in yaw (view 0 along the heading).",
+            self.FOV: "Each view's horizontal field of view: 90° views of 8 overlap by 45°.",
+            self.VIEW_SIZE: "Each view's size; 0: about the panorama's own resolution (width × fov / 360).",
+            self.JPEG_QUALITY: "The views' JPEG quality.",
+            self.OUTPUT_FOLDER: "Where the views go, named <pano_id>_v<i>.jpg.",
+            self.VIEWS: "One point per view: its panorama, yaw, bearing, field of view, focal length and file.",
+        }, (self.VIEW_SIZE, self.JPEG_QUALITY))
 
     def processAlgorithm(self, parameters, context, feedback):  # noqa: N802
         """Check the parameters, then each panorama: read it, cut its views, write them and their

@@ -78,12 +78,13 @@ def test_every_help_renders_as_written(qgis_app):
 
 
 def test_the_chains_parameters_each_have_their_own_help_and_the_tuning_is_advanced(qgis_plugin):
-    """setHelp on every parameter of the main chain (the toolbox's tooltip), and the MRF's and
-    the matching's tuning under Advanced parameters, as the algorithms declare them."""
+    """setHelp on every parameter of the chain (the toolbox's tooltip), and the MRF's tuning
+    under Advanced parameters, its inputs and outputs not."""
     from qgis.core import QgsApplication, QgsProcessingParameterDefinition
 
     registry = QgsApplication.processingRegistry()
-    for name in ("correctcameras", "triangulate", "mapprior", "refineassets", "geotagobjects"):
+    for name in ("importpanoramas", "splitpanoramas", "importdetections", "detectobjects", "correctcameras",
+                 "triangulate", "mapprior", "refineassets", "geotagobjects", "evaluate"):
         alg = registry.algorithmById(f"geotagger:{name}")
         assert [p.name() for p in alg.parameterDefinitions() if not p.help().strip()] == [], name
     advanced = {p.name() for p in registry.algorithmById("geotagger:triangulate").parameterDefinitions()
