@@ -14,7 +14,7 @@ The city: bench_triangulate.py's synthetic city at ~100k detections (1 m GPS, 1�
 through the real qgis_process (`--city`): wall time and peak RSS of geotagger:triangulate,
 then P/R/F against the city's objects.
 
-Usage: /usr/bin/python3 bench/bench_accuracy.py [--seeds 3] [--quick] [--city] [--prior]
+Usage: /usr/bin/python3 bench/bench_accuracy.py [--seeds 3] [--quick] [--city] [--prior] [--adjust]
   --quick: the grid's corners only (GPS 0.5/2 m × bearing 1/4° × depth 10/30 %, no correlation) and 1 seed
   default grid: GPS 0.5/1/2 m × bearing 1/2/4° × depth 10/30 % × GPS independent/correlated
   (30 m) × seeds: 36 × seeds runs of each method, about 6 s per run pair here (2 cores), so
@@ -71,6 +71,17 @@ def run_method(det, method, gps, bearing, depth, prior=None):
     return res, time.perf_counter() - t0
 
 
+def error_of_all_assets(res, truth_lon, truth_lat):
+    """Mean distance of every asset within THRESHOLD of a light to its nearest light: unlike the
+    one-to-one matches' error, it does not pick the best of several fragments of one light."""
+    from scipy.spatial import cKDTree
+
+    tx, ty = res.frame.to_local(np.asarray(truth_lon), np.asarray(truth_lat))
+    d, _ = cKDTree(np.column_stack([tx, ty])).query(np.column_stack(res.objects_xy()))
+    d = d[d <= THRESHOLD]
+    return float(np.mean(d)) if len(d) else float("nan")
+
+
 def score(res, truth_lon, truth_lat):
     from street_asset_geotagger.core.metrics import evaluate
     from street_asset_geotagger.core.uncertainty import CHI2_95_2D, mahalanobis2
@@ -108,7 +119,8 @@ def dublin_grid(args):
             res, secs = run_method(det, method, gps, bearing, depth)
             ev, coverage = score(res, *truth)
             out[method] = dict(p=ev.precision, r=ev.recall, f=ev.f_measure, mean=ev.mean_error_m,
-                               median=ev.median_error_m, n=ev.n_detected, coverage=coverage, s=secs)
+                               median=ev.median_error_m, n=ev.n_detected, coverage=coverage, s=secs,
+                               every=error_of_all_assets(res, *truth))
         rows.append(out)
         if args.verbose:
             print(json.dumps(out), flush=True)
@@ -119,19 +131,25 @@ def summarise(rows):
     """Mean over seeds per (gps, bearing, depth, correlated) and method."""
     keys = sorted({(r["correlated"], r["gps"], r["bearing"], r["depth"]) for r in rows})
     lines = ["| GPS σ | bearing σ | depth σ | GPS along drive | method | P | R | F | mean error (m) "
-             "| median error (m) | 95 % ellipse coverage |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+             "| median error (m) | every asset's error (m) | 95 % ellipse coverage |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for corr, gps, bearing, depth in keys:
         sel = [r for r in rows if (r["correlated"], r["gps"], r["bearing"], r["depth"]) == (corr, gps, bearing, depth)]
         for method in ("paper", "multiview"):
             m = {k: float(np.nanmean([r[method][k] for r in sel])) for k in ("p", "r", "f", "mean", "median",
-                                                                            "coverage")}
+                                                                            "every", "coverage")}
             lines.append(f"| {gps:g} m | {bearing:g}° | {depth:.0%} | {'correlated' if corr else 'independent'} "
                          f"| {method} | {m['p']:.2f} | {m['r']:.2f} | {m['f']:.2f} | {m['mean']:.2f} "
-                         f"| {m['median']:.2f} | {m['coverage']:.0%} |")
+                         f"| {m['median']:.2f} | {m['every']:.2f} | {m['coverage']:.0%} |")
     for method in ("paper", "multiview"):
         cov = [r[method]["coverage"] for r in rows]
+        cells = {}
+        for r in rows:
+            cells.setdefault((r["correlated"], r["gps"], r["bearing"], r["depth"]), []).append(r[method]["coverage"])
+        cell_cov = [np.nanmean(v) for v in cells.values()]
         lines.append(f"\n{method}: F mean {np.mean([r[method]['f'] for r in rows]):.3f}, "
                      f"mean error {np.nanmean([r[method]['mean'] for r in rows]):.3f} m, 95 % ellipse coverage "
+                     f"{np.nanmin(cell_cov):.1%}–{np.nanmax(cell_cov):.1%} (min–max over cells, means over seeds), "
                      f"{np.nanmin(cov):.0%}–{np.nanmax(cov):.0%} (min–max over runs), "
                      f"{np.mean([r[method]['s'] for r in rows]):.2f} s a run")
     return "\n".join(lines)
@@ -298,6 +316,39 @@ def prior_effect(seeds):
     return "\n".join(lines)
 
 
+def adjustment_effect(seeds):
+    """Multiview's mean error with the joint camera adjustment off and on, over the grid."""
+    from street_asset_geotagger.core.metrics import evaluate
+    from street_asset_geotagger.core.multiview import MultiviewOptions
+    from street_asset_geotagger.core.triangulation import triangulate
+
+    scene = dublin()
+    lines = ["| GPS σ | bearing σ | depth σ | GPS along drive | mean error, cameras not adjusted (m) | adjusted (m) "
+             "| change | F not adjusted | F adjusted |", "|---|---|---|---|---|---|---|---|---|"]
+    changes = []
+    for gps, bearing, depth, corr, _ in grid(False, 1):
+        err, f = [], []
+        for adjust in (False, True):
+            e, ff = [], []
+            for seed in range(seeds):
+                det = simulate(scene, gps, bearing, depth, seed, corr)
+                options = MultiviewOptions(bearing_sd_deg=bearing, camera_sd_m=gps, depth_sd_fraction=depth,
+                                           adjust_cameras=adjust)
+                res = triangulate(det.lon, det.lat, det.bearing, det.depth, det.camera, method="multiview",
+                                  multiview_options=options)
+                ev = evaluate(*res.objects_lonlat(), *scene[0], THRESHOLD)
+                e.append(ev.mean_error_m)
+                ff.append(ev.f_measure)
+            err.append(np.mean(e))
+            f.append(np.mean(ff))
+        changes.append(err[1] / err[0] - 1.0)
+        lines.append(f"| {gps:g} m | {bearing:g}° | {depth:.0%} | {'correlated' if corr else 'independent'} "
+                     f"| {err[0]:.2f} | {err[1]:.2f} | {changes[-1]:+.1%} | {f[0]:.2f} | {f[1]:.2f} |")
+        print(lines[-1], flush=True)
+    lines.append(f"\nchange of the mean error: {min(changes):+.1%} to {max(changes):+.1%}, mean {np.mean(changes):+.1%}")
+    return "\n".join(lines)
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=3)
@@ -307,6 +358,7 @@ def main():
     parser.add_argument("--city-only", action="store_true", help="only the 100k city")
     parser.add_argument("--city-size", type=int, default=100000)
     parser.add_argument("--prior", action="store_true", help="the OSM prior's effect on the error (needs QGIS)")
+    parser.add_argument("--adjust", action="store_true", help="multiview with the camera adjustment off and on")
     parser.add_argument("--verbose", action="store_true")
     args = parser.parse_args()
     import_package()
@@ -316,6 +368,10 @@ def main():
         print(city(args), flush=True)
         if args.city_only:
             return
+    if args.adjust:
+        print("\nThe joint camera adjustment (multiview), means over seeds:\n")
+        print(adjustment_effect(args.seeds), flush=True)
+        return
     if args.prior:
         print("\nThe OSM prior (resources/sample/osm) at GPS 1 m, bearing 2°, depth 20 %:\n")
         print(prior_effect(args.seeds), flush=True)
