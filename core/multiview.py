@@ -858,13 +858,17 @@ def multiview(rays: Rays, options: MultiviewOptions = None, prior: MapPrior = No
     log = []
     candidates = admissible_intersections(rays, options.mrf_options(),
                                           None if progress is None else (lambda f: progress(0.02 * f)))
-    # the depths' unit first: the median of ln(range/depth) over every candidate's two rays (ghost candidates
-    # bias it a little, so it is used only when it says the unit is off by more than twice the depth noise),
-    # so that even the first pass's depth gates mean the same whatever the unit
+    # the depths' unit first: the median of ln(range/depth) over every candidate's two rays, so that even the
+    # first pass's depth gates mean the same whatever the unit. Ghost candidates bias it (with headings a few
+    # degrees off, crossing rays of different objects meet nearer than either: measured ln 0.64 on the demo's
+    # raw metadata, whose depths are within ln 0.92 of their assets' ranges), so it is used only where the
+    # first pass's log-depth gate, √χ²₁ σd, would not let the true rays through: the first pass then finds the
+    # depths' scale from its tracks
     log_ratio = np.concatenate([np.log(candidates.dist_a / rays.depth[candidates.ray_a]),
                                 np.log(candidates.dist_b / rays.depth[candidates.ray_b])])
     log_ratio = log_ratio[np.isfinite(log_ratio)]
-    if options.estimate_noise and len(log_ratio) >= 20 and abs(np.median(log_ratio)) > 2 * given.depth_sd:
+    unit_gate = np.sqrt(_Gates(options.gate_probability).g1) * given.depth_sd
+    if options.estimate_noise and len(log_ratio) >= 20 and abs(np.median(log_ratio)) > unit_gate:
         given = replace(given, depth_bias=float(np.median(log_ratio)))
     noise, estimated = given, None
 
