@@ -584,9 +584,10 @@ def _match_rays(cand, ray, zn, camera, n_cameras, rounds=8):
     """Rays to assets, at most one ray per (asset, camera), by deferred acceptance over the
     pairs (cand, ray, zn) within the gate: each free ray proposes to its best asset not yet
     refused, each (asset, camera) keeps the best ray proposed so far and refuses the rest,
-    whose rays propose again. So a camera's ray of light A is not left out because its ray of
-    the neighbour B fitted A a little better: B's ray goes to B. Returns the indices of the
-    pairs kept."""
+    whose rays propose again. So a ray that loses its best asset to a better fitting ray of
+    the same camera goes to its next best asset instead of being dropped (a camera that sees
+    two lights close together, both of whose rays fit the nearer asset best). Returns the
+    indices of the pairs kept."""
     alive = np.ones(len(cand), bool)
     held = np.zeros(len(cand), bool)
     for _ in range(rounds):

@@ -204,3 +204,58 @@ def test_rays_from_detections_keep_cameras_apart():
     rays = rays_from_detections(frame, [0.0, 0.0], [0.0, 0.0], [0.0, 90.0], [5.0, 5.0], camera_index([1, 1]))
     res = M.multiview(rays)
     assert len(res) == 0  # two rays of one camera never make an asset
+
+
+def test_a_heading_error_turns_all_of_a_cameras_bearings_alike():
+    plain = _scene(seed=3, gps_sd_m=0.5)
+    turned = _scene(seed=3, gps_sd_m=0.5, heading_sd_deg=3.0)
+    # drawn after every other draw: the same detections, each camera's bearings turned by one angle
+    assert np.array_equal(plain.camera, turned.camera) and np.array_equal(plain.depth, turned.depth)
+    turn = np.mod(turned.bearing - plain.bearing + 180.0, 360.0) - 180.0
+    per_camera = [turn[plain.camera == c] for c in np.unique(plain.camera)]
+    assert max(np.ptp(t) for t in per_camera) < 1e-9
+    # the sd of 51 draws of σ 3°: 3 × (1 ± 3/√100) = 2.1–3.9
+    assert 2.1 < np.std([t[0] for t in per_camera]) < 3.9
+
+
+def test_the_joint_adjustment_finds_the_cameras_gps_errors():
+    # precise bearings and depths: what is left to explain the rays' disagreement is each camera's GPS error
+    det = _scene(seed=4, gps_sd_m=1.0, bearing_sd_deg=0.2, depth_sd_fraction=0.05)
+    res = _run(det, bearing=0.2, camera=1.0, depth=0.05)
+    mv = res.multiview
+    first = np.unique(res.rays.camera, return_index=True)[1]  # a ray of each camera, in camera order
+    tx, ty = res.frame.to_local(*FRAME.to_lonlat(CAMERAS[det.camera[first], 0], CAMERAS[det.camera[first], 1]))
+    err_x, err_y = res.rays.x[first] - tx, res.rays.y[first] - ty
+    seen = np.bincount(res.rays.camera[mv.ray_asset >= 0], minlength=res.rays.n_cameras)[np.arange(len(first))] >= 2
+    left = np.sqrt(np.mean((err_x + mv.camera_offset_x)[seen] ** 2 + (err_y + mv.camera_offset_y)[seen] ** 2) / 2)
+    before = np.sqrt(np.mean(err_x[seen] ** 2 + err_y[seen] ** 2) / 2)
+    print(f"GPS error per axis of the cameras seeing ≥ 2 assets: {before:.2f} m, after the adjustment {left:.2f} m")
+    # a camera seeing ≥ 2 objects from different directions is pinned to about the objects' own error,
+    # σc/√k ≈ 1/√5 ≈ 0.45 m per axis (k ≈ 10 cameras an object, half of the error along the rays): < 0.6 of σc
+    assert before > 0.7 and left < 0.6 * before
+
+
+def test_a_ray_refused_by_one_asset_goes_to_its_next_best():
+    # camera 0 has rays 0 and 1; both fit asset 0 best, ray 1 better; ray 0 also fits asset 1
+    cand, ray, zn = np.array([0, 1, 0]), np.array([0, 0, 1]), np.array([0.3, 0.5, 0.2])
+    kept = M._match_rays(cand, ray, zn, camera=np.array([0, 0]), n_cameras=1)
+    assert sorted(zip(cand[kept].tolist(), ray[kept].tolist())) == [(0, 1), (1, 0)]
+    # rays of two cameras never compete: each keeps its best
+    kept = M._match_rays(cand, ray, zn, camera=np.array([0, 1]), n_cameras=2)
+    assert sorted(zip(cand[kept].tolist(), ray[kept].tolist())) == [(0, 0), (0, 1)]
+
+
+def test_the_gps_error_the_cameras_share_enters_the_covariance():
+    given = M.Noise(np.radians(1.0), 1.0, 0.2)
+    assert M.independent_and_common_camera_sd(given, None) == (1.0, 0.0)
+    assert M.independent_and_common_camera_sd(given, M.Noise(np.radians(1.0), 1.2, 0.2)) == (1.0, 0.0)
+    independent, common = M.independent_and_common_camera_sd(given, M.Noise(np.radians(1.0), 0.6, 0.2))
+    assert independent == 0.6 and common == pytest.approx(0.8)
+    # a drive's cameras off alike: the rays scatter less than the given σ says, and the rest moves assets whole
+    drive = np.zeros(len(CAMERAS), np.int64)
+    det = _scene(seed=5, gps_sd_m=1.0, gps_correlation_m=60.0, bearing_sd_deg=0.5, drive=drive)
+    mv = _run(det, bearing=0.5, camera=1.0).multiview
+    assert mv.common_camera_sd > 0.5
+    added = mv.covariance() - mv.model_cov * mv.inflation[:, None, None]
+    assert np.allclose(added, mv.common_camera_sd ** 2 * np.eye(2)[None])
+    assert np.allclose(mv.covariance(scale_by_residuals=False) - mv.model_cov, added)
