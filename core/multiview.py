@@ -651,7 +651,8 @@ def shifted(rays: Rays, ex, ey):
                 camera=rays.camera)
 
 
-def adjust_cameras(rays: Rays, asset, ray, ax, ay, noise: Noise, n_assets, start=None, max_evaluations=30):
+def adjust_cameras(rays: Rays, asset, ray, ax, ay, noise: Noise, n_assets, start=None, max_evaluations=30,
+                   progress: Callable = None):
     """Joint least squares of camera position offsets and asset positions
     (scipy.optimize.least_squares, trust-region reflective with LSMR on the sparse Jacobian):
     each camera's GPS error is shared by all its rays, so a camera that sees several assets is
@@ -662,7 +663,8 @@ def adjust_cameras(rays: Rays, asset, ray, ax, ay, noise: Noise, n_assets, start
     camera only: 4 non-zeros per row. With GPS errors correlated along a drive the independent
     prior is wrong, but a common shift of a drive's cameras leaves every residual as it is, so
     the adjustment does not move the cameras by it (measured on the DublinTL grid, README).
-    `start`: offsets (ex, ey) to start from (a previous adjustment's). Returns ax, ay, ex, ey
+    `start`: offsets (ex, ey) to start from (a previous adjustment's); `progress` is told at
+    every evaluation (a cancel point). Returns ax, ay, ex, ey
     (per camera, 0 for unseen ones) and each camera's posterior
     position variance per axis (its 2×2 block of the normal matrix, the assets' own
     covariance projected on its rays; σc² for unseen cameras)."""
@@ -690,7 +692,11 @@ def adjust_cameras(rays: Rays, asset, ray, ax, ay, noise: Noise, n_assets, start
         t = np.maximum(vx * ux + vy * uy, _MIN_RANGE)
         return vx, vy, t, np.sqrt(inner.lateral_var(t)), np.sqrt(inner.log_depth_var(t))
 
+    evaluations = [0]
+
     def residual_vector(theta):
+        evaluations[0] += 1
+        report(progress, min(evaluations[0] / max_evaluations, 1.0))
         vx, vy, t, sl, sa = parts(theta)
         return np.concatenate([(vx * nx + vy * ny) / sl, np.where(has, (np.log(t) - logd) / sa, 0.0),
                                theta[n_xy:] / sc])
@@ -925,9 +931,11 @@ def multiview(rays: Rays, options: MultiviewOptions = None, prior: MapPrior = No
     if options.adjust_cameras:
         # adjust, then give each ray again to the asset it fits best from the moved cameras, each camera with its
         # own posterior σ (a neighbour's ray that fitted within the GPS σ no longer does), and adjust again
-        for _ in range(1 + options.reassign_rounds):
+        steps = 1 + options.reassign_rounds
+        for _ in range(steps):
             ux, uy, ex, ey, camera_var = adjust_cameras(rays, a, members, ux, uy, noise, n_assets,
-                                                        None if _ == 0 else (ex, ey))
+                                                        None if _ == 0 else (ex, ey),
+                                                        progress=stage(0.9 + 0.1 * _ / steps, 0.1 / steps))
             if _ == options.reassign_rounds:
                 break
             moved, moved_noise = shifted(rays, ex, ey), replace(noise, camera_var=camera_var)
