@@ -176,7 +176,7 @@ def test_joint_camera_adjustment_helps_and_correlated_gps_does_not_make_it_worse
         errors.append(evaluate(*res.objects_lonlat(), dublin[0], dublin[1], 6.0).mean_error_m)
     print(f"correlated {correlated}: mean error {errors[0]:.3f} m → {errors[1]:.3f} m with the cameras adjusted")
     # cameras that see several lights are moved to where their rays agree, and the rays given again to the
-    # assets from the moved cameras: measured −13 % (independent) and −14 % (correlated) here, −1 to −25 % over
-    # the grid (bench_accuracy --adjust). A common shift along a drive leaves the residuals alone: what differs
+    # assets from the moved cameras: measured −13 % (independent) and −14 % (correlated) here, −25 % to +0.7 %
+    # over the grid (bench_accuracy --adjust). A common shift along a drive leaves the residuals alone: what differs
     # between a drive's cameras is still found
     assert errors[1] <= errors[0] * 0.95
