@@ -22,16 +22,22 @@ are formed directly over the rays:
    what the sequential lazy greedy picks), which keeps the work vectorised.
 4. Tracks closer than merge_distance (one pole, two heads) are one asset, and so are tracks
    of (nearly) disjoint cameras agreeing within the gate (one object split in two); each ray
-   then goes to the asset it fits best (reassign).
-5. Camera offsets are adjusted jointly with the assets (adjust_cameras: the GPS σ as their
-   prior), and the map prior (core.map_prior) enters the final fit as a term of the same
-   objective, −2 ln of a density ∝ 1 / (1 + K(p)), K the kernel sum of the road and wall
-   nodes; prior_shift_m says how far it moved each asset. The covariance (core.uncertainty)
-   is inflated where the jackknife over an asset's rays says more than the noise model.
+   then goes to an asset it fits (reassign: at most one ray per asset and camera, by deferred
+   acceptance).
+5. Camera offsets are adjusted jointly with the assets (adjust_cameras: one sparse least
+   squares over all of them, the GPS σ as the offsets' prior), the rays given again to the
+   assets from the moved cameras with each camera's own posterior σ, close assets merged,
+   and adjusted again. The map prior (core.map_prior) enters the final fit as a term of the
+   same objective, −2 ln of a density ∝ 1 / (1 + K(p)), K the kernel sum of the road and
+   wall nodes; prior_shift_m says how far it moved each asset.
+6. The covariance (MultiviewResult.covariance): J⁻¹ of the asset's rays with the part of the
+   GPS σ that differs between cameras, inflated where the jackknife over its rays says more,
+   plus the part the cameras share (independent_and_common_camera_sd).
 
 Noise from the data: run once with the noise given, estimate σ_d and b from the log-depth
 residuals and σ_b, σ_c from the lateral residuals against range of tracks with ≥ 4 cameras
-(robust: medians), then run again with the estimated σ_b, σ_d, b and the given σ_c.
+(robust: medians; each residual corrected for its leverage), then run again with the
+estimated σ_d and b, the larger of the estimated and the given σ_b, and the given σ_c.
 """
 from dataclasses import dataclass, field, replace
 from typing import Callable, Optional
