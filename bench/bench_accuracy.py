@@ -345,7 +345,8 @@ def adjustment_effect(seeds):
         lines.append(f"| {gps:g} m | {bearing:g}° | {depth:.0%} | {'correlated' if corr else 'independent'} "
                      f"| {err[0]:.2f} | {err[1]:.2f} | {changes[-1]:+.1%} | {f[0]:.2f} | {f[1]:.2f} |")
         print(lines[-1], flush=True)
-    lines.append(f"\nchange of the mean error: {min(changes):+.1%} to {max(changes):+.1%}, mean {np.mean(changes):+.1%}")
+    lines.append(f"\nchange of the mean error: {min(changes):+.1%} to {max(changes):+.1%}, "
+                 f"mean {np.mean(changes):+.1%}")
     return "\n".join(lines)
 
 

@@ -231,7 +231,8 @@ def test_the_joint_adjustment_finds_the_cameras_gps_errors():
     before = np.sqrt(np.mean(err_x[seen] ** 2 + err_y[seen] ** 2) / 2)
     print(f"GPS error per axis of the cameras seeing ≥ 2 assets: {before:.2f} m, after the adjustment {left:.2f} m")
     # a camera seeing ≥ 2 objects from different directions is pinned to about the objects' own error,
-    # σc/√k ≈ 1/√5 ≈ 0.45 m per axis (k ≈ 10 cameras an object, half of the error along the rays): < 0.6 of σc
+    # σc/√k ≈ 1/√5 ≈ 0.45 m per axis (k ≈ 10 cameras an object, half of the error along the rays):
+    # under 0.6 of σc
     assert before > 0.7 and left < 0.6 * before
 
 
