@@ -22,16 +22,22 @@ are formed directly over the rays:
    what the sequential lazy greedy picks), which keeps the work vectorised.
 4. Tracks closer than merge_distance (one pole, two heads) are one asset, and so are tracks
    of (nearly) disjoint cameras agreeing within the gate (one object split in two); each ray
-   then goes to the asset it fits best (reassign).
-5. Camera offsets are adjusted jointly with the assets (adjust_cameras: the GPS σ as their
-   prior), and the map prior (core.map_prior) enters the final fit as a term of the same
-   objective, −2 ln of a density ∝ 1 / (1 + K(p)), K the kernel sum of the road and wall
-   nodes; prior_shift_m says how far it moved each asset. The covariance (core.uncertainty)
-   is inflated where the jackknife over an asset's rays says more than the noise model.
+   then goes to an asset it fits (reassign: at most one ray per asset and camera, by deferred
+   acceptance).
+5. Camera offsets are adjusted jointly with the assets (adjust_cameras: one sparse least
+   squares over all of them, the GPS σ as the offsets' prior), the rays given again to the
+   assets from the moved cameras with each camera's own posterior σ, close assets merged,
+   and adjusted again. The map prior (core.map_prior) enters the final fit as a term of the
+   same objective, −2 ln of a density ∝ 1 / (1 + K(p)), K the kernel sum of the road and
+   wall nodes; prior_shift_m says how far it moved each asset.
+6. The covariance (MultiviewResult.covariance): J⁻¹ of the asset's rays with the part of the
+   GPS σ that differs between cameras, inflated where the jackknife over its rays says more,
+   plus the part the cameras share (independent_and_common_camera_sd).
 
 Noise from the data: run once with the noise given, estimate σ_d and b from the log-depth
 residuals and σ_b, σ_c from the lateral residuals against range of tracks with ≥ 4 cameras
-(robust: medians), then run again with the estimated σ_b, σ_d, b and the given σ_c.
+(robust: medians; each residual corrected for its leverage), then run again with the
+estimated σ_d and b, the larger of the estimated and the given σ_b, and the given σ_c.
 """
 from dataclasses import dataclass, field, replace
 from typing import Callable, Optional
@@ -584,9 +590,10 @@ def _match_rays(cand, ray, zn, camera, n_cameras, rounds=8):
     """Rays to assets, at most one ray per (asset, camera), by deferred acceptance over the
     pairs (cand, ray, zn) within the gate: each free ray proposes to its best asset not yet
     refused, each (asset, camera) keeps the best ray proposed so far and refuses the rest,
-    whose rays propose again. So a camera's ray of light A is not left out because its ray of
-    the neighbour B fitted A a little better: B's ray goes to B. Returns the indices of the
-    pairs kept."""
+    whose rays propose again. So a ray that loses its best asset to a better fitting ray of
+    the same camera goes to its next best asset instead of being dropped (a camera that sees
+    two lights close together, both of whose rays fit the nearer asset best). Returns the
+    indices of the pairs kept."""
     alive = np.ones(len(cand), bool)
     held = np.zeros(len(cand), bool)
     for _ in range(rounds):
@@ -650,7 +657,8 @@ def shifted(rays: Rays, ex, ey):
                 camera=rays.camera)
 
 
-def adjust_cameras(rays: Rays, asset, ray, ax, ay, noise: Noise, n_assets, start=None, max_evaluations=30):
+def adjust_cameras(rays: Rays, asset, ray, ax, ay, noise: Noise, n_assets, start=None, max_evaluations=30,
+                   progress: Callable = None):
     """Joint least squares of camera position offsets and asset positions
     (scipy.optimize.least_squares, trust-region reflective with LSMR on the sparse Jacobian):
     each camera's GPS error is shared by all its rays, so a camera that sees several assets is
@@ -661,7 +669,8 @@ def adjust_cameras(rays: Rays, asset, ray, ax, ay, noise: Noise, n_assets, start
     camera only: 4 non-zeros per row. With GPS errors correlated along a drive the independent
     prior is wrong, but a common shift of a drive's cameras leaves every residual as it is, so
     the adjustment does not move the cameras by it (measured on the DublinTL grid, README).
-    `start`: offsets (ex, ey) to start from (a previous adjustment's). Returns ax, ay, ex, ey
+    `start`: offsets (ex, ey) to start from (a previous adjustment's); `progress` is told at
+    every evaluation (a cancel point). Returns ax, ay, ex, ey
     (per camera, 0 for unseen ones) and each camera's posterior
     position variance per axis (its 2×2 block of the normal matrix, the assets' own
     covariance projected on its rays; σc² for unseen cameras)."""
@@ -689,7 +698,11 @@ def adjust_cameras(rays: Rays, asset, ray, ax, ay, noise: Noise, n_assets, start
         t = np.maximum(vx * ux + vy * uy, _MIN_RANGE)
         return vx, vy, t, np.sqrt(inner.lateral_var(t)), np.sqrt(inner.log_depth_var(t))
 
+    evaluations = [0]
+
     def residual_vector(theta):
+        evaluations[0] += 1
+        report(progress, min(evaluations[0] / max_evaluations, 1.0))
         vx, vy, t, sl, sa = parts(theta)
         return np.concatenate([(vx * nx + vy * ny) / sl, np.where(has, (np.log(t) - logd) / sa, 0.0),
                                theta[n_xy:] / sc])
@@ -858,13 +871,17 @@ def multiview(rays: Rays, options: MultiviewOptions = None, prior: MapPrior = No
     log = []
     candidates = admissible_intersections(rays, options.mrf_options(),
                                           None if progress is None else (lambda f: progress(0.02 * f)))
-    # the depths' unit first: the median of ln(range/depth) over every candidate's two rays (ghost candidates
-    # bias it a little, so it is used only when it says the unit is off by more than twice the depth noise),
-    # so that even the first pass's depth gates mean the same whatever the unit
+    # the depths' unit first: the median of ln(range/depth) over every candidate's two rays, so that even the
+    # first pass's depth gates mean the same whatever the unit. Ghost candidates bias it (with headings a few
+    # degrees off, crossing rays of different objects meet nearer than either: measured ln 0.64 on the demo's
+    # raw metadata, whose depths are within ln 0.92 of their assets' ranges), so it is used only where the
+    # first pass's log-depth gate, √χ²₁ σd, would not let the true rays through: the first pass then finds the
+    # depths' scale from its tracks
     log_ratio = np.concatenate([np.log(candidates.dist_a / rays.depth[candidates.ray_a]),
                                 np.log(candidates.dist_b / rays.depth[candidates.ray_b])])
     log_ratio = log_ratio[np.isfinite(log_ratio)]
-    if options.estimate_noise and len(log_ratio) >= 20 and abs(np.median(log_ratio)) > 2 * given.depth_sd:
+    unit_gate = np.sqrt(_Gates(options.gate_probability).g1) * given.depth_sd
+    if options.estimate_noise and len(log_ratio) >= 20 and abs(np.median(log_ratio)) > unit_gate:
         given = replace(given, depth_bias=float(np.median(log_ratio)))
     noise, estimated = given, None
 
@@ -920,9 +937,11 @@ def multiview(rays: Rays, options: MultiviewOptions = None, prior: MapPrior = No
     if options.adjust_cameras:
         # adjust, then give each ray again to the asset it fits best from the moved cameras, each camera with its
         # own posterior σ (a neighbour's ray that fitted within the GPS σ no longer does), and adjust again
-        for _ in range(1 + options.reassign_rounds):
+        steps = 1 + options.reassign_rounds
+        for _ in range(steps):
             ux, uy, ex, ey, camera_var = adjust_cameras(rays, a, members, ux, uy, noise, n_assets,
-                                                        None if _ == 0 else (ex, ey))
+                                                        None if _ == 0 else (ex, ey),
+                                                        progress=stage(0.9 + 0.1 * _ / steps, 0.1 / steps))
             if _ == options.reassign_rounds:
                 break
             moved, moved_noise = shifted(rays, ex, ey), replace(noise, camera_var=camera_var)
