@@ -70,7 +70,7 @@ class MultiviewOptions:
     min_views: int = 2
     estimate_noise: bool = True
     max_rejections: int = 3
-    reassign_rounds: int = 1
+    reassign_rounds: int = 2
     merge_fragments: bool = True
     adjust_cameras: bool = True
 
@@ -100,18 +100,25 @@ class MultiviewOptions:
 class Noise:
     """The noise model: bearing σ (radians), camera σ per axis (m), σ of ln(depth), and the
     mean of ln(range / depth) (0 when the depths are in metres; exp of it, depth_scale, is
-    what the depths must be multiplied by to be metres, as triangulate's DEPTH_SCALE)."""
+    what the depths must be multiplied by to be metres, as triangulate's DEPTH_SCALE).
+    `camera_var`, when set, is each camera's own position variance per axis (m², indexed by
+    camera): after the joint adjustment a camera that sees many assets is known better than
+    one that sees a single one."""
 
     bearing_sd: float
     camera_sd: float
     depth_sd: float
     depth_bias: float = 0.0
+    camera_var: Optional[np.ndarray] = field(default=None, compare=False, repr=False)
 
-    def lateral_var(self, t):
-        return (np.maximum(t, _MIN_RANGE) * self.bearing_sd) ** 2 + self.camera_sd ** 2
+    def _camera_var(self, camera):
+        return self.camera_sd ** 2 if self.camera_var is None or camera is None else self.camera_var[camera]
 
-    def log_depth_var(self, t):
-        return self.depth_sd ** 2 + (self.camera_sd / np.maximum(t, _MIN_RANGE)) ** 2
+    def lateral_var(self, t, camera=None):
+        return (np.maximum(t, _MIN_RANGE) * self.bearing_sd) ** 2 + self._camera_var(camera)
+
+    def log_depth_var(self, t, camera=None):
+        return self.depth_sd ** 2 + self._camera_var(camera) / np.maximum(t, _MIN_RANGE) ** 2
 
     def as_dict(self):
         return {"bearing_sd_deg": float(np.degrees(self.bearing_sd)), "camera_sd_m": float(self.camera_sd),
@@ -127,6 +134,8 @@ class MultiviewResult:
     n_rays: np.ndarray
     residual: np.ndarray  # RMS normalised residual of the asset's rays (√(χ²/terms))
     inflation: np.ndarray  # jackknife / noise-model covariance (trace ratio, ≥ 1)
+    model_cov: np.ndarray  # (n, 2, 2) J⁻¹ of the asset's rays under the rays' own noise (asset_covariance)
+    common_camera_sd: float  # σ per axis of the GPS error all the cameras of an asset share (asset_covariance)
     camera_offset_x: np.ndarray  # per camera, the joint adjustment's offset (0 when off)
     camera_offset_y: np.ndarray
     prior_shift_m: Optional[np.ndarray]  # how far the map prior moved each asset (None without one)
@@ -143,6 +152,12 @@ class MultiviewResult:
     def __len__(self):
         return len(self.x)
 
+    def covariance(self, scale_by_residuals=True):
+        """(n, 2, 2) covariance of each asset: the rays' J⁻¹, inflated by the jackknife (unless
+        told not to trust the residuals), plus the common camera error's σ² on both axes."""
+        cov = self.model_cov * (self.inflation[:, None, None] if scale_by_residuals else 1.0)
+        return cov + self.common_camera_sd ** 2 * np.eye(2)[None]
+
 
 def _ray_frame(rays: Rays):
     return rays.x, rays.y, rays.dx, rays.dy, np.log(np.where(rays.depth > 0, rays.depth, np.nan))
@@ -154,12 +169,13 @@ def residuals(rays: Rays, ray, px, py, noise: Noise):
     ux, uy = rays.dx[ray], rays.dy[ray]
     t = vx * ux + vy * uy
     lat = vx * uy - vy * ux
-    zl2 = lat ** 2 / noise.lateral_var(t)
+    cam = rays.camera[ray]
+    zl2 = lat ** 2 / noise.lateral_var(t, cam)
     d = rays.depth[ray]
     has = np.isfinite(d)
     with np.errstate(invalid="ignore", divide="ignore"):
         a = np.log(np.maximum(t, 1e-3) / np.where(has, d, 1.0)) - noise.depth_bias
-    za2 = np.where(has, a ** 2 / noise.log_depth_var(t), 0.0)
+    za2 = np.where(has, a ** 2 / noise.log_depth_var(t, cam), 0.0)
     return t, lat, zl2, za2, has
 
 
@@ -216,7 +232,7 @@ def supports(rays: Rays, px, py, noise: Noise, gates: _Gates, max_distance, cam_
         pairs = pt_tree.sparse_distance_matrix(cam_tree, reach, output_type="ndarray")
         ci, cam, rho = pairs["i"].astype(np.int64) + s, pairs["j"].astype(np.int64), pairs["v"]
         phi = np.mod(np.arctan2(px[ci] - cam_xy[cam, 0], py[ci] - cam_xy[cam, 1]), 2 * np.pi)
-        half = np.sqrt(gates.g2 * noise.lateral_var(rho))
+        half = np.sqrt(gates.g2 * noise.lateral_var(rho, cam))
         w = np.where(rho > half, np.arcsin(np.minimum(1.0, half / np.maximum(rho, 1e-9))) * 1.5, np.pi)
         w = np.minimum(w, np.pi - 1e-9)
         centre = cam * 16.0 + phi + 2 * np.pi
@@ -280,9 +296,10 @@ def normal_equations(rays: Rays, track, ray, x, y, noise: Noise, n_tracks):
     vx, vy = x[track] - rays.x[ray], y[track] - rays.y[ray]
     t = np.maximum(vx * ux + vy * uy, _MIN_RANGE)
     lat = vx * uy - vy * ux  # along the normal (uy, −ux)
-    wl = 1.0 / noise.lateral_var(t)
+    cam = rays.camera[ray]
+    wl = 1.0 / noise.lateral_var(t, cam)
     a = np.where(has, np.log(t) - logd - noise.depth_bias, 0.0)
-    wa = np.where(has, 1.0 / (noise.log_depth_var(t) * t * t), 0.0)
+    wa = np.where(has, 1.0 / (noise.log_depth_var(t, cam) * t * t), 0.0)
     nx, ny = uy, -ux
 
     def acc(w):
@@ -456,6 +473,42 @@ def form_tracks(rays: Rays, options: MultiviewOptions, noise: Noise, candidates=
     return tx, ty, ray_track, ca, cb, rounds
 
 
+def leverages(rays: Rays, track, ray, x, y, noise: Noise, n_tracks):
+    """Per (track, ray) the leverage of the ray's lateral and log-depth terms in its track's
+    least-squares fit: w nᵀ J⁻¹ n (w the term's weight, n its gradient, J the normal matrix)."""
+    jxx, jxy, jyy, _, _ = normal_equations(rays, track, ray, x, y, noise, n_tracks)
+    det = jxx * jyy - jxy ** 2
+    det = np.where(det > 0, det, np.inf)
+    ixx, ixy, iyy = (jyy / det)[track], (-jxy / det)[track], (jxx / det)[track]
+    ux, uy = rays.dx[ray], rays.dy[ray]
+    t = np.maximum((x[track] - rays.x[ray]) * ux + (y[track] - rays.y[ray]) * uy, _MIN_RANGE)
+    has = np.isfinite(rays.depth[ray])
+
+    def quad(ax, ay):
+        return ax * ax * ixx + 2 * ax * ay * ixy + ay * ay * iyy
+
+    lateral = quad(uy, -ux) / noise.lateral_var(t, rays.camera[ray])
+    depth = np.where(has, quad(ux, uy) / (noise.log_depth_var(t, rays.camera[ray]) * t * t), 0.0)
+    return lateral, depth
+
+
+def _lateral_noise(t, lat2, bearing_sd, camera_sd):
+    """σ_b and σ_c from squared lateral residuals at ranges t: var(t) = σ_c² + t² σ_b²; in 8 range
+    bins the median of lat² / median of χ²(1) is the variance there; a least-squares line in t²
+    (both terms ≥ 0) gives σ_c and σ_b (the given ones when under 3 bins hold 10 residuals)."""
+    edges = np.quantile(t, np.linspace(0.0, 1.0, 9))
+    b_idx = np.clip(np.searchsorted(edges, t, side="right") - 1, 0, 7)
+    filled = [k for k in range(8) if (b_idx == k).sum() >= 10]
+    if len(filled) < 3:
+        return bearing_sd, camera_sd
+    from scipy.optimize import nnls
+
+    tb = np.array([np.median(t[b_idx == k] ** 2) for k in filled])
+    vb = np.array([np.median(lat2[b_idx == k]) / _CHI2_1_MEDIAN for k in filled])
+    (c2, b2), _ = nnls(np.column_stack([np.ones(len(tb)), tb]), vb)
+    return float(np.sqrt(b2)), float(np.sqrt(c2))
+
+
 def estimate_noise(rays: Rays, tx, ty, ray_track, noise: Noise, min_views=_ESTIMATE_MIN_VIEWS):
     """The noise of the data from tracks seen by ≥ min_views cameras: the log-depth bias
     (median) and σ (MAD), corrected for the camera noise's share; the bearing σ that makes
@@ -468,33 +521,23 @@ def estimate_noise(rays: Rays, tx, ty, ray_track, noise: Noise, min_views=_ESTIM
     members, tr = members[good], tr[good]
     if len(np.unique(tr)) < 5:
         return None
-    m = views[tr].astype(float)
     t, lat, _, _, has = residuals(rays, members, tx[tr], ty[tr], replace(noise, depth_bias=0.0))
     t = np.maximum(t, _MIN_RANGE)
-    # a track fitted to m rays leaves residuals shrunk by about (m − 2)/m in variance (2 unknowns of 2m terms
-    # with depth, of m without): inflate them back
-    inflate = np.sqrt(m / np.maximum(m - 1.0, 1.0))
+    # a least-squares fit shrinks each residual's variance by its leverage h (1 − h of it is left; the h of a
+    # track's terms sum to its 2 fitted coordinates): each squared residual divided by 1 − h is unbiased
+    lateral_leverage, depth_leverage = leverages(rays, tr, members, tx, ty, noise, len(tx))
+    inflate_lateral = 1.0 / np.sqrt(np.maximum(1.0 - lateral_leverage, 0.05))
+    inflate_depth = 1.0 / np.sqrt(np.maximum(1.0 - depth_leverage, 0.05))
     bias, depth_sd = noise.depth_bias, noise.depth_sd
     dh = has & (rays.depth[members] > 0)
     if dh.sum() >= 20:
         a = np.log(t[dh] / rays.depth[members][dh])
         bias = float(np.median(a))
-        mad = 1.4826 * float(np.median(np.abs(a - bias))) * float(np.median(inflate[dh]))
+        mad = 1.4826 * float(np.median(np.abs(a - bias) * inflate_depth[dh]))
         cam_part = float(np.median((noise.camera_sd / t[dh]) ** 2))
         depth_sd = float(np.sqrt(max(mad ** 2 - cam_part, (0.02) ** 2)))
-    # lateral: var(t) = σ_c² + t² σ_b²; in range bins, the median of lat² / median of χ²(1) is the variance
-    # there; a least-squares line in t² (both terms ≥ 0) gives σ_c and σ_b
-    lat2 = (lat * inflate) ** 2
-    edges = np.quantile(t, np.linspace(0.0, 1.0, 9))
-    b_idx = np.clip(np.searchsorted(edges, t, side="right") - 1, 0, 7)
-    tb = np.array([np.median(t[b_idx == k] ** 2) for k in range(8) if (b_idx == k).sum() >= 10])
-    vb = np.array([np.median(lat2[b_idx == k]) / _CHI2_1_MEDIAN for k in range(8) if (b_idx == k).sum() >= 10])
-    bearing_sd, camera_sd = noise.bearing_sd, noise.camera_sd
-    if len(tb) >= 3:
-        from scipy.optimize import nnls
-
-        (c2, b2), _ = nnls(np.column_stack([np.ones(len(tb)), tb]), vb)
-        bearing_sd, camera_sd = float(np.sqrt(b2)), float(np.sqrt(c2))
+    lat2 = (lat * inflate_lateral) ** 2
+    bearing_sd, camera_sd = _lateral_noise(t, lat2, noise.bearing_sd, noise.camera_sd)
     return Noise(bearing_sd, camera_sd, depth_sd, bias)
 
 
@@ -537,22 +580,41 @@ def merge_tracks(rays: Rays, tx, ty, ray_track, noise: Noise, gates: _Gates, dis
     return asset, np.where(ray_track >= 0, asset[np.maximum(ray_track, 0)], -1)
 
 
+def _match_rays(cand, ray, zn, camera, n_cameras, rounds=8):
+    """Rays to assets, at most one ray per (asset, camera), by deferred acceptance over the
+    pairs (cand, ray, zn) within the gate: each free ray proposes to its best asset not yet
+    refused, each (asset, camera) keeps the best ray proposed so far and refuses the rest,
+    whose rays propose again. So a camera's ray of light A is not left out because its ray of
+    the neighbour B fitted A a little better: B's ray goes to B. Returns the indices of the
+    pairs kept."""
+    alive = np.ones(len(cand), bool)
+    held = np.zeros(len(cand), bool)
+    for _ in range(rounds):
+        free = ~np.isin(ray, ray[held]) & alive
+        if not free.any():
+            break
+        idx = np.flatnonzero(free)
+        order = idx[_sort_groups(ray[idx], np.zeros(len(idx), np.int64), 1, zn[idx])]
+        proposals = order[_first_of_groups(ray[order])]
+        contest = np.concatenate([np.flatnonzero(held), proposals])
+        order = contest[_sort_groups(cand[contest], camera[ray[contest]], n_cameras, zn[contest])]
+        winner = _first_of_groups(cand[order], camera[ray[order]])
+        held[:] = False
+        held[order[winner]] = True
+        alive[order[~winner]] = False
+    return np.flatnonzero(held)
+
+
 def reassign(rays: Rays, ax, ay, ray_asset, noise: Noise, gates: _Gates, max_distance, min_views, rounds=2):
-    """Each ray to the asset it fits best (within the gate; at most one ray per camera and
-    asset, the best), assets refitted, those left with < min_views cameras dropped; repeated.
-    Rays may change assets: a track formed early may have taken a ray of a neighbour."""
+    """Each ray to an asset it fits within the gate, at most one ray per camera and asset
+    (_match_rays: the best fits first, a ray refused by one asset goes to its next best),
+    assets refitted, those left with < min_views cameras dropped; repeated. Rays may change
+    assets: a track formed early may have taken a ray of a neighbour."""
     for _ in range(rounds):
         if len(ax) == 0:
             break
         cand, ray, zn = supports(rays, ax, ay, noise, gates, max_distance)
-        # per ray its best asset
-        order = _sort_groups(ray, np.zeros(len(ray), np.int64), 1, zn)
-        first = _first_of_groups(ray[order])
-        best = order[first]
-        cand, ray, zn = cand[best], ray[best], zn[best]
-        # per (asset, camera) its best ray
-        order = _sort_groups(cand, rays.camera[ray], rays.n_cameras, zn)
-        keep = order[_first_of_groups(cand[order], rays.camera[ray[order]])]
+        keep = _match_rays(cand, ray, zn, rays.camera, rays.n_cameras)
         cand, ray = cand[keep], ray[keep]
         views = np.bincount(cand, minlength=len(ax))
         ok = views[cand] >= min_views
@@ -565,47 +627,112 @@ def reassign(rays: Rays, ax, ay, ray_asset, noise: Noise, gates: _Gates, max_dis
     return ax, ay, ray_asset
 
 
+def merge_close(rays: Rays, ax, ay, ray_asset, noise: Noise, gates: _Gates, distance):
+    """Assets closer than `distance` made one (merge_tracks by distance only) and refitted over
+    all their rays: after a reassignment two heads on one pole can each hold an asset, as each
+    (asset, camera) takes one ray and the camera's ray of the other head goes to the other."""
+    if len(ax) < 2:
+        return ax, ay, ray_asset
+    asset_of, ray_asset = merge_tracks(rays, ax, ay, ray_asset, noise, gates, distance, fragments=False)
+    n = int(asset_of.max()) + 1
+    if n == len(ax):
+        return ax, ay, ray_asset
+    cnt = np.bincount(asset_of, minlength=n)
+    x0, y0 = np.bincount(asset_of, ax, n) / cnt, np.bincount(asset_of, ay, n) / cnt
+    members = np.flatnonzero(ray_asset >= 0)
+    x, y = fit(rays, ray_asset[members], members, x0, y0, noise, n)
+    return x, y, ray_asset
+
+
 def shifted(rays: Rays, ex, ey):
     """The rays with their cameras moved by (ex, ey) (per camera)."""
     return Rays(x=rays.x + ex[rays.camera], y=rays.y + ey[rays.camera], dx=rays.dx, dy=rays.dy, depth=rays.depth,
                 camera=rays.camera)
 
 
-def adjust_cameras(rays: Rays, asset, ray, ax, ay, noise: Noise, n_assets, iterations=4):
-    """Joint least squares of camera position offsets and asset positions: each camera's GPS
-    error (σc per axis, the offsets' prior) is shared by all its rays, so a camera that sees
-    several assets is moved to where they agree, and the assets are refitted from the moved
-    cameras with the rays' own noise only (bearing, depth). Alternating blocks: per camera a
-    2×2 Gauss–Newton step of Σ z² + |e|²/σc² over its rays, then every asset refitted. Offsets
-    are clipped to 3 σc (a camera is never moved further than its GPS error allows); with
-    correlated GPS errors along a drive the independent prior is wrong, but the adjustment
-    only moves cameras towards agreement of their own rays: measured on the DublinTL grid it
-    never raised the mean error by more than 0.5 %. Returns ax, ay, ex, ey."""
+def adjust_cameras(rays: Rays, asset, ray, ax, ay, noise: Noise, n_assets, start=None, max_evaluations=30):
+    """Joint least squares of camera position offsets and asset positions
+    (scipy.optimize.least_squares, trust-region reflective with LSMR on the sparse Jacobian):
+    each camera's GPS error is shared by all its rays, so a camera that sees several assets is
+    moved to where they agree. Unknowns: every asset's (x, y) and every seeing camera's offset
+    (ex, ey); residuals: each ray's lateral and log-depth residual under the rays' own noise
+    (bearing, depth; the camera term left at 5 % of σc so a ray at its camera keeps a finite
+    weight), and each offset over σc, its prior. A ray's residuals depend on its asset and its
+    camera only: 4 non-zeros per row. With GPS errors correlated along a drive the independent
+    prior is wrong, but a common shift of a drive's cameras leaves every residual as it is, so
+    the adjustment does not move the cameras by it (measured on the DublinTL grid, README).
+    `start`: offsets (ex, ey) to start from (a previous adjustment's). Returns ax, ay, ex, ey
+    (per camera, 0 for unseen ones) and each camera's posterior
+    position variance per axis (its 2×2 block of the normal matrix, the assets' own
+    covariance projected on its rays; σc² for unseen cameras)."""
+    from scipy.optimize import least_squares
+    from scipy.sparse import csr_matrix
+
     nc = rays.n_cameras
     ex, ey = np.zeros(nc), np.zeros(nc)
+    camera_var = np.full(nc, noise.camera_sd ** 2)
     if not len(ray) or noise.camera_sd <= 0:
-        return ax, ay, ex, ey
-    inner = replace(noise, camera_sd=0.05 * noise.camera_sd)
-    sc2 = noise.camera_sd ** 2
-    cam = rays.camera[ray]
-    one = np.arange(len(ray))
-    for _ in range(iterations):
-        moved = shifted(rays, ex, ey)
-        # a ray's residual moves with its camera as it moves against the asset: the same normal matrix, the
-        # gradient's sign flipped
-        jxx, jxy, jyy, gx, gy = normal_equations(moved, one, ray, ax[asset], ay[asset], inner, len(ray))
-        cxx = np.bincount(cam, jxx, nc) + 1.0 / sc2
-        cxy = np.bincount(cam, jxy, nc)
-        cyy = np.bincount(cam, jyy, nc) + 1.0 / sc2
-        hx = -np.bincount(cam, gx, nc) + ex / sc2
-        hy = -np.bincount(cam, gy, nc) + ey / sc2
-        det = cxx * cyy - cxy ** 2
-        ex, ey = ex - (cyy * hx - cxy * hy) / det, ey - (cxx * hy - cxy * hx) / det
-        r = np.hypot(ex, ey)
-        clip = np.minimum(1.0, 3.0 * noise.camera_sd / np.maximum(r, 1e-12))
-        ex, ey = ex * clip, ey * clip
-        ax, ay = fit(shifted(rays, ex, ey), asset, ray, ax, ay, inner, n_assets, iterations=2)
-    return ax, ay, ex, ey
+        return ax, ay, ex, ey, camera_var
+    seen, cam = np.unique(rays.camera[ray], return_inverse=True)
+    n_seen, m = len(seen), len(ray)
+    ux, uy = rays.dx[ray], rays.dy[ray]
+    nx, ny = uy, -ux
+    has = np.isfinite(rays.depth[ray])
+    logd = np.log(np.where(has, rays.depth[ray], 1.0)) + noise.depth_bias
+    inner = replace(noise, camera_sd=0.05 * noise.camera_sd, camera_var=None)
+    sc = noise.camera_sd
+    n_xy = 2 * n_assets
+
+    def parts(theta):
+        vx = theta[0:n_xy:2][asset] - rays.x[ray] - theta[n_xy::2][cam]
+        vy = theta[1:n_xy:2][asset] - rays.y[ray] - theta[n_xy + 1::2][cam]
+        t = np.maximum(vx * ux + vy * uy, _MIN_RANGE)
+        return vx, vy, t, np.sqrt(inner.lateral_var(t)), np.sqrt(inner.log_depth_var(t))
+
+    def residual_vector(theta):
+        vx, vy, t, sl, sa = parts(theta)
+        return np.concatenate([(vx * nx + vy * ny) / sl, np.where(has, (np.log(t) - logd) / sa, 0.0),
+                               theta[n_xy:] / sc])
+
+    rows = np.concatenate([np.repeat(np.arange(m), 4), np.repeat(m + np.arange(m), 4),
+                           2 * m + np.arange(2 * n_seen)])
+    cols_ray = np.column_stack([2 * asset, 2 * asset + 1, n_xy + 2 * cam, n_xy + 2 * cam + 1]).ravel()
+    cols = np.concatenate([cols_ray, cols_ray, n_xy + np.arange(2 * n_seen)])
+
+    def jacobian(theta):
+        # d/d(asset) = n / σ (lateral), u / (t σ) (log-depth); d/d(offset) the same, negated
+        _, _, t, sl, sa = parts(theta)
+        wd = np.where(has, 1.0 / (t * sa), 0.0)
+        lat = np.column_stack([nx / sl, ny / sl, -nx / sl, -ny / sl]).ravel()
+        dep = np.column_stack([ux * wd, uy * wd, -ux * wd, -uy * wd]).ravel()
+        vals = np.concatenate([lat, dep, np.full(2 * n_seen, 1.0 / sc)])
+        return csr_matrix((vals, (rows, cols)), shape=(2 * m + 2 * n_seen, n_xy + 2 * n_seen))
+
+    theta0 = np.zeros(n_xy + 2 * n_seen)
+    theta0[0:n_xy:2], theta0[1:n_xy:2] = ax, ay
+    if start is not None:
+        theta0[n_xy::2], theta0[n_xy + 1::2] = start[0][seen], start[1][seen]
+    solution = least_squares(residual_vector, theta0, jac=jacobian, method="trf", tr_solver="lsmr",
+                             x_scale="jac", ftol=1e-6, xtol=1e-6, max_nfev=max_evaluations,
+                             tr_options={"atol": 1e-4, "btol": 1e-4})
+    theta = solution.x
+    ax, ay = theta[0:n_xy:2].copy(), theta[1:n_xy:2].copy()
+    ex[seen], ey[seen] = theta[n_xy::2], theta[n_xy + 1::2]
+    # each camera's posterior: its prior plus the information of its rays, each ray's variance raised by its
+    # asset's own covariance along the ray's normal (or direction) — the asset is estimated, not known
+    moved = shifted(rays, ex, ey)
+    cov = asset_covariance(moved, asset, ray, ax, ay, noise, n_assets)
+    cxx, cxy, cyy = (np.nan_to_num(cov[asset, i, j], nan=1e6) for i, j in ((0, 0), (0, 1), (1, 1)))
+    _, _, t, _, _ = parts(theta)
+    wl = 1.0 / (inner.lateral_var(t) + nx * nx * cxx + 2 * nx * ny * cxy + ny * ny * cyy)
+    wa = np.where(has, 1.0 / (inner.log_depth_var(t) * t * t + ux * ux * cxx + 2 * ux * uy * cxy + uy * uy * cyy),
+                  0.0)
+    pxx = np.bincount(cam, wl * nx * nx + wa * ux * ux, n_seen) + 1.0 / sc ** 2
+    pxy = np.bincount(cam, wl * nx * ny + wa * ux * uy, n_seen)
+    pyy = np.bincount(cam, wl * ny * ny + wa * uy * uy, n_seen) + 1.0 / sc ** 2
+    det = pxx * pyy - pxy ** 2
+    camera_var[seen] = 0.5 * (pxx + pyy) / det  # half the trace of the inverse
+    return ax, ay, ex, ey, camera_var
 
 
 def jackknife_inflation(rays: Rays, asset, ray, x, y, noise: Noise, n_assets):
@@ -628,6 +755,34 @@ def jackknife_inflation(rays: Rays, asset, ray, x, y, noise: Noise, n_assets):
     d = jxx * jyy - jxy ** 2
     tr_model = np.where(d > 0, (jxx + jyy) / np.where(d > 0, d, 1.0), np.inf)
     return np.where(m >= 3, np.maximum(1.0, tr_j / tr_model), 1.0)
+
+
+def independent_and_common_camera_sd(given: Noise, estimated: Optional[Noise]):
+    """Split the given GPS σ into the part that differs between the cameras that see one
+    asset and the part they share. The rays' scatter about their assets shows only the first
+    (a shift common to all the cameras moves the asset with them and leaves the residuals
+    alone): it is what estimate_noise measures as the camera σ. What the given σ says beyond
+    it, √(σ_given² − σ_scatter²), is common to the cameras — GPS error correlated along the
+    drive — and moves the asset as a whole. Returns (independent σ, common σ) per axis."""
+    if estimated is None or not estimated.camera_sd < given.camera_sd:
+        return given.camera_sd, 0.0
+    return estimated.camera_sd, float(np.sqrt(given.camera_sd ** 2 - estimated.camera_sd ** 2))
+
+
+def asset_covariance(rays: Rays, asset, ray, x, y, noise: Noise, n_assets):
+    """(n, 2, 2) J⁻¹ of each asset's rays at (x, y) (normal_equations under `noise`): the
+    covariance of its least-squares position when the rays' errors are independent of each
+    other; NaN where its rays are parallel without depth. (Measured on the DublinTL grid, seeds
+    0–2: each ray's camera with the joint adjustment's posterior variance from its other rays,
+    in place of the camera σ, gives 77–100 % coverage, against 89–100 % with the σ: assets that
+    hold a neighbour's ray are off by more than the adjusted cameras say.)"""
+    jxx, jxy, jyy, _, _ = normal_equations(rays, asset, ray, x, y, noise, n_assets)
+    det = jxx * jyy - jxy ** 2
+    det = np.where(det > 1e-12 * np.maximum(jxx + jyy, 1e-12) ** 2, det, np.nan)
+    cov = np.empty((n_assets, 2, 2))
+    cov[:, 0, 0], cov[:, 0, 1], cov[:, 1, 1] = jyy / det, -jxy / det, jxx / det
+    cov[:, 1, 0] = cov[:, 0, 1]
+    return cov
 
 
 def place(rays: Rays, asset, ray, x0, y0, noise: Noise, n_assets, prior: MapPrior = None, cutoff=DEFAULT_CUTOFF):
@@ -726,7 +881,9 @@ def multiview(rays: Rays, options: MultiviewOptions = None, prior: MapPrior = No
             tx, ty, rt, _, _, rounds = form_tracks(sub_rays, options, given, sub_candidates, stage(0.0, 0.45))
             estimated = estimate_noise(sub_rays, tx, ty, rt, given)
         if estimated is not None:
-            noise = Noise(max(estimated.bearing_sd, 0.25 * given.bearing_sd), given.camera_sd,
+            # the bearing σ only raised by its estimate: one below the given σ is as likely the camera σ taking its
+            # share (the two trade off at street ranges, and the estimate from a few tracks is poor)
+            noise = Noise(max(estimated.bearing_sd, given.bearing_sd), given.camera_sd,
                           max(estimated.depth_sd, 0.02), estimated.depth_bias)
             log.append("noise estimated from {} track(s) with ≥ {} cameras: bearing {:.2f}°, camera {:.2f} m, "
                        "depth {:.0%}, depth scale {:.3f} (given: bearing {:.2f}°, camera {:.2f} m, "
@@ -761,7 +918,20 @@ def multiview(rays: Rays, options: MultiviewOptions = None, prior: MapPrior = No
     ex = ey = np.zeros(rays.n_cameras)
     fit_rays, fit_noise = rays, noise
     if options.adjust_cameras:
-        ux, uy, ex, ey = adjust_cameras(rays, a, members, ux, uy, noise, n_assets)
+        # adjust, then give each ray again to the asset it fits best from the moved cameras, each camera with its
+        # own posterior σ (a neighbour's ray that fitted within the GPS σ no longer does), and adjust again
+        for _ in range(1 + options.reassign_rounds):
+            ux, uy, ex, ey, camera_var = adjust_cameras(rays, a, members, ux, uy, noise, n_assets,
+                                                        None if _ == 0 else (ex, ey))
+            if _ == options.reassign_rounds:
+                break
+            moved, moved_noise = shifted(rays, ex, ey), replace(noise, camera_var=camera_var)
+            ux, uy, ray_asset = reassign(moved, ux, uy, ray_asset, moved_noise, gates, options.max_distance,
+                                         options.min_views, 1)
+            ux, uy, ray_asset = merge_close(moved, ux, uy, ray_asset, moved_noise, gates, options.merge_distance)
+            n_assets = len(ux)
+            members = np.flatnonzero(ray_asset >= 0)
+            a = ray_asset[members]
         fit_rays, fit_noise = shifted(rays, ex, ey), replace(noise, camera_sd=0.05 * noise.camera_sd)
         seen = np.bincount(rays.camera[members], minlength=rays.n_cameras) > 0
         log.append("cameras adjusted jointly with the assets: RMS offset {:.2f} m over {} camera(s)".format(
@@ -776,7 +946,17 @@ def multiview(rays: Rays, options: MultiviewOptions = None, prior: MapPrior = No
     n_views = np.bincount(views[:, 0], minlength=n_assets) if len(views) else np.zeros(n_assets, np.int64)
     report(progress, 1.0)
     inflation = jackknife_inflation(rays, a, members, px, py, noise, n_assets)
+    # the covariance: the rays' own noise with the cameras' independent GPS error, and the GPS error the cameras
+    # share on top (independent_and_common_camera_sd)
+    independent_sd, common_sd = independent_and_common_camera_sd(given, estimated)
+    ellipse_noise = replace(noise, camera_sd=independent_sd)
+    model_cov = asset_covariance(rays, a, members, px, py, ellipse_noise, n_assets)
+    if common_sd > 0:
+        log.append("GPS error common to the cameras of an asset (correlated along the drive): {:.2f} m of the "
+                   "given {:.2f} m; the rays scatter as if {:.2f} m were independent".format(
+                       common_sd, given.camera_sd, independent_sd))
     return MultiviewResult(x=px, y=py, ray_asset=ray_asset, n_views=n_views, n_rays=n_rays, residual=residual,
-                           inflation=inflation, camera_offset_x=ex, camera_offset_y=ey,
+                           inflation=inflation, model_cov=model_cov, common_camera_sd=common_sd,
+                           camera_offset_x=ex, camera_offset_y=ey,
                            prior_shift_m=shift, unrefined_x=ux, unrefined_y=uy, candidate_a=ca, candidate_b=cb,
                            noise_given=given, noise_used=noise, noise_estimated=estimated, rounds=rounds, log=log)
