@@ -821,10 +821,10 @@ def point_of_feet(foot_x, foot_y, dir_x, dir_y, asset, n_assets):
     return px, py
 
 
-def _estimation_sample(rays: Rays, candidates, target=_ESTIMATE_RAYS, tile=200.0):
-    """For large inputs, the rays (and their candidates) of a random set of square tiles
-    holding about `target` rays: enough for the noise estimate at a fraction of the work.
-    None when the input is small enough to use whole."""
+def _estimation_rays(rays: Rays, target=_ESTIMATE_RAYS, tile=200.0):
+    """For large inputs, the rays of a random set of square tiles holding about `target` rays:
+    enough for the noise estimate at a fraction of the work; (sub rays, each ray's index among
+    them or −1). None when the input is small enough to use whole."""
     n = len(rays)
     if n <= 1.5 * target:
         return None
@@ -842,61 +842,85 @@ def _estimation_sample(rays: Rays, candidates, target=_ESTIMATE_RAYS, tile=200.0
     _, cam = np.unique(rays.camera[keep], return_inverse=True)
     sub = Rays(x=rays.x[keep], y=rays.y[keep], dx=rays.dx[keep], dy=rays.dy[keep], depth=rays.depth[keep],
                camera=cam.astype(np.int64))
-    both = keep[candidates.ray_a] & keep[candidates.ray_b]
-    sub_candidates = Nodes(ray_a=new_index[candidates.ray_a[both]], ray_b=new_index[candidates.ray_b[both]],
-                           dist_a=candidates.dist_a[both], dist_b=candidates.dist_b[both], x=candidates.x[both],
-                           y=candidates.y[both])
-    return sub, sub_candidates
+    return sub, new_index
+
+
+@dataclass(frozen=True)
+class NoiseModel:
+    """What the first pass decides: the given noise (with the depths' unit), the noise the second
+    pass uses, the estimate (None: not estimated) and what to log. Tiles of one survey share one
+    (core.triangulation_tiles), computed from the whole survey."""
+
+    given: Noise
+    noise: Noise
+    estimated: Optional[Noise]
+    log: tuple = ()
+
+
+def noise_from_data(rays: Rays, options: MultiviewOptions, candidates=None, progress: Callable = None) -> NoiseModel:
+    """The first pass: the depths' unit and the noise estimated from the data (or the given noise
+    when options.estimate_noise is off). `candidates`: the admissible intersections of all rays
+    when the caller has them; for a large input only a sample's are needed (and computed here)."""
+    given = options.noise()
+    if not options.estimate_noise:
+        return NoiseModel(given, given, None)
+    sample = _estimation_rays(rays)
+    if sample is None:
+        sub_rays = rays
+        sub_candidates = candidates if candidates is not None else admissible_intersections(rays, options.mrf_options())
+    else:
+        sub_rays, new_index = sample
+        if candidates is None:  # the sample's own: the pairwise admissible intersections of its rays
+            sub_candidates = admissible_intersections(sub_rays, options.mrf_options())
+        else:
+            both = (new_index[candidates.ray_a] >= 0) & (new_index[candidates.ray_b] >= 0)
+            sub_candidates = Nodes(ray_a=new_index[candidates.ray_a[both]], ray_b=new_index[candidates.ray_b[both]],
+                                   dist_a=candidates.dist_a[both], dist_b=candidates.dist_b[both],
+                                   x=candidates.x[both], y=candidates.y[both])
+    # the depths' unit first: the median of ln(range/depth) over the candidates' two rays (ghost candidates
+    # bias it a little, so it is used only when it says the unit is off by more than twice the depth noise),
+    # so that even the first pass's depth gates mean the same whatever the unit
+    log_ratio = np.concatenate([np.log(sub_candidates.dist_a / sub_rays.depth[sub_candidates.ray_a]),
+                                np.log(sub_candidates.dist_b / sub_rays.depth[sub_candidates.ray_b])])
+    log_ratio = log_ratio[np.isfinite(log_ratio)]
+    if len(log_ratio) >= 20 and abs(np.median(log_ratio)) > 2 * given.depth_sd:
+        given = replace(given, depth_bias=float(np.median(log_ratio)))
+    tx, ty, rt, _, _, _ = form_tracks(sub_rays, options, given, sub_candidates, progress)
+    estimated = estimate_noise(sub_rays, tx, ty, rt, given)
+    if estimated is None:
+        return NoiseModel(given, given, None, ("too few tracks with ≥ 4 cameras to estimate the noise: the given "
+                                               "noise is used",))
+    # the bearing σ only raised by its estimate: one below the given σ is as likely the camera σ taking its
+    # share (the two trade off at street ranges, and the estimate from a few tracks is poor)
+    noise = Noise(max(estimated.bearing_sd, given.bearing_sd), given.camera_sd,
+                  max(estimated.depth_sd, 0.02), estimated.depth_bias)
+    line = ("noise estimated from {} track(s) with ≥ {} cameras: bearing {:.2f}°, camera {:.2f} m, "
+            "depth {:.0%}, depth scale {:.3f} (given: bearing {:.2f}°, camera {:.2f} m, "
+            "depth {:.0%})".format(
+                int((np.bincount(rt[rt >= 0]) >= _ESTIMATE_MIN_VIEWS).sum()), _ESTIMATE_MIN_VIEWS,
+                np.degrees(estimated.bearing_sd), estimated.camera_sd, estimated.depth_sd,
+                np.exp(estimated.depth_bias), np.degrees(given.bearing_sd), given.camera_sd,
+                given.depth_sd))
+    return NoiseModel(given, noise, estimated, (line,))
 
 
 def multiview(rays: Rays, options: MultiviewOptions = None, prior: MapPrior = None, cutoff=DEFAULT_CUTOFF,
-              progress: Callable = None) -> MultiviewResult:
-    """Assets from rays by greedy multi-view track formation (see the module's text)."""
+              progress: Callable = None, noise_model: NoiseModel = None) -> MultiviewResult:
+    """Assets from rays by greedy multi-view track formation (see the module's text).
+    `noise_model`: the first pass's decision when the caller made it (tiles of one survey)."""
     options = options or MultiviewOptions()
     options.validate()
-    given = options.noise()
-    log = []
     candidates = admissible_intersections(rays, options.mrf_options(),
                                           None if progress is None else (lambda f: progress(0.02 * f)))
-    # the depths' unit first: the median of ln(range/depth) over every candidate's two rays (ghost candidates
-    # bias it a little, so it is used only when it says the unit is off by more than twice the depth noise),
-    # so that even the first pass's depth gates mean the same whatever the unit
-    log_ratio = np.concatenate([np.log(candidates.dist_a / rays.depth[candidates.ray_a]),
-                                np.log(candidates.dist_b / rays.depth[candidates.ray_b])])
-    log_ratio = log_ratio[np.isfinite(log_ratio)]
-    if options.estimate_noise and len(log_ratio) >= 20 and abs(np.median(log_ratio)) > 2 * given.depth_sd:
-        given = replace(given, depth_bias=float(np.median(log_ratio)))
-    noise, estimated = given, None
 
     def stage(lo, span):
         return None if progress is None else (lambda f: progress(lo + span * f))
 
-    if options.estimate_noise:
-        sample = _estimation_sample(rays, candidates)
-        if sample is None:
-            tx, ty, rt, _, _, rounds = form_tracks(rays, options, given, candidates, stage(0.0, 0.45))
-            estimated = estimate_noise(rays, tx, ty, rt, given)
-        else:
-            sub_rays, sub_candidates = sample
-            tx, ty, rt, _, _, rounds = form_tracks(sub_rays, options, given, sub_candidates, stage(0.0, 0.45))
-            estimated = estimate_noise(sub_rays, tx, ty, rt, given)
-        if estimated is not None:
-            # the bearing σ only raised by its estimate: one below the given σ is as likely the camera σ taking its
-            # share (the two trade off at street ranges, and the estimate from a few tracks is poor)
-            noise = Noise(max(estimated.bearing_sd, given.bearing_sd), given.camera_sd,
-                          max(estimated.depth_sd, 0.02), estimated.depth_bias)
-            log.append("noise estimated from {} track(s) with ≥ {} cameras: bearing {:.2f}°, camera {:.2f} m, "
-                       "depth {:.0%}, depth scale {:.3f} (given: bearing {:.2f}°, camera {:.2f} m, "
-                       "depth {:.0%})".format(
-                           int((np.bincount(rt[rt >= 0]) >= _ESTIMATE_MIN_VIEWS).sum()), _ESTIMATE_MIN_VIEWS,
-                           np.degrees(estimated.bearing_sd), estimated.camera_sd, estimated.depth_sd,
-                           np.exp(estimated.depth_bias), np.degrees(given.bearing_sd), given.camera_sd,
-                           given.depth_sd))
-        else:
-            log.append("too few tracks with ≥ 4 cameras to estimate the noise: the given noise is used")
-        second = stage(0.45, 0.45)
-    else:
-        second = stage(0.0, 0.9)
+    first_pass = noise_model is None and options.estimate_noise
+    if noise_model is None:
+        noise_model = noise_from_data(rays, options, candidates, stage(0.0, 0.45))
+    given, noise, estimated, log = noise_model.given, noise_model.noise, noise_model.estimated, list(noise_model.log)
+    second = stage(0.45, 0.45) if first_pass else stage(0.0, 0.9)
     tx, ty, ray_track, ca, cb, rounds = form_tracks(rays, options, noise, candidates, second)
     gates = _Gates(options.gate_probability)
     asset, ray_asset = merge_tracks(rays, tx, ty, ray_track, noise, gates, options.merge_distance,

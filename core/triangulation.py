@@ -12,7 +12,7 @@ from .clustering import Objects, Sites, cluster_sites, node_objects, ray_sites
 from .geodesy import LocalFrame
 from .map_prior import DEFAULT_CUTOFF, MapPrior, Refinement, refine_objects, weight
 from .mrf import MRFOptions, Nodes, admissible_intersections, icm, intersect
-from .multiview import MultiviewOptions, MultiviewResult, multiview
+from .multiview import MultiviewOptions, MultiviewResult, NoiseModel, multiview
 from .rays import Rays, camera_index, rays_from_detections
 from .uncertainty import Uncertainty, UncertaintyOptions, object_uncertainty, summarise
 
@@ -69,7 +69,8 @@ def triangulate(lon, lat, bearing_deg, depth_m, camera_key, options: MRFOptions 
                 cluster_distance=1.0, min_views=2, progress: Callable = None,
                 prior=None, kernel_cutoff=DEFAULT_CUTOFF,
                 uncertainty: UncertaintyOptions = None, method="paper",
-                multiview_options: MultiviewOptions = None, frame: LocalFrame = None) -> TriangulationResult:
+                multiview_options: MultiviewOptions = None, frame: LocalFrame = None,
+                noise_model: NoiseModel = None) -> TriangulationResult:
     """Geotag objects from detections given as camera lon/lat, bearing and depth in metres.
 
     `camera_key` identifies the camera of each detection (ids, or an (n, 2) array of
@@ -84,15 +85,16 @@ def triangulate(lon, lat, bearing_deg, depth_m, camera_key, options: MRFOptions 
     its geometry limits those of `options`, `cluster_distance` merges tracks (two heads on one
     pole) and `multiview_options` overrides the rest.
 
-    `frame`: the local metric frame to compute in (default: one around the detections); tiles of
-    one survey share one (core.triangulation_tiles).
+    `frame`: the local metric frame to compute in (default: one around the detections) and
+    `noise_model`: the multiview first pass's noise (default: estimated here); the cells of one
+    survey share both (core.triangulation_tiles).
     """
     if method not in METHODS:
         raise ValueError(f"unknown method {method!r}: one of {', '.join(METHODS)}")
     if method == "multiview":
         return _triangulate_multiview(lon, lat, bearing_deg, depth_m, camera_key, options, cluster_distance,
                                       min_views, progress, prior, kernel_cutoff, uncertainty, multiview_options,
-                                      frame)
+                                      frame, noise_model)
     options = options or MRFOptions()
     options.validate()
     if cluster_distance <= 0:
@@ -125,16 +127,27 @@ def triangulate(lon, lat, bearing_deg, depth_m, camera_key, options: MRFOptions 
     return result
 
 
-def _triangulate_multiview(lon, lat, bearing_deg, depth_m, camera_key, options, cluster_distance, min_views,
-                           progress, prior, kernel_cutoff, uncertainty, multiview_options, frame=None):
-    uncertainty = uncertainty or UncertaintyOptions()
-    uncertainty.validate()
+def multiview_options_for(options: MRFOptions = None, uncertainty: UncertaintyOptions = None, cluster_distance=1.0,
+                          min_views=2) -> MultiviewOptions:
+    """The multiview method's options from triangulate's: the MRF's geometry limits, the noise
+    model, the merge distance."""
     mrf = options or MRFOptions()
-    mv = multiview_options or MultiviewOptions(
+    uncertainty = uncertainty or UncertaintyOptions()
+    mv = MultiviewOptions(
         max_distance=mrf.max_distance, min_camera_separation=mrf.min_camera_separation,
         max_camera_separation=mrf.max_camera_separation, bearing_sd_deg=uncertainty.bearing_sd_deg,
         camera_sd_m=uncertainty.camera_sd_m, depth_sd_fraction=uncertainty.depth_sd_fraction,
         merge_distance=cluster_distance, min_views=min_views)
+    mv.validate()
+    return mv
+
+
+def _triangulate_multiview(lon, lat, bearing_deg, depth_m, camera_key, options, cluster_distance, min_views,
+                           progress, prior, kernel_cutoff, uncertainty, multiview_options, frame=None,
+                           noise_model=None):
+    uncertainty = uncertainty or UncertaintyOptions()
+    uncertainty.validate()
+    mv = multiview_options or multiview_options_for(options, uncertainty, cluster_distance, min_views)
     mv.validate()
     lon = np.asarray(lon, float)
     lat = np.asarray(lat, float)
@@ -145,7 +158,7 @@ def _triangulate_multiview(lon, lat, bearing_deg, depth_m, camera_key, options, 
     map_prior = None
     if prior is not None:
         map_prior = MapPrior(*frame.to_local(prior[0], prior[1]), prior[2])
-    mv_result = multiview(rays, mv, map_prior, kernel_cutoff, _stage(progress, 0.0, 0.95))
+    mv_result = multiview(rays, mv, map_prior, kernel_cutoff, _stage(progress, 0.0, 0.95), noise_model)
     n = len(mv_result)
     member = np.flatnonzero(mv_result.ray_asset >= 0)
     asset = mv_result.ray_asset[member]

@@ -17,8 +17,10 @@ import numpy as np
 from .clustering import Objects, Sites
 from .geodesy import LocalFrame
 from .mrf import Nodes
+from .multiview import noise_from_data
+from .rays import camera_index, rays_from_detections
 from .tiles import SpaceCell, space_cells
-from .triangulation import TriangulationResult, triangulate
+from .triangulation import TriangulationResult, multiview_options_for, triangulate
 
 #: The cells' margin in reaches (maximum distances): a ray pair spans one, the camera adjustment's
 #: four iterations one more each way and back. Measured: at 6 reaches the 100k city's assets agree
@@ -87,7 +89,7 @@ def triangulate_cell(payload):
     return restrict(result, cell)
 
 
-def triangulate_in_cells(lon, lat, bearing_deg, depth_m, camera_key, cell_size, max_distance, scheduler=None,
+def triangulate_in_cells(lon, lat, bearing_deg, depth_m, camera_key, cell_size, scheduler=None,
                          python=None, n_workers=None, progress: Callable = None, log: Callable = None,
                          frame: Optional[LocalFrame] = None, **kwargs) -> List[tuple]:
     """triangulate() over square cells of `cell_size` metres: [(cell, detection indices, the
@@ -96,16 +98,29 @@ def triangulate_in_cells(lon, lat, bearing_deg, depth_m, camera_key, cell_size, 
     lon, lat = np.asarray(lon, float), np.asarray(lat, float)
     if lon.size == 0:
         raise ValueError("there are no detections")
+    if kwargs.get("method", "paper") != "multiview":
+        raise ValueError("Tiles need the multiview method: the paper's MRF couples its ICM decisions along "
+                         "chains of shared rays of any length, so its cells would not add up to one job.")
     frame = frame or LocalFrame.around(lon, lat)
-    cx, cy = frame.to_local(lon, lat)  # a detection's lon/lat is its camera's
-    cells = space_cells(cx, cy, cell_size, cell_margin(max_distance))
     camera_key = np.asarray(camera_key)
     bearing_deg, depth_m = np.asarray(bearing_deg, float), np.asarray(depth_m, float)
+    # one noise model for all cells, from the whole survey (a sample of it when large), as one job has
+    options = kwargs.get("multiview_options") or multiview_options_for(
+        kwargs.get("options"), kwargs.get("uncertainty"), kwargs.get("cluster_distance", 1.0),
+        kwargs.get("min_views", 2))
+    rays = rays_from_detections(frame, lon, lat, bearing_deg, depth_m, camera_index(camera_key))
+    noise_model = noise_from_data(rays, options)
+    if log:
+        for line in noise_model.log:
+            log(f"Noise of the survey: {line}")
+    cx, cy = frame.to_local(lon, lat)  # a detection's lon/lat is its camera's
+    cells = space_cells(cx, cy, cell_size, cell_margin(options.max_distance))
     payloads = [(cell, (lon[cell.members], lat[cell.members], bearing_deg[cell.members], depth_m[cell.members],
-                        camera_key[cell.members]), dict(kwargs, frame=frame)) for cell in cells]
+                        camera_key[cell.members]), dict(kwargs, frame=frame, noise_model=noise_model))
+                for cell in cells]
     if log:
         sizes = [len(c.members) for c in cells]
-        log(f"{len(cells)} cell(s) of {cell_size:g} m with a {cell_margin(max_distance):g} m margin, "
+        log(f"{len(cells)} cell(s) of {cell_size:g} m with a {cell_margin(options.max_distance):g} m margin, "
             f"{min(sizes)}–{max(sizes)} detections each ({sum(sizes) / len(lon):.2f}× the detections)")
     if scheduler is None:
         out = []
