@@ -1,5 +1,6 @@
 """geotagger:triangulate: detections (camera position + bearing + depth) → MRF nodes and
 assets."""
+import functools
 from dataclasses import dataclass
 from typing import Optional
 
@@ -13,6 +14,7 @@ from qgis.core import (
     QgsProcessingParameterFeatureSource,
     QgsProcessingParameterField,
     QgsProcessingParameterNumber,
+    QgsProcessingParameterString,
     QgsWkbTypes,
 )
 
@@ -23,6 +25,8 @@ from ..core.mrf import MRFOptions
 from ..core.panorama import column_to_bearing
 from ..core.rays import camera_index
 from ..core.triangulation import triangulate_by_class
+from ..core.triangulation_tiles import triangulate_by_class_in_cells
+from ..dependencies import python_executable, require
 from .base import ClassesAndNoise, GeotaggerAlgorithm, progress_bridge, style_on_load
 from .layers import PointTable, from_wgs84, is_null, make_fields, read_prior, write_ellipses, write_points
 from .schemas import ASSET_FIELDS, ASSETS_HELP, ELLIPSE_FIELDS, NODE_FIELDS, SITE_FIELDS, asset_rows
@@ -89,10 +93,15 @@ PARAMETER_HELP = {
     "SITES": "One point per ray of an asset: what refineassets, evidence and the report read.",
     "ASSETS": "The geotagged objects, with their class and uncertainty.",
     "ELLIPSES": "The 95 % error ellipse of each asset (polygons).",
+    "TILE_SIZE": "Large surveys (multiview): square cells of this many metres, each a job of its own on Dask, seeing "
+                 "the detections within a margin of 10 × MAX_DISTANCE and keeping the assets standing in it: the "
+                 "assets of one job, at a fraction of the memory per worker. 0: one job.",
+    "SCHEDULER": "Where the cells run: empty for a Dask cluster of this machine's cores, or the address of a running "
+                 "scheduler (tcp://host:8786) whose workers run the plugin's dask_worker.",
 }
 #: The MRF's tuning and the search's bounds: the toolbox shows them under Advanced parameters.
 ADVANCED = ("MIN_CAMERA_SEPARATION", "MAX_CAMERA_SEPARATION", "DEPTH_WEIGHT", "MULTIVIEW_WEIGHT", "ICM_ITERATIONS",
-            "SEED", "KERNEL_CUTOFF")
+            "SEED", "KERNEL_CUTOFF", "TILE_SIZE", "SCHEDULER")
 
 
 @dataclass
@@ -153,6 +162,8 @@ class TriangulateAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
     COLUMN_FIELD = "COLUMN_FIELD"
     PRIOR = "PRIOR"
     KERNEL_CUTOFF = "KERNEL_CUTOFF"
+    TILE_SIZE = "TILE_SIZE"
+    SCHEDULER = "SCHEDULER"
     CLASS_FIELD = "CLASS_FIELD"
     NODES = "NODES"
     SITES = "SITES"
@@ -221,6 +232,10 @@ class TriangulateAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
             self.CLASS_FIELD, self.tr("Class field [empty: class, when there is one]"), "class", self.INPUT,
             QgsProcessingParameterField.Any, optional=True))
         self.add_class_prior_and_noise_parameters()
+        self.addParameter(QgsProcessingParameterNumber(
+            self.TILE_SIZE, self.tr("Cell size of a tiled run (m) [0: one job]"), double, 0.0, minValue=0.0))
+        self.addParameter(QgsProcessingParameterString(
+            self.SCHEDULER, self.tr("Dask scheduler of the cells [empty: this machine's cores]"), "", optional=True))
         self.addParameter(QgsProcessingParameterFeatureSink(
             self.NODES, self.tr("MRF nodes"), QgsProcessing.TypeVectorPoint))
         self.addParameter(QgsProcessingParameterFeatureSink(
@@ -252,7 +267,7 @@ class TriangulateAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
                                  None if det.classes is None else sorted(set(det.class_labels().tolist())))
         results = None
         if len(det.usable):
-            results = triangulate_by_class(
+            results = self._triangulator(parameters, context, method, feedback)(
                 det.lon[det.usable], det.lat[det.usable], det.bearing[det.usable],
                 det.depth[det.usable] * self.parameterAsDouble(parameters, self.DEPTH_SCALE, context),
                 det.camera_key[det.usable], det.class_labels(), per_class,
@@ -283,6 +298,20 @@ class TriangulateAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
         return {**{name: dest for name, (_, dest, _) in sinks.items()}, "DETECTIONS": len(det.usable),
                 "SKIPPED": det.total - len(det.usable), "METHOD_USED": method, "NODE_COUNT": done.nodes,
                 "POSITIVE_NODES": done.positive_nodes, "ASSET_COUNT": done.assets, **self._estimates(results)}
+
+    def _triangulator(self, parameters, context, method, feedback):
+        """triangulate_by_class, or its tiled form (core.triangulation_tiles) when TILE_SIZE > 0."""
+        size = self.parameterAsDouble(parameters, self.TILE_SIZE, context)
+        if size <= 0:
+            return triangulate_by_class
+        if method != "multiview":
+            raise QgsProcessingException("TILE_SIZE needs METHOD multiview: the paper's MRF couples its decisions "
+                                         "along chains of shared rays of any length, so cells would not add up to "
+                                         "one job's result.")
+        require("distributed")
+        return functools.partial(triangulate_by_class_in_cells, cell_size=size, python=python_executable(),
+                                 scheduler=(self.parameterAsString(parameters, self.SCHEDULER, context) or "").strip(),
+                                 log=feedback.pushInfo)
 
     def _mrf_options(self, parameters, context):
         """The MRF's options (core.mrf.MRFOptions), checked."""

@@ -147,3 +147,24 @@ def merged_objects(parts) -> Objects:
     chosen = [r.objects for _, _, r in parts]
     return Objects(**{f.name: (np.concatenate([getattr(o, f.name) for o in chosen]) if chosen else np.empty(0))
                       for f in fields(Objects) if f.name != "site_object"}, site_object=np.empty(0, np.int64))
+
+
+def triangulate_by_class_in_cells(lon, lat, bearing_deg, depth_m, camera_key, classes, priors=None, progress=None,
+                                  cell_size=1000.0, scheduler="", python=None, n_workers=None, log=None, **kwargs):
+    """triangulate_by_class in cells: [(class, detection indices, a cell's restricted result)], the
+    cells of each class in order; rays of different classes never meet, as in one job."""
+    classes = np.asarray([str(c) for c in classes], dtype=object)
+    names = sorted(set(classes.tolist()))
+    total, done, out = max(len(classes), 1), 0, []
+    frame = LocalFrame.around(np.asarray(lon, float), np.asarray(lat, float))
+    for name in names:
+        idx = np.flatnonzero(classes == name)
+        step = None if progress is None else \
+            (lambda f, lo=done / total, span=len(idx) / total: progress(lo + span * f))
+        parts = triangulate_in_cells(
+            np.asarray(lon)[idx], np.asarray(lat)[idx], np.asarray(bearing_deg)[idx], np.asarray(depth_m)[idx],
+            np.asarray(camera_key)[idx], cell_size, scheduler=scheduler, python=python, n_workers=n_workers,
+            progress=step, log=log, frame=frame, prior=(priors or {}).get(name), **kwargs)
+        out += [(name, idx[members], result) for _, members, result in parts]
+        done += len(idx)
+    return out
