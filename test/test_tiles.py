@@ -5,6 +5,7 @@ import json
 import os
 import signal
 import subprocess
+import sys
 import time
 
 import numpy as np
@@ -329,3 +330,58 @@ def test_correctcameras_in_tiles_on_a_cluster_through_qgis_process(dask_cluster,
     assert shared and all(d >= 0 for d in shared)
     # tiles register to the GPS apart, so their poses of a shared camera differ by about the floor
     assert np.median(shared) <= 4 * floor
+
+
+# ----------------------------------------------------------------------------- triangulate in cells
+
+@pytest.fixture(scope="module")
+def city_100k(tmp_path_factory, qgis_plugin):
+    """bench_triangulate.py's simulated city at 100k detections, in a GeoPackage."""
+    sys.path.insert(0, str(REPO / "bench"))
+    import bench_triangulate as city
+    from bench_triangulate_algorithm import write_detections
+
+    pilot = city.simulate(4, 4, 0)[0]
+    det = city.city_for(100_000, 0, len(pilot) / city._n_segments(4, 4))[0]
+    path = tmp_path_factory.mktemp("city") / "detections.gpkg"
+    write_detections(det, path)
+    return path
+
+
+def test_triangulate_in_cells_through_qgis_process_equals_one_job(city_100k, tmp_path):
+    """The 100k city in cells of 1 km on a LocalCluster (qgis_process, whose sys.executable is not
+    QGIS's python) gives the one job's assets: the same number, at the same places."""
+    from qgis.core import QgsVectorLayer
+    from scipy.spatial import cKDTree
+
+    from helpers import layer_points_wgs84
+    from street_asset_geotagger.testing.headless import QgisProcess, gpkg_layer
+
+    qp = QgisProcess(tmp_path / "qgis_process")
+    out = {}
+    for name, extra in (("one", {}), ("cells", {"TILE_SIZE": 1000})):
+        gpkg = tmp_path / f"{name}.gpkg"
+        res = qp.run("geotagger:triangulate", INPUT=city_100k, NODES=gpkg_layer(gpkg, "nodes"),
+                     ASSETS=gpkg_layer(gpkg, "assets"), **extra)
+        lon, lat, attrs = layer_points_wgs84(QgsVectorLayer(res["results"]["ASSETS"], name, "ogr"))
+        out[name] = (res, np.column_stack([lon, lat]), attrs)
+        if name == "cells":
+            assert "cell(s) of 1000 m" in json.dumps(res["log"]), json.dumps(res["log"])[-2000:]
+    one, cells = out["one"], out["cells"]
+    assert cells[0]["results"]["ASSET_COUNT"] == one[0]["results"]["ASSET_COUNT"] > 10_000
+    for key in ("BEARING_SD_ESTIMATED", "DEPTH_SD_ESTIMATED"):  # one noise model for the survey
+        assert cells[0]["results"][key] == pytest.approx(one[0]["results"][key], rel=1e-9)
+    from street_asset_geotagger.core.geodesy import LocalFrame
+
+    frame = LocalFrame.around(one[1][:, 0], one[1][:, 1])
+    a = np.column_stack(frame.to_local(one[1][:, 0], one[1][:, 1]))
+    b = np.column_stack(frame.to_local(cells[1][:, 0], cells[1][:, 1]))
+    d, match = cKDTree(a).query(b)
+    assert len(set(match.tolist())) == len(b)  # one to one
+    # the same decisions: every asset within the joint adjustment's solver tolerance (LSMR's 1e-4,
+    # a few millimetres), of the same cameras
+    assert np.percentile(d, 99) < 0.01 and np.median(d) < 1e-3
+    same_views = np.mean([one[2][j]["n_views"] == x["n_views"] for j, x in zip(match, cells[2])])
+    print(f"cells vs one job: median {np.median(d) * 1000:.2f} mm, 99 % {np.percentile(d, 99) * 1000:.2f} mm, "
+          f"max {d.max():.3f} m, same cameras {same_views:.4f}")
+    assert same_views >= 0.99
