@@ -17,8 +17,10 @@ import numpy as np
 from .clustering import Objects, Sites
 from .geodesy import LocalFrame
 from .mrf import Nodes
+from .multiview import noise_from_data
+from .rays import camera_index, rays_from_detections
 from .tiles import SpaceCell, space_cells
-from .triangulation import TriangulationResult, triangulate
+from .triangulation import TriangulationResult, multiview_options_for, triangulate
 
 #: The cells' margin in reaches (maximum distances): a ray pair spans one, the camera adjustment's
 #: four iterations one more each way and back. Measured: at 6 reaches the 100k city's assets agree
@@ -87,7 +89,7 @@ def triangulate_cell(payload):
     return restrict(result, cell)
 
 
-def triangulate_in_cells(lon, lat, bearing_deg, depth_m, camera_key, cell_size, max_distance, scheduler=None,
+def triangulate_in_cells(lon, lat, bearing_deg, depth_m, camera_key, cell_size, scheduler=None,
                          python=None, n_workers=None, progress: Callable = None, log: Callable = None,
                          frame: Optional[LocalFrame] = None, **kwargs) -> List[tuple]:
     """triangulate() over square cells of `cell_size` metres: [(cell, detection indices, the
@@ -96,16 +98,29 @@ def triangulate_in_cells(lon, lat, bearing_deg, depth_m, camera_key, cell_size, 
     lon, lat = np.asarray(lon, float), np.asarray(lat, float)
     if lon.size == 0:
         raise ValueError("there are no detections")
+    if kwargs.get("method", "paper") != "multiview":
+        raise ValueError("Tiles need the multiview method: the paper's MRF couples its ICM decisions along "
+                         "chains of shared rays of any length, so its cells would not add up to one job.")
     frame = frame or LocalFrame.around(lon, lat)
-    cx, cy = frame.to_local(lon, lat)  # a detection's lon/lat is its camera's
-    cells = space_cells(cx, cy, cell_size, cell_margin(max_distance))
     camera_key = np.asarray(camera_key)
     bearing_deg, depth_m = np.asarray(bearing_deg, float), np.asarray(depth_m, float)
+    # one noise model for all cells, from the whole survey (a sample of it when large), as one job has
+    options = kwargs.get("multiview_options") or multiview_options_for(
+        kwargs.get("options"), kwargs.get("uncertainty"), kwargs.get("cluster_distance", 1.0),
+        kwargs.get("min_views", 2))
+    rays = rays_from_detections(frame, lon, lat, bearing_deg, depth_m, camera_index(camera_key))
+    noise_model = noise_from_data(rays, options)
+    if log:
+        for line in noise_model.log:
+            log(f"Noise of the survey: {line}")
+    cx, cy = frame.to_local(lon, lat)  # a detection's lon/lat is its camera's
+    cells = space_cells(cx, cy, cell_size, cell_margin(options.max_distance))
     payloads = [(cell, (lon[cell.members], lat[cell.members], bearing_deg[cell.members], depth_m[cell.members],
-                        camera_key[cell.members]), dict(kwargs, frame=frame)) for cell in cells]
+                        camera_key[cell.members]), dict(kwargs, frame=frame, noise_model=noise_model))
+                for cell in cells]
     if log:
         sizes = [len(c.members) for c in cells]
-        log(f"{len(cells)} cell(s) of {cell_size:g} m with a {cell_margin(max_distance):g} m margin, "
+        log(f"{len(cells)} cell(s) of {cell_size:g} m with a {cell_margin(options.max_distance):g} m margin, "
             f"{min(sizes)}–{max(sizes)} detections each ({sum(sizes) / len(lon):.2f}× the detections)")
     if scheduler is None:
         out = []
@@ -132,3 +147,24 @@ def merged_objects(parts) -> Objects:
     chosen = [r.objects for _, _, r in parts]
     return Objects(**{f.name: (np.concatenate([getattr(o, f.name) for o in chosen]) if chosen else np.empty(0))
                       for f in fields(Objects) if f.name != "site_object"}, site_object=np.empty(0, np.int64))
+
+
+def triangulate_by_class_in_cells(lon, lat, bearing_deg, depth_m, camera_key, classes, priors=None, progress=None,
+                                  cell_size=1000.0, scheduler="", python=None, n_workers=None, log=None, **kwargs):
+    """triangulate_by_class in cells: [(class, detection indices, a cell's restricted result)], the
+    cells of each class in order; rays of different classes never meet, as in one job."""
+    classes = np.asarray([str(c) for c in classes], dtype=object)
+    names = sorted(set(classes.tolist()))
+    total, done, out = max(len(classes), 1), 0, []
+    frame = LocalFrame.around(np.asarray(lon, float), np.asarray(lat, float))
+    for name in names:
+        idx = np.flatnonzero(classes == name)
+        step = None if progress is None else \
+            (lambda f, lo=done / total, span=len(idx) / total: progress(lo + span * f))
+        parts = triangulate_in_cells(
+            np.asarray(lon)[idx], np.asarray(lat)[idx], np.asarray(bearing_deg)[idx], np.asarray(depth_m)[idx],
+            np.asarray(camera_key)[idx], cell_size, scheduler=scheduler, python=python, n_workers=n_workers,
+            progress=step, log=log, frame=frame, prior=(priors or {}).get(name), **kwargs)
+        out += [(name, idx[members], result) for _, members, result in parts]
+        done += len(idx)
+    return out
