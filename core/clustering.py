@@ -50,8 +50,8 @@ def ray_sites(nodes: Nodes, labels, camera):
     x = np.concatenate([nodes.x[on], nodes.x[on]])
     y = np.concatenate([nodes.y[on], nodes.y[on]])
     rays, inverse, counts = np.unique(ray, return_inverse=True, return_counts=True)
-    sx = np.bincount(inverse, weights=x, minlength=len(rays)) / np.maximum(counts, 1)
-    sy = np.bincount(inverse, weights=y, minlength=len(rays)) / np.maximum(counts, 1)
+    sx = np.bincount(inverse, weights=x, minlength=len(rays)) / counts  # every ray here has ≥ 1 node
+    sy = np.bincount(inverse, weights=y, minlength=len(rays)) / counts
     return Sites(ray=rays.astype(np.int64), x=sx, y=sy, camera=np.asarray(camera)[rays],
                  n_nodes=counts.astype(np.int64))
 
@@ -59,11 +59,12 @@ def ray_sites(nodes: Nodes, labels, camera):
 def single_linkage(x, y, cut):
     """Cluster label per point: single linkage cut at `cut` metres."""
     n = len(x)
-    if n == 0:
+    if n == 0:  # pragma: no mutate (a shortcut: the k-d tree and the graph give [] as well)
         return np.empty(0, np.int64)
     pairs = cKDTree(np.column_stack([x, y])).query_pairs(cut, output_type="ndarray")
     graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
-    _, label = connected_components(graph, directed=False)
+    # no mutate: directed=True finds weakly connected components, the same labels
+    _, label = connected_components(graph, directed=False)  # pragma: no mutate
     return label.astype(np.int64)
 
 
@@ -71,7 +72,7 @@ def cluster_summary(x, y, label, camera, n=None):
     """Per cluster label: centre (mean), n_sites, n_views (distinct cameras) and spread_m
     (RMS distance of the sites from the centre)."""
     label = np.asarray(label, np.int64)
-    n = (int(label.max()) + 1 if len(label) else 0) if n is None else n
+    n = n or 0  # bincount's arrays reach the largest label + 1 anyway
     n_sites = np.bincount(label, minlength=n)
     safe = np.maximum(n_sites, 1)
     cx = np.bincount(label, weights=x, minlength=n) / safe
@@ -79,7 +80,9 @@ def cluster_summary(x, y, label, camera, n=None):
     sq = (x - cx[label]) ** 2 + (y - cy[label]) ** 2
     spread = np.sqrt(np.bincount(label, weights=sq, minlength=n) / safe)
     _, cam = np.unique(np.asarray(camera), return_inverse=True)
-    views = np.unique(np.column_stack([label, cam]), axis=0) if len(label) else np.empty((0, 2), np.int64)
+    pairs = np.column_stack([label, cam])
+    # no mutate: a shortcut for no sites, where np.unique gives a (0, 2) array as well
+    views = np.unique(pairs, axis=0) if len(label) else np.empty((0, 2), np.int64)  # pragma: no mutate
     n_views = np.bincount(views[:, 0], minlength=n)
     return cx, cy, n_sites, n_views, spread
 
@@ -103,7 +106,8 @@ def node_objects(nodes: Nodes, labels, sites: Sites, objects: Objects, n_rays):
     A node lies in the sites of both its rays; it takes ray a's object, or ray b's when ray
     a's cluster was dropped.
     """
-    ray_object = np.full(n_rays, -1, np.int64)
+    # no mutate: the fill reaches only rays without a site, and no positive node has such a ray
+    ray_object = np.full(n_rays, -1, np.int64)  # pragma: no mutate
     ray_object[sites.ray] = objects.site_object
     obj = np.where(ray_object[nodes.ray_a] >= 0, ray_object[nodes.ray_a], ray_object[nodes.ray_b])
     return np.where(np.asarray(labels, bool), obj, -1)

@@ -21,15 +21,18 @@ def match_one_to_one(pred_xy, truth_xy, threshold):
     pred_xy = np.asarray(pred_xy, float).reshape(-1, 2)
     truth_xy = np.asarray(truth_xy, float).reshape(-1, 2)
     n_p, n_t = len(pred_xy), len(truth_xy)
-    if n_p == 0 or n_t == 0:
+    # no mutate (here and at `len(rows) == 0`): shortcuts, the general path gives no pairs as well
+    if n_p == 0 or n_t == 0:  # pragma: no mutate
         return np.empty(0, np.int64), np.empty(0, np.int64)
     near = cKDTree(pred_xy).query_ball_tree(cKDTree(truth_xy), threshold)
     rows = np.repeat(np.arange(n_p), [len(t) for t in near])
     cols = np.fromiter((j for t in near for j in t), np.int64, count=len(rows))
-    if len(rows) == 0:
+    if len(rows) == 0:  # pragma: no mutate
         return np.empty(0, np.int64), np.empty(0, np.int64)
-    graph = coo_matrix((np.ones(len(rows)), (rows, n_p + cols)), shape=(n_p + n_t, n_p + n_t))
-    _, comp = connected_components(graph, directed=False)
+    # no mutate: any other map of truths to nodes only merges components (a truth's predictions
+    # stay together), and a merged one is solved as exactly; directed=True: weak components, the same
+    graph = coo_matrix((np.ones(len(rows)), (rows, n_p + cols)), shape=(n_p + n_t, n_p + n_t))  # pragma: no mutate
+    _, comp = connected_components(graph, directed=False)  # pragma: no mutate
     dist = np.hypot(*(pred_xy[rows] - truth_xy[cols]).T)
     edge_comp = comp[rows]
     order = np.argsort(edge_comp, kind="stable")

@@ -142,3 +142,34 @@ def test_node_objects_falls_back_to_ray_b():
     node_obj = clustering.node_objects(nodes, labels, sites, objects, n_rays=4)
     # node (0,2): ray a's cluster was dropped, so it takes ray b's object
     assert node_obj.tolist() == [-1, 0, -1, 0]
+
+
+def test_cluster_sites_defaults_are_the_methods_1_m_and_two_views():
+    # method step 4: single linkage cut at 1 m, an object needs ≥ 2 views
+    near = clustering.cluster_sites(_sites([(0, 0), (0.9, 0)], [0, 1]))
+    assert len(near) == 1 and near.n_views.tolist() == [2]
+    assert len(clustering.cluster_sites(_sites([(0, 0), (1.1, 0)], [0, 1]))) == 0  # two one-view clusters
+    assert len(clustering.cluster_sites(_sites([(0, 0), (0.9, 0)], [0, 0]))) == 0  # one camera
+
+
+def test_cluster_summary_single_sites_and_empty_clusters():
+    # labels 0 and 2 hold one site each, label 1 none (refineassets passes n = number of assets)
+    cx, cy, n_sites, n_views, spread = clustering.cluster_summary(
+        np.array([3.0, -1.0]), np.array([4.0, 2.0]), np.array([0, 2]), np.array([5, 6]), n=4)
+    np.testing.assert_allclose(cx, [3.0, 0.0, -1.0, 0.0])  # a site alone is its centre; no NaN
+    np.testing.assert_allclose(cy, [4.0, 0.0, 2.0, 0.0])
+    assert n_sites.tolist() == [1, 0, 1, 0] and n_views.tolist() == [1, 0, 1, 0]
+    np.testing.assert_allclose(spread, 0.0)
+    # without n: one entry per label up to the largest
+    assert len(clustering.cluster_summary(np.zeros(3), np.zeros(3), np.array([0, 2, 2]), np.zeros(3))[0]) == 3
+    assert all(len(a) == 0 for a in clustering.cluster_summary(np.empty(0), np.empty(0), [], np.empty(0)))
+
+
+def test_node_objects_second_object():
+    # two objects, A at x ≈ 0 (rays 0, 1) and B at x ≈ 10 (rays 2, 3); node 1 (rays 2, 3) is in B
+    nodes = Nodes(ray_a=np.array([0, 2]), ray_b=np.array([1, 3]), dist_a=np.ones(2), dist_b=np.ones(2),
+                  x=np.array([0.0, 10.0]), y=np.array([0.0, 0.0]))
+    sites = clustering.ray_sites(nodes, [1, 1], np.array([0, 1, 0, 1]))
+    objects = clustering.cluster_sites(sites, cut=1.0, min_views=2)
+    assert len(objects) == 2 and objects.x.tolist() == pytest.approx([0.0, 10.0])
+    assert clustering.node_objects(nodes, [1, 1], sites, objects, n_rays=4).tolist() == [0, 1]

@@ -188,4 +188,33 @@ def test_evaluate_accepts_a_small_threshold():
     tlon, tlat = frame.to_lonlat(np.array([0.0]), np.array([0.0]))
     plon, plat = frame.to_lonlat(np.array([0.3]), np.array([0.0]))
     assert metrics.evaluate(plon, plat, tlon, tlat, threshold=0.5).tp == 1
+    assert metrics.evaluate(plon, plat, tlon, tlat, threshold=0.4).tp == 1
     assert metrics.evaluate(plon, plat, tlon, tlat, threshold=0.2).tp == 0
+
+
+def test_match_components_with_an_even_number_of_edges():
+    # component A: P0 reaches T0 (1.5 m) and T1 (0.5 m), 2 edges; component B far away: P1–T2.
+    # Each prediction and truth is used once: P0–T1 (nearer), P1–T2
+    pred = [(0.0, 0.0), (100.0, 0.0)]
+    truth = [(1.5, 0.0), (0.5, 0.0), (100.5, 0.0)]
+    p, t = metrics.match_one_to_one(pred, truth, threshold=2.0)
+    assert _pairs(p, t) == [(0, 1), (1, 2)]
+
+
+def test_match_count_before_distance_at_a_wide_threshold():
+    # the hand case of test_match_count_before_distance scaled by 10: one match at 1 m, or two
+    # at 19 m each (38 m in all) within 20 m: two matches still win
+    pred = [(0.0, 0.0), (20.0, 0.0)]
+    truth = [(1.0, 0.0), (-19.0, 0.0)]
+    p, t = metrics.match_one_to_one(pred, truth, threshold=20.0)
+    assert _pairs(p, t) == [(0, 1), (1, 0)]
+
+
+def test_match_never_reports_a_pair_beyond_the_threshold_in_a_deficient_component():
+    # one component of 3 predictions and 3 truths whose largest matching has 2 pairs: P1, P2
+    # reach only T0; P0 reaches T0, T1, T2 (1 m, 1 m, 1.118 m). The nearest choice of 2 pairs:
+    # P0–T1 and P1–T0; the third assignment the solver makes is no pair
+    pred = [(1.0, 0.0), (-1.0, 0.0), (-1.0, 0.5)]
+    truth = [(0.0, 0.0), (2.0, 0.0), (2.0, 0.5)]
+    p, t = metrics.match_one_to_one(pred, truth, threshold=1.2)
+    assert _pairs(p, t) == [(0, 1), (1, 0)]

@@ -4,13 +4,20 @@ one operator at a time in a module (in place, restored after each run) and runs 
 tests; a mutant the tests do not notice "survives". Prints the share killed per module.
 
 Usage (make mutation): .build/mutation-venv/bin/python tools/mutation.py [--python /usr/bin/python3]
-       [--modules metrics,geodesy] [--timeout 60]
-Sessions are kept in .build/mutation/<module>.sqlite, so a rerun goes on where it stopped. The
-files of the checkout are mutated while it runs: do not edit or test in it meanwhile.
+       [--modules metrics,geodesy] [--timeout 30] [--retest-survivors] [--survivors]
+Sessions are kept in .build/mutation/<module>.sqlite, so a rerun goes on where it stopped; a
+session is made anew when its module's text changed. The files of the checkout are mutated
+while it runs: do not edit or test in it meanwhile.
+
+Equivalent mutants (changes that cannot alter behaviour) are excluded by a `# pragma: no mutate`
+comment on their line, with the reason above it; they are counted apart, not as killed.
 """
 import argparse
+import hashlib
+import sqlite3
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
@@ -27,46 +34,102 @@ MODULES = {
     "uncertainty": ["test/test_core_triangulation.py", "test/test_classes_and_uncertainty.py"],
     "sfm_geometry": ["test/test_core_sfm_geometry.py", "test/test_core_sfm_helpers.py"],
 }
+#: -x: a mutant is killed at its first failing test; no cache plugin: nothing written per run
+TEST_COMMAND = "{python} -m pytest -x -q -p no:cacheprovider {tests}"
 CONFIG = """[cosmic-ray]
 module-path = "core/{module}.py"
 timeout = {timeout}
 excluded-modules = []
-test-command = "{python} -m pytest -x -q -p no:cacheprovider {tests}"
+test-command = "{test_command}"
 
 [cosmic-ray.distributor]
 name = "local"
 """
 
 
-def run_module(module, python, timeout):
+def _tool(name):
+    return Path(sys.executable).parent / name
+
+
+def open_session(module, test_command, timeout):
+    """The module's session, made anew (and its pragma-marked mutants skipped) when the module changed."""
     OUT.mkdir(parents=True, exist_ok=True)
     config, session = OUT / f"{module}.toml", OUT / f"{module}.sqlite"
-    config.write_text(CONFIG.format(module=module, timeout=timeout, python=python, tests=" ".join(MODULES[module])))
-    bin_dir = Path(sys.executable).parent
-    if not session.exists():
-        subprocess.run([bin_dir / "cosmic-ray", "init", config, session], cwd=REPO, check=True)
-    subprocess.run([bin_dir / "cosmic-ray", "exec", config, session], cwd=REPO, check=True)
-    rate = subprocess.run([bin_dir / "cr-rate", "--estimate", session], cwd=REPO, capture_output=True, text=True)
-    survival = float(rate.stdout.split()[0]) if rate.returncode == 0 and rate.stdout.strip() else float("nan")
-    count = subprocess.run([bin_dir / "cr-report", session], cwd=REPO, capture_output=True, text=True).stdout
-    total = next((line.split(":")[1].strip() for line in count.splitlines() if line.startswith("total jobs")), "?")
-    return 100.0 - survival, total
+    stamp = OUT / f"{module}.sha256"
+    digest = hashlib.sha256((REPO / "core" / f"{module}.py").read_bytes()).hexdigest()
+    config.write_text(CONFIG.format(module=module, timeout=timeout, test_command=test_command))
+    if not session.exists() or not stamp.exists() or stamp.read_text() != digest:
+        session.unlink(missing_ok=True)
+        subprocess.run([_tool("cosmic-ray"), "init", config, session], cwd=REPO, check=True)
+        subprocess.run([_tool("cr-filter-pragma"), session], cwd=REPO, check=True)
+        stamp.write_text(digest)
+    return config, session
+
+
+def outcomes(session):
+    """(mutants, killed, survived, skipped as equivalent, not run yet) of a session."""
+    with sqlite3.connect(session) as db:
+        total = db.execute("SELECT count(*) FROM work_items").fetchone()[0]
+        rows = dict(db.execute(
+            "SELECT CASE WHEN worker_outcome = 'SKIPPED' THEN 'SKIPPED' ELSE test_outcome END, count(*)"
+            " FROM work_results GROUP BY 1").fetchall())
+    killed = rows.get("KILLED", 0) + rows.get("INCOMPETENT", 0)
+    survived, skipped = rows.get("SURVIVED", 0), rows.get("SKIPPED", 0)
+    return total, killed, survived, skipped, total - killed - survived - skipped
+
+
+def survivors(session):
+    """The surviving mutants: line, operator and the changed line."""
+    with sqlite3.connect(session) as db:
+        rows = db.execute(
+            "SELECT s.start_pos_row, s.operator_name, r.diff FROM work_results r JOIN mutation_specs s"
+            " USING (job_id) WHERE r.test_outcome = 'SURVIVED' ORDER BY s.start_pos_row, s.start_pos_col")
+        for row, operator, diff in rows:
+            added = [line[1:].strip() for line in diff.splitlines() if line.startswith("+") and not line.startswith("+++")]
+            yield row, operator.rsplit("/", 1)[-1], added[-1] if added else ""
+
+
+def retest_survivors(session):
+    """Forget the survivors' results, so that exec runs them again against the current tests."""
+    with sqlite3.connect(session) as db:
+        db.execute("DELETE FROM work_results WHERE test_outcome = 'SURVIVED'")
+
+
+def run_module(module, python, timeout, retest):
+    test_command = TEST_COMMAND.format(python=python, tests=" ".join(MODULES[module]))
+    start = time.monotonic()
+    subprocess.run(test_command.split(), cwd=REPO, check=True, capture_output=True)
+    print(f"core/{module}.py: its tests take {time.monotonic() - start:.1f} s unmutated", flush=True)
+    config, session = open_session(module, test_command, timeout)
+    if retest:
+        retest_survivors(session)
+    subprocess.run([_tool("cosmic-ray"), "exec", config, session], cwd=REPO, check=True)
+    return outcomes(session)
 
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--python", default="/usr/bin/python3", help="the interpreter that runs the tests")
     parser.add_argument("--modules", default=",".join(MODULES))
-    parser.add_argument("--timeout", type=float, default=60.0, help="seconds per mutant before it counts as killed")
+    parser.add_argument("--timeout", type=float, default=30.0,
+                        help="seconds per mutant before it counts as killed (the slowest selection takes ~3 s)")
+    parser.add_argument("--retest-survivors", action="store_true", help="run the surviving mutants again")
+    parser.add_argument("--survivors", action="store_true", help="list the surviving mutants")
     args = parser.parse_args()
     rows = []
     for module in args.modules.split(","):
-        killed, total = run_module(module, args.python, args.timeout)
-        rows.append((module, total, killed))
-        print(f"core/{module}.py: {killed:.1f} % of {total} mutants killed", flush=True)
-    print("\n| module | mutants | killed |\n|---|---:|---:|")
-    for module, total, killed in rows:
-        print(f"| core/{module}.py | {total} | {killed:.1f} % |")
+        start = time.monotonic()
+        total, killed, survived, skipped, pending = run_module(module, args.python, args.timeout, args.retest_survivors)
+        score = 100.0 * killed / max(killed + survived, 1)
+        rows.append((module, total, skipped, score))
+        print(f"core/{module}.py: {score:.1f} % of {killed + survived} mutants killed, {skipped} equivalent excluded,"
+              f" {pending} not run, in {time.monotonic() - start:.0f} s", flush=True)
+        if args.survivors:
+            for row, operator, line in survivors(OUT / f"{module}.sqlite"):
+                print(f"  {row}: {operator}: {line}")
+    print("\n| module | mutants | equivalent, excluded | killed |\n|---|---:|---:|---:|")
+    for module, total, skipped, score in rows:
+        print(f"| core/{module}.py | {total} | {skipped} | {score:.1f} % |")
     return 0
 
 
