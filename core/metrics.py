@@ -18,8 +18,9 @@ def match_one_to_one(pred_xy, truth_xy, threshold):
     The problem splits into the connected components of the "within threshold" graph; each
     is solved exactly by linear assignment, so large sets never build a full cost matrix.
     """
-    pred_xy = np.asarray(pred_xy, float).reshape(-1, 2)
-    truth_xy = np.asarray(truth_xy, float).reshape(-1, 2)
+    # no mutate: numpy takes any negative size as "the rest", so reshape(-2, 2) is the same
+    pred_xy = np.asarray(pred_xy, float).reshape(-1, 2)  # pragma: no mutate
+    truth_xy = np.asarray(truth_xy, float).reshape(-1, 2)  # pragma: no mutate
     n_p, n_t = len(pred_xy), len(truth_xy)
     # no mutate (here and at `len(rows) == 0`): shortcuts, the general path gives no pairs as well
     if n_p == 0 or n_t == 0:  # pragma: no mutate
@@ -42,8 +43,8 @@ def match_one_to_one(pred_xy, truth_xy, threshold):
         r, c, d = rows[group], cols[group], dist[group]
         ur, ri = np.unique(r, return_inverse=True)
         uc, ci = np.unique(c, return_inverse=True)
-        # a non-edge costs more than any set of real edges: maximum cardinality first
-        big = (min(len(ur), len(uc)) + 1) * threshold + 1.0
+        # a non-edge costs more than all the component's edges together: maximum cardinality first
+        big = d.sum() + 1.0
         cost = np.full((len(ur), len(uc)), big)
         cost[ri, ci] = d
         pi, ti = linear_sum_assignment(cost)
@@ -84,7 +85,8 @@ def evaluate(pred_lon, pred_lat, truth_lon, truth_lat, threshold=6.0) -> Evaluat
     pred_lon, pred_lat = np.asarray(pred_lon, float), np.asarray(pred_lat, float)
     truth_lon, truth_lat = np.asarray(truth_lon, float), np.asarray(truth_lat, float)
     n_p, n_t = len(pred_lon), len(truth_lon)
-    if n_p + n_t:
+    # no mutate: only the frame needs a point; the matching of an empty side gives no pairs anyway
+    if n_p + n_t:  # pragma: no mutate
         frame = LocalFrame.around(np.concatenate([pred_lon, truth_lon]), np.concatenate([pred_lat, truth_lat]))
         pred_xy = np.column_stack(frame.to_local(pred_lon, pred_lat))
         truth_xy = np.column_stack(frame.to_local(truth_lon, truth_lat))

@@ -192,13 +192,18 @@ def test_evaluate_accepts_a_small_threshold():
     assert metrics.evaluate(plon, plat, tlon, tlat, threshold=0.2).tp == 0
 
 
-def test_match_components_with_an_even_number_of_edges():
+def test_match_components_split_where_their_edges_end():
     # component A: P0 reaches T0 (1.5 m) and T1 (0.5 m), 2 edges; component B far away: P1–T2.
     # Each prediction and truth is used once: P0–T1 (nearer), P1–T2
     pred = [(0.0, 0.0), (100.0, 0.0)]
     truth = [(1.5, 0.0), (0.5, 0.0), (100.5, 0.0)]
     p, t = metrics.match_one_to_one(pred, truth, threshold=2.0)
     assert _pairs(p, t) == [(0, 1), (1, 2)]
+    # component A of 3 edges (P0 reaches T0, T1, T2), B of 2 (P1 reaches T3, T4)
+    pred = [(0.0, 0.0), (100.0, 0.0)]
+    truth = [(0.5, 0.0), (1.0, 0.0), (1.5, 0.0), (101.5, 0.0), (100.5, 0.0)]
+    p, t = metrics.match_one_to_one(pred, truth, threshold=2.0)
+    assert _pairs(p, t) == [(0, 0), (1, 4)]
 
 
 def test_match_count_before_distance_at_a_wide_threshold():
