@@ -7,7 +7,7 @@ import itertools
 import numpy as np
 import pytest
 
-from street_asset_geotagger.core.sfm_geometry import camera_pairs, heading_from_rotation, robust_similarity_2d
+from street_asset_geotagger.core.sfm_geometry import camera_pairs, heading_from_rotation, robust_similarity_2d, view_pairs
 
 
 def rot2(theta):
@@ -183,3 +183,28 @@ def test_camera_pairs_with_more_neighbours_than_cameras_are_all_pairs_in_range()
 def test_camera_pairs_of_fewer_than_two_cameras_are_none(n):
     pairs = camera_pairs(np.zeros(n), np.zeros(n), 4, 40.0)
     assert pairs.shape == (0, 2) and pairs.dtype == np.int64
+
+
+# ----------------------------------------------------------------------------- view_pairs
+
+def test_view_pairs_are_the_views_looking_the_same_way():
+    # four views 90° apart; pano 0 heads 0°, pano 1 heads 100°: view i of pano 0 looks at 90·i,
+    # view j of pano 1 at 100 + 90·j; within 10° exactly where 90·i = 100 + 90·j − 10 (mod 360)
+    yaws = [0.0, 90.0, 180.0, 270.0]
+    got = view_pairs([(0, 1)], [0.0, 100.0], yaws, max_angle=10.0)
+    expected = [(0, i, 1, j) for i in range(4) for j in range(4)
+                if abs((90.0 * i - 100.0 - 90.0 * j + 180.0) % 360.0 - 180.0) <= 10.0]
+    assert sorted(got) == sorted(expected) and len(expected) == 4
+    assert view_pairs([(0, 1)], [0.0, 100.0], yaws, max_angle=9.9) == []
+
+
+def test_view_pairs_across_north_and_without_a_heading():
+    # headings 350° and 20°: the front views differ by 30°, across north
+    assert (0, 0, 1, 0) in view_pairs([(0, 1)], [350.0, 20.0], [0.0, 180.0], max_angle=30.0)
+    assert (0, 0, 1, 0) not in view_pairs([(0, 1)], [350.0, 20.0], [0.0, 180.0], max_angle=29.0)
+    # pano 2 has no heading: each of its views pairs with each view of the other
+    for heading in ([10.0, 0.0, None], [10.0, None, 0.0]):
+        pairs = [(1, 2)] if heading[2] is None else [(2, 1)]
+        got = view_pairs(pairs, heading, [0.0, 120.0, 240.0], max_angle=5.0)
+        a, b = pairs[0]
+        assert sorted(got) == [(a, i, b, j) for i in range(3) for j in range(3)]

@@ -14,6 +14,7 @@ comment on their line, with the reason above it; they are counted apart, not as 
 """
 import argparse
 import hashlib
+import os
 import sqlite3
 import subprocess
 import sys
@@ -34,8 +35,10 @@ MODULES = {
     "uncertainty": ["test/test_core_triangulation.py", "test/test_classes_and_uncertainty.py"],
     "sfm_geometry": ["test/test_core_sfm_geometry.py", "test/test_core_sfm_helpers.py"],
 }
+#: through the fork server (tools/mutation_runner.py: numpy, scipy and pytest imported once);
 #: -x: a mutant is killed at its first failing test; no cache plugin: nothing written per run
-TEST_COMMAND = "{python} -m pytest -x -q -p no:cacheprovider {tests}"
+TEST_COMMAND = "{python} tools/mutation_runner.py run {socket} -x -q -p no:cacheprovider {tests}"
+SOCKET = OUT / "runner.sock"
 CONFIG = """[cosmic-ray]
 module-path = "core/{module}.py"
 timeout = {timeout}
@@ -57,7 +60,8 @@ def open_session(module, test_command, timeout):
     config, session = OUT / f"{module}.toml", OUT / f"{module}.sqlite"
     stamp = OUT / f"{module}.sha256"
     digest = hashlib.sha256((REPO / "core" / f"{module}.py").read_bytes()).hexdigest()
-    config.write_text(CONFIG.format(module=module, timeout=timeout, test_command=test_command))
+    # the runner stops a looping mutant at `timeout`; cosmic-ray's own limit is only a backstop
+    config.write_text(CONFIG.format(module=module, timeout=2 * timeout, test_command=test_command))
     if not session.exists() or not stamp.exists() or stamp.read_text() != digest:
         session.unlink(missing_ok=True)
         subprocess.run([_tool("cosmic-ray"), "init", config, session], cwd=REPO, check=True)
@@ -95,16 +99,47 @@ def retest_survivors(session):
         db.execute("DELETE FROM work_results WHERE test_outcome = 'SURVIVED'")
 
 
-def run_module(module, python, timeout, retest):
-    test_command = TEST_COMMAND.format(python=python, tests=" ".join(MODULES[module]))
+def start_runner(python, timeout):
+    """The fork server, in the tests' interpreter, one BLAS thread (2-core machines)."""
+    OUT.mkdir(parents=True, exist_ok=True)
+    SOCKET.unlink(missing_ok=True)
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", QT_QPA_PLATFORM="offscreen")
+    server = subprocess.Popen([python, REPO / "tools" / "mutation_runner.py", "serve", SOCKET, str(timeout)],
+                              cwd=REPO, env=env)
+    for _ in range(600):
+        if SOCKET.exists():
+            return server
+        time.sleep(0.1)
+    server.kill()
+    raise RuntimeError("the mutation runner did not start")
+
+
+def run_module(module, python, timeout, retest, server):
+    test_command = TEST_COMMAND.format(python=python, socket=SOCKET, tests=" ".join(MODULES[module]))
     start = time.monotonic()
-    subprocess.run(test_command.split(), cwd=REPO, check=True, capture_output=True)
+    subprocess.run(test_command.split(), cwd=REPO, check=True, stdout=subprocess.DEVNULL)
     print(f"core/{module}.py: its tests take {time.monotonic() - start:.1f} s unmutated", flush=True)
     config, session = open_session(module, test_command, timeout)
     if retest:
         retest_survivors(session)
     subprocess.run([_tool("cosmic-ray"), "exec", config, session], cwd=REPO, check=True)
+    if server.poll() is not None:  # its clients fail, which cosmic-ray would count as kills
+        raise RuntimeError(f"the mutation runner stopped: the results of core/{module}.py are void")
     return outcomes(session)
+
+
+def run_and_report(module, args, server):
+    """Runs one module's mutants and prints its score: (module, mutants, excluded, % killed)."""
+    start = time.monotonic()
+    total, killed, survived, skipped, pending = run_module(module, args.python, args.timeout, args.retest_survivors,
+                                                          server)
+    score = 100.0 * killed / max(killed + survived, 1)
+    print(f"core/{module}.py: {score:.1f} % of {killed + survived} mutants killed, {skipped} equivalent excluded,"
+          f" {pending} not run, in {time.monotonic() - start:.0f} s", flush=True)
+    if args.survivors:
+        for row, operator, line in survivors(OUT / f"{module}.sqlite"):
+            print(f"  {row}: {operator}: {line}")
+    return module, total, skipped, score
 
 
 def main():
@@ -116,17 +151,12 @@ def main():
     parser.add_argument("--retest-survivors", action="store_true", help="run the surviving mutants again")
     parser.add_argument("--survivors", action="store_true", help="list the surviving mutants")
     args = parser.parse_args()
-    rows = []
-    for module in args.modules.split(","):
-        start = time.monotonic()
-        total, killed, survived, skipped, pending = run_module(module, args.python, args.timeout, args.retest_survivors)
-        score = 100.0 * killed / max(killed + survived, 1)
-        rows.append((module, total, skipped, score))
-        print(f"core/{module}.py: {score:.1f} % of {killed + survived} mutants killed, {skipped} equivalent excluded,"
-              f" {pending} not run, in {time.monotonic() - start:.0f} s", flush=True)
-        if args.survivors:
-            for row, operator, line in survivors(OUT / f"{module}.sqlite"):
-                print(f"  {row}: {operator}: {line}")
+    server = start_runner(args.python, args.timeout)
+    try:
+        rows = [run_and_report(module, args, server) for module in args.modules.split(",")]
+    finally:
+        server.terminate()
+        SOCKET.unlink(missing_ok=True)
     print("\n| module | mutants | equivalent, excluded | killed |\n|---|---:|---:|---:|")
     for module, total, skipped, score in rows:
         print(f"| core/{module}.py | {total} | {skipped} | {score:.1f} % |")
