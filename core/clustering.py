@@ -59,11 +59,11 @@ def ray_sites(nodes: Nodes, labels, camera):
 def single_linkage(x, y, cut):
     """Cluster label per point: single linkage cut at `cut` metres."""
     n = len(x)
-    if n == 0:  # pragma: no mutate (a shortcut: the k-d tree and the graph give [] as well)
+    if n == 0:
         return np.empty(0, np.int64)
     pairs = cKDTree(np.column_stack([x, y])).query_pairs(cut, output_type="ndarray")
     graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
-    # no mutate: directed=True finds weakly connected components, the same labels
+    # no mutate: directed=True finds weakly connected components, the same ones
     _, label = connected_components(graph, directed=False)  # pragma: no mutate
     return label.astype(np.int64)
 
@@ -80,9 +80,7 @@ def cluster_summary(x, y, label, camera, n=None):
     sq = (x - cx[label]) ** 2 + (y - cy[label]) ** 2
     spread = np.sqrt(np.bincount(label, weights=sq, minlength=n) / safe)
     _, cam = np.unique(np.asarray(camera), return_inverse=True)
-    pairs = np.column_stack([label, cam])
-    # no mutate: a shortcut for no sites, where np.unique gives a (0, 2) array as well
-    views = np.unique(pairs, axis=0) if len(label) else np.empty((0, 2), np.int64)  # pragma: no mutate
+    views = np.unique(np.column_stack([label, cam]), axis=0) if len(label) else np.empty((0, 2), np.int64)
     n_views = np.bincount(views[:, 0], minlength=n)
     return cx, cy, n_sites, n_views, spread
 

@@ -18,21 +18,16 @@ def match_one_to_one(pred_xy, truth_xy, threshold):
     The problem splits into the connected components of the "within threshold" graph; each
     is solved exactly by linear assignment, so large sets never build a full cost matrix.
     """
-    # no mutate: numpy takes any negative size as "the rest", so reshape(-2, 2) is the same
-    pred_xy = np.asarray(pred_xy, float).reshape(-1, 2)  # pragma: no mutate
-    truth_xy = np.asarray(truth_xy, float).reshape(-1, 2)  # pragma: no mutate
+    pred_xy = np.asarray(pred_xy, float).reshape(-1, 2)
+    truth_xy = np.asarray(truth_xy, float).reshape(-1, 2)
     n_p, n_t = len(pred_xy), len(truth_xy)
-    # no mutate (here and at `len(rows) == 0`): shortcuts, the general path gives no pairs as well
-    if n_p == 0 or n_t == 0:  # pragma: no mutate
-        return np.empty(0, np.int64), np.empty(0, np.int64)
     near = cKDTree(pred_xy).query_ball_tree(cKDTree(truth_xy), threshold)
     rows = np.repeat(np.arange(n_p), [len(t) for t in near])
     cols = np.fromiter((j for t in near for j in t), np.int64, count=len(rows))
-    if len(rows) == 0:  # pragma: no mutate
+    if len(rows) == 0:  # no pair within the threshold (no prediction or no truth, too)
         return np.empty(0, np.int64), np.empty(0, np.int64)
-    # no mutate: any other map of truths to nodes only merges components (a truth's predictions
-    # stay together), and a merged one is solved as exactly; directed=True: weak components, the same
-    graph = coo_matrix((np.ones(len(rows)), (rows, n_p + cols)), shape=(n_p + n_t, n_p + n_t))  # pragma: no mutate
+    graph = coo_matrix((np.ones(len(rows)), (rows, n_p + cols)), shape=(n_p + n_t, n_p + n_t))
+    # no mutate: directed=True finds weakly connected components, the same ones
     _, comp = connected_components(graph, directed=False)  # pragma: no mutate
     dist = np.hypot(*(pred_xy[rows] - truth_xy[cols]).T)
     edge_comp = comp[rows]
@@ -85,8 +80,7 @@ def evaluate(pred_lon, pred_lat, truth_lon, truth_lat, threshold=6.0) -> Evaluat
     pred_lon, pred_lat = np.asarray(pred_lon, float), np.asarray(pred_lat, float)
     truth_lon, truth_lat = np.asarray(truth_lon, float), np.asarray(truth_lat, float)
     n_p, n_t = len(pred_lon), len(truth_lon)
-    # no mutate: only the frame needs a point; the matching of an empty side gives no pairs anyway
-    if n_p + n_t:  # pragma: no mutate
+    if n_p and n_t:  # else nothing to match (and no points for a frame)
         frame = LocalFrame.around(np.concatenate([pred_lon, truth_lon]), np.concatenate([pred_lat, truth_lat]))
         pred_xy = np.column_stack(frame.to_local(pred_lon, pred_lat))
         truth_xy = np.column_stack(frame.to_local(truth_lon, truth_lat))

@@ -173,3 +173,14 @@ def test_node_objects_second_object():
     objects = clustering.cluster_sites(sites, cut=1.0, min_views=2)
     assert len(objects) == 2 and objects.x.tolist() == pytest.approx([0.0, 10.0])
     assert clustering.node_objects(nodes, [1, 1], sites, objects, n_rays=4).tolist() == [0, 1]
+
+
+def test_node_objects_takes_ray_as_object_when_its_rays_differ():
+    # hand-made sites: rays 0, 2 form object 0 at x ≈ 0, rays 1, 3 object 1 at x ≈ 10; a node
+    # of rays 1 (object 1) and 2 (object 0) takes ray a's object, 1
+    nodes = Nodes(ray_a=np.array([1]), ray_b=np.array([2]), dist_a=np.ones(1), dist_b=np.ones(1),
+                  x=np.array([5.0]), y=np.array([0.0]))
+    sites = Sites(ray=np.arange(4), x=np.array([0.0, 10.0, 0.5, 10.5]), y=np.zeros(4), camera=np.array([0, 0, 1, 1]))
+    objects = clustering.cluster_sites(sites, cut=1.0, min_views=2)
+    assert objects.site_object.tolist() == [0, 1, 0, 1]
+    assert clustering.node_objects(nodes, [1], sites, objects, n_rays=4).tolist() == [1]

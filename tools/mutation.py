@@ -10,7 +10,8 @@ session is made anew when its module's text changed. The files of the checkout a
 while it runs: do not edit or test in it meanwhile.
 
 Equivalent mutants (changes that cannot alter behaviour) are excluded by a `# pragma: no mutate`
-comment on their line, with the reason above it; they are counted apart, not as killed.
+comment on their line, with the reason above it, only where every mutant of that line is
+equivalent; they are counted apart, not as killed. Other equivalent mutants count as survivors.
 """
 import argparse
 import hashlib
