@@ -98,7 +98,8 @@ def robust_similarity_2d(src, dst, threshold, seed=0, trials=500):
     n = len(src)
     rng = np.random.default_rng(seed)
     best = np.ones(n, bool)
-    best_count = -1
+    # no mutate: any start below 2 is the same, a trial always has its own two points as inliers
+    best_count = -1  # pragma: no mutate
     for _ in range(trials if n > 2 else 0):
         i, j = rng.choice(n, 2, replace=False)
         if np.linalg.norm(src[i] - src[j]) < 1e-9:

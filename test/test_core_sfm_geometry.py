@@ -112,3 +112,41 @@ def test_fused_yaw_correction_weights_each_source_by_its_precision():
     outlier[0] = 150.0
     assert fused_yaw_correction(model, outlier, positions, 2.0, 5.0) == pytest.approx(
         3.0 * vp / (vp + 5.0 ** 2 / 10))
+
+
+def test_rotation_between_opposite_vectors_is_a_half_turn():
+    # antiparallel a and −a (one along x, where the helper axis must change, and inexact ones):
+    # a proper rotation taking a onto −a
+    for a in ([1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [1.0, 2.0, 3.0], [-0.95, 0.1, 0.3]):
+        a = np.asarray(a) / np.linalg.norm(a)
+        r = rotation_between(a, -a)
+        assert np.allclose(r @ a, -a, atol=1e-10)
+        assert np.allclose(r.T @ r, np.eye(3), atol=1e-10) and np.linalg.det(r) == pytest.approx(1.0)
+
+
+def test_up_in_model_of_tilted_cameras_is_a_unit_vector():
+    # two cameras rolled ±20° about their forward axis: their image-down axes average to a
+    # vector shorter than 1, along −up; the result is normalised
+    def rolled(roll):
+        c, s = np.cos(roll), np.sin(roll)
+        forward = np.array([1.0, 0.0, 0.0])
+        right = np.array([0.0, -c, -s])
+        return np.array([right, np.cross(forward, right), forward])
+    up = up_in_model([rolled(np.radians(20.0)), rolled(np.radians(-20.0))])
+    assert np.allclose(up, [0.0, 0.0, 1.0], atol=1e-12)
+
+
+def test_fused_yaw_correction_across_north_with_a_missing_and_an_outlying_heading():
+    # model headings 10°…, metadata 6.5° more on average, one heading missing, one 5.5° from the
+    # median (kept: within 3σ = 6°) and one 40° off (left out); the mean of the kept differences
+    # fused with the positions' variance, computed here
+    positions = np.column_stack([np.linspace(0, 30, 8), np.linspace(0, 10, 8)])
+    model = np.array([10.0, 12.0, 355.0, 8.0, 11.0, 9.0, 350.0, 10.0])
+    delta = np.array([6.0, 7.0, 6.5, 7.0, 6.0, 12.0, 46.5, 0.0])
+    raw = (model + delta) % 360.0
+    raw[7] = np.nan
+    kept = delta[:6]  # the median is 6.75; 12.0 is 5.25 off it, 46.5 far off
+    spread = np.sqrt(np.sum((positions - positions.mean(0)) ** 2))
+    vp, vh = np.degrees(1.5 / spread) ** 2, 2.0 ** 2 / len(kept)
+    got = fused_yaw_correction(model, raw, positions, 1.5, 2.0)
+    assert got == pytest.approx(kept.mean() * vp / (vp + vh))

@@ -208,3 +208,23 @@ def test_view_pairs_across_north_and_without_a_heading():
         got = view_pairs(pairs, heading, [0.0, 120.0, 240.0], max_angle=5.0)
         a, b = pairs[0]
         assert sorted(got) == [(a, i, b, j) for i in range(3) for j in range(3)]
+
+
+def test_camera_pairs_of_two_cameras_is_their_pair_when_in_range():
+    assert camera_pairs(np.array([0.0, 8.0]), np.zeros(2), 4, 10.0).tolist() == [[0, 1]]
+    assert camera_pairs(np.array([0.0, 12.0]), np.zeros(2), 4, 10.0).shape == (0, 2)
+
+
+def test_robust_similarity_of_three_points_keeps_a_pair():
+    # three cameras, the third 10 m off a translation of the others: every pair has an exact
+    # similarity, and under none does the third point come within 0.5 m, so two are inliers
+    src = np.array([[0.0, 0.0], [10.0, 0.0], [20.0, 1.0]])
+    dst = src + [3.0, 4.0]
+    dst[2] += [0.0, 10.0]
+    for i, j in itertools.combinations(range(3), 2):
+        k = 3 - i - j
+        s, r, t, _ = robust_similarity_2d(src[[i, j]], dst[[i, j]], threshold=0.5)
+        assert np.linalg.norm(apply(s, r, t, src[[k]]) - dst[k]) > 0.5
+    s, r, t, inliers = robust_similarity_2d(src, dst, threshold=0.5)
+    assert inliers.sum() == 2
+    assert apply(s, r, t, src[inliers]) == pytest.approx(dst[inliers], abs=1e-9)

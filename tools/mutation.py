@@ -33,7 +33,7 @@ MODULES = {
     "panorama": ["test/test_core_panorama.py"],
     "mrf": ["test/test_core_mrf.py"],
     "triangulation": ["test/test_core_triangulation.py"],
-    "uncertainty": ["test/test_core_triangulation.py", "test/test_classes_and_uncertainty.py"],
+    "uncertainty": ["test/test_core_uncertainty.py", "test/test_core_triangulation.py"],
     "sfm_geometry": ["test/test_core_sfm_geometry.py", "test/test_core_sfm_helpers.py"],
 }
 #: through the fork server (tools/mutation_runner.py: numpy, scipy and pytest imported once);
