@@ -116,3 +116,92 @@ def test_progress_and_cancel():
     assert all(0.0 <= f <= 1.0 for f in seen)
     with pytest.raises(Cancelled):
         _run(det, progress=lambda f: False)
+
+
+def test_result_pieces_agree_with_the_detections():
+    frame, det = _scene(13.4, 52.5)
+    result = _run(det)
+    rays, sites = result.rays, result.sites
+    cam_x, cam_y = result.frame.to_local(det.lon, det.lat)  # each detection's camera, in the result's frame
+    # a site lies on its ray ahead of the camera: its range is its distance from the camera
+    ranges = np.hypot(sites.x - cam_x[sites.ray], sites.y - cam_y[sites.ray])
+    np.testing.assert_allclose(result.site_ranges(), ranges, rtol=1e-9)
+    # sites and nodes in lon/lat are the same points
+    for (lon, lat), (x, y) in ((result.sites_lonlat(), (sites.x, sites.y)),
+                               (result.nodes_lonlat(), (result.nodes.x, result.nodes.y))):
+        bx, by = result.frame.to_local(lon, lat)
+        np.testing.assert_allclose(bx, x, atol=1e-6)
+        np.testing.assert_allclose(by, y, atol=1e-6)
+    # the uncertainty is that of each object's sites on their rays (camera → site directions)
+    from street_asset_geotagger.core.uncertainty import UncertaintyOptions, object_uncertainty
+    options = UncertaintyOptions(bearing_sd_deg=0.3, camera_sd_m=0.2)
+    result = _run(det, uncertainty=options)
+    expected = object_uncertainty(result.objects.x, result.objects.y, sites.x, sites.y,
+                                  (sites.x - cam_x[sites.ray]) / ranges, (sites.y - cam_y[sites.ray]) / ranges, ranges, det.depth[sites.ray], result.objects.site_object,
+                                  result.objects.n_views, options)
+    np.testing.assert_allclose(result.uncertainty.cov, expected.cov, rtol=1e-6)
+    assert result.method == "paper" and result.refinement is None
+
+
+def test_a_map_prior_moves_objects_to_the_weighted_mean_of_their_sites():
+    frame, det = _scene(13.4, 52.5)
+    plain = _run(det)
+    # map nodes (σ 2 m) 1 m beside each object: its sites nearer the node weigh less
+    node_x, node_y = OBJECTS[:, 0], OBJECTS[:, 1] + 1.0
+    nlon, nlat = frame.to_lonlat(node_x, node_y)
+    result = _run(det, prior=(nlon, nlat, np.full(len(OBJECTS), 2.0)))
+    assert result.refinement is not None and len(result.objects) == len(plain.objects) == len(OBJECTS)
+    from street_asset_geotagger.core.map_prior import MapPrior, weight
+    prior = MapPrior(*result.frame.to_local(nlon, nlat), np.full(len(OBJECTS), 2.0))
+    s = result.sites
+    w = weight(prior, s.x, s.y)
+    on = result.objects.site_object >= 0
+    obj = result.objects.site_object[on]
+    wx = np.bincount(obj, weights=w[on] * s.x[on]) / np.bincount(obj, weights=w[on])
+    wy = np.bincount(obj, weights=w[on] * s.y[on]) / np.bincount(obj, weights=w[on])
+    x, y = result.objects_xy()
+    np.testing.assert_allclose(x, wx, atol=1e-9)
+    np.testing.assert_allclose(y, wy, atol=1e-9)
+    lon, lat = result.objects_lonlat()
+    np.testing.assert_allclose(result.frame.to_local(lon, lat), (wx, wy), atol=1e-6)
+    assert np.any(np.hypot(x - result.objects.x, y - result.objects.y) > 1e-3)  # it did move them
+
+
+def test_cluster_distance_and_min_views_reach_the_clustering():
+    _, det = _scene(13.4, 52.5)
+    result = _run(det, min_views=6)
+    assert np.all(result.objects.n_views >= 6)
+    # every object of 4 cameras or more is still found with min_views 4, none with fewer views
+    assert len(_run(det, min_views=4).objects) == int(np.sum(_run(det).objects.n_views >= 4))
+    # a cut of 200 m merges the whole street into one object
+    assert len(_run(det, cluster_distance=200.0).objects) == 1
+
+
+def test_triangulate_by_class_keeps_classes_apart_and_reports_progress_over_all():
+    frame, det = _scene(13.4, 52.5)
+    n = len(det)
+    # the same detections twice, as "sign" and "light": each class finds the same objects alone
+    lon, lat = np.tile(det.lon, 2), np.tile(det.lat, 2)
+    classes = ["sign"] * n + ["light"] * n
+    seen = []
+    out = triangulation.triangulate_by_class(lon, lat, np.tile(det.bearing, 2), np.tile(det.depth, 2),
+                                             np.tile(det.camera, 2), classes, progress=seen.append)
+    assert [name for name, _, _ in out] == ["light", "sign"]
+    assert out[0][1].tolist() == list(range(n, 2 * n)) and out[1][1].tolist() == list(range(n))
+    alone = _objects_in(frame, _run(det))
+    for _, idx, result in out:
+        np.testing.assert_allclose(_objects_in(frame, result), alone, atol=1e-9)
+    assert seen == sorted(seen) and seen[-1] == pytest.approx(1.0)
+    assert any(0.45 < f < 0.55 for f in seen)  # the first class ends half way
+    # a prior for one class only
+    nlon, nlat = frame.to_lonlat(OBJECTS[:, 0], OBJECTS[:, 1] + 1.0)
+    out = triangulation.triangulate_by_class(lon, lat, np.tile(det.bearing, 2), np.tile(det.depth, 2),
+                                             np.tile(det.camera, 2), classes,
+                                             priors={"sign": (nlon, nlat, np.full(4, 2.0))})
+    assert out[0][2].refinement is None and out[1][2].refinement is not None
+
+
+def test_unknown_method():
+    _, det = _scene(13.4, 52.5)
+    with pytest.raises(ValueError, match="unknown method"):
+        _run(det, method="magic")
