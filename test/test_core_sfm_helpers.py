@@ -1,7 +1,8 @@
 """core.sfm_geometry alone (issue 11): robust_similarity_2d, heading_from_rotation and
 camera_pairs, each checked against an independent computation in the test (a known
 transform, a camera built from its axes, brute-force nearest neighbours). No QGIS, no
-pycolmap: numpy only. (fit_similarity and registration_floor: test_core_sfm_geometry.py.)"""
+pycolmap: numpy only. (fit_similarity and registration_floor: test_core_sfm_geometry.py.) The
+RANSAC tests, the slowest, come last: the mutation run stops at the first failing test."""
 import itertools
 
 import numpy as np
@@ -21,84 +22,6 @@ def apply(s, r, t, pts):
 
 def angle_of(r):
     return float(np.arctan2(r[1, 0], r[0, 0]))
-
-
-# ----------------------------------------------------------------------------- robust_similarity_2d
-
-def survey_track(n, rng, lateral=1.0):
-    """Camera centres of a model along a street: 5 m apart along x, a little either side."""
-    return np.column_stack([np.arange(n) * 5.0, rng.normal(0, lateral, n)])
-
-
-@pytest.mark.parametrize("seed", [0, 1, 2])
-def test_robust_similarity_recovers_a_known_transform_despite_outliers(seed):
-    rng = np.random.default_rng(seed)
-    n, sigma = 16, 0.05
-    src = survey_track(n, rng)
-    s0, theta0, t0 = 1.7, np.radians(123.0), np.array([250.0, -40.0])
-    dst = apply(s0, rot2(theta0), t0, src) + rng.normal(0, sigma, (n, 2))
-    outliers = np.array([2, 9, 13])
-    dst[outliers] += np.array([[15.0, 0.0], [0.0, -12.0], [10.0, 10.0]])  # GPS jumps of 10–15 m
-    s, r, t, inliers = robust_similarity_2d(src, dst, threshold=0.5, seed=seed)
-    expected = np.ones(n, bool)
-    expected[outliers] = False
-    assert inliers.dtype == bool and inliers.tolist() == expected.tolist()
-    assert np.linalg.det(r) == pytest.approx(1.0) and r.T @ r == pytest.approx(np.eye(2))
-    # least squares on the 13 inliers: the angle and log-scale errors have sd σ/(s0·√Σ|p − p̄|²),
-    # the fitted points σ·√(4/n) at most; 5 sd bounds, independent of the code under test
-    spread = np.sqrt(np.sum((src[expected] - src[expected].mean(0)) ** 2))
-    angle_sd = sigma / (s0 * spread)
-    assert abs((angle_of(r) - theta0 + np.pi) % (2 * np.pi) - np.pi) < 5 * angle_sd
-    assert abs(np.log(s / s0)) < 5 * angle_sd
-    fitted = apply(s, r, t, src[expected])
-    truth = apply(s0, rot2(theta0), t0, src[expected])
-    assert np.sqrt(np.mean(np.sum((fitted - truth) ** 2, axis=1))) < 5 * sigma * np.sqrt(4 / expected.sum())
-    # a plain least-squares fit of all points is pulled metres off by the three jumps
-    plain = np.linalg.lstsq(np.column_stack([src, np.ones(n)]), dst, rcond=None)[0]
-    plain_fit = np.column_stack([src[expected], np.ones(expected.sum())]) @ plain
-    assert np.sqrt(np.mean(np.sum((plain_fit - truth) ** 2, axis=1))) > 10 * sigma
-
-
-def test_robust_similarity_of_a_straight_track_is_not_mirrored():
-    """Cameras exactly on a line: a 2-D similarity (a rotation, never a reflection) keeps
-    which side of the line an offset point lies on."""
-    src = np.column_stack([np.arange(10) * 5.0, np.zeros(10)])
-    src[4, 1] = 2.0  # one camera 2 m left of the line
-    s0, theta0, t0 = 1.0, np.radians(-30.0), np.array([10.0, 20.0])
-    dst = apply(s0, rot2(theta0), t0, src)
-    s, r, t, inliers = robust_similarity_2d(src, dst, threshold=0.1)
-    assert inliers.all()
-    assert apply(s, r, t, src) == pytest.approx(dst, abs=1e-9)
-    assert s == pytest.approx(s0) and angle_of(r) == pytest.approx(theta0)
-
-
-def test_robust_similarity_of_two_points_is_their_exact_fit():
-    src = np.array([[0.0, 0.0], [10.0, 0.0]])
-    dst = np.array([[5.0, 5.0], [5.0, 25.0]])  # twice as long, turned +90°
-    s, r, t, inliers = robust_similarity_2d(src, dst, threshold=0.01)
-    assert inliers.tolist() == [True, True]
-    assert s == pytest.approx(2.0) and angle_of(r) == pytest.approx(np.pi / 2)
-    assert apply(s, r, t, src) == pytest.approx(dst, abs=1e-9)
-
-
-def test_robust_similarity_without_a_consensus_uses_every_point():
-    """All sources at one place: every RANSAC pair is degenerate and skipped, so no
-    hypothesis is found and every point is kept for the least-squares fit."""
-    src = np.zeros((5, 2))
-    dst = np.random.default_rng(0).normal(0, 5, (5, 2))
-    s, r, t, inliers = robust_similarity_2d(src, dst, threshold=0.1)
-    assert inliers.all()
-    assert s == 1.0  # no spread: no scale can be estimated
-    assert t == pytest.approx(dst.mean(0))
-
-
-def test_robust_similarity_is_deterministic_for_a_seed():
-    rng = np.random.default_rng(7)
-    src = survey_track(12, rng)
-    dst = apply(1.0, rot2(0.3), np.zeros(2), src) + rng.normal(0, 0.5, (12, 2))
-    a = robust_similarity_2d(src, dst, threshold=0.6, seed=3)
-    b = robust_similarity_2d(src, dst, threshold=0.6, seed=3)
-    assert a[0] == b[0] and np.array_equal(a[1], b[1]) and np.array_equal(a[3], b[3])
 
 
 # ----------------------------------------------------------------------------- heading_from_rotation
@@ -185,6 +108,11 @@ def test_camera_pairs_of_fewer_than_two_cameras_are_none(n):
     assert pairs.shape == (0, 2) and pairs.dtype == np.int64
 
 
+def test_camera_pairs_of_two_cameras_is_their_pair_when_in_range():
+    assert camera_pairs(np.array([0.0, 8.0]), np.zeros(2), 4, 10.0).tolist() == [[0, 1]]
+    assert camera_pairs(np.array([0.0, 12.0]), np.zeros(2), 4, 10.0).shape == (0, 2)
+
+
 # ----------------------------------------------------------------------------- view_pairs
 
 def test_view_pairs_are_the_views_looking_the_same_way():
@@ -210,9 +138,82 @@ def test_view_pairs_across_north_and_without_a_heading():
         assert sorted(got) == [(a, i, b, j) for i in range(3) for j in range(3)]
 
 
-def test_camera_pairs_of_two_cameras_is_their_pair_when_in_range():
-    assert camera_pairs(np.array([0.0, 8.0]), np.zeros(2), 4, 10.0).tolist() == [[0, 1]]
-    assert camera_pairs(np.array([0.0, 12.0]), np.zeros(2), 4, 10.0).shape == (0, 2)
+# ----------------------------------------------------------------------------- robust_similarity_2d
+
+def survey_track(n, rng, lateral=1.0):
+    """Camera centres of a model along a street: 5 m apart along x, a little either side."""
+    return np.column_stack([np.arange(n) * 5.0, rng.normal(0, lateral, n)])
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_robust_similarity_recovers_a_known_transform_despite_outliers(seed):
+    rng = np.random.default_rng(seed)
+    n, sigma = 16, 0.05
+    src = survey_track(n, rng)
+    s0, theta0, t0 = 1.7, np.radians(123.0), np.array([250.0, -40.0])
+    dst = apply(s0, rot2(theta0), t0, src) + rng.normal(0, sigma, (n, 2))
+    outliers = np.array([2, 9, 13])
+    dst[outliers] += np.array([[15.0, 0.0], [0.0, -12.0], [10.0, 10.0]])  # GPS jumps of 10–15 m
+    s, r, t, inliers = robust_similarity_2d(src, dst, threshold=0.5, seed=seed)
+    expected = np.ones(n, bool)
+    expected[outliers] = False
+    assert inliers.dtype == bool and inliers.tolist() == expected.tolist()
+    assert np.linalg.det(r) == pytest.approx(1.0) and r.T @ r == pytest.approx(np.eye(2))
+    # least squares on the 13 inliers: the angle and log-scale errors have sd σ/(s0·√Σ|p − p̄|²),
+    # the fitted points σ·√(4/n) at most; 5 sd bounds, independent of the code under test
+    spread = np.sqrt(np.sum((src[expected] - src[expected].mean(0)) ** 2))
+    angle_sd = sigma / (s0 * spread)
+    assert abs((angle_of(r) - theta0 + np.pi) % (2 * np.pi) - np.pi) < 5 * angle_sd
+    assert abs(np.log(s / s0)) < 5 * angle_sd
+    fitted = apply(s, r, t, src[expected])
+    truth = apply(s0, rot2(theta0), t0, src[expected])
+    assert np.sqrt(np.mean(np.sum((fitted - truth) ** 2, axis=1))) < 5 * sigma * np.sqrt(4 / expected.sum())
+    # a plain least-squares fit of all points is pulled metres off by the three jumps
+    plain = np.linalg.lstsq(np.column_stack([src, np.ones(n)]), dst, rcond=None)[0]
+    plain_fit = np.column_stack([src[expected], np.ones(expected.sum())]) @ plain
+    assert np.sqrt(np.mean(np.sum((plain_fit - truth) ** 2, axis=1))) > 10 * sigma
+
+
+def test_robust_similarity_of_a_straight_track_is_not_mirrored():
+    """Cameras exactly on a line: a 2-D similarity (a rotation, never a reflection) keeps
+    which side of the line an offset point lies on."""
+    src = np.column_stack([np.arange(10) * 5.0, np.zeros(10)])
+    src[4, 1] = 2.0  # one camera 2 m left of the line
+    s0, theta0, t0 = 1.0, np.radians(-30.0), np.array([10.0, 20.0])
+    dst = apply(s0, rot2(theta0), t0, src)
+    s, r, t, inliers = robust_similarity_2d(src, dst, threshold=0.1)
+    assert inliers.all()
+    assert apply(s, r, t, src) == pytest.approx(dst, abs=1e-9)
+    assert s == pytest.approx(s0) and angle_of(r) == pytest.approx(theta0)
+
+
+def test_robust_similarity_of_two_points_is_their_exact_fit():
+    src = np.array([[0.0, 0.0], [10.0, 0.0]])
+    dst = np.array([[5.0, 5.0], [5.0, 25.0]])  # twice as long, turned +90°
+    s, r, t, inliers = robust_similarity_2d(src, dst, threshold=0.01)
+    assert inliers.tolist() == [True, True]
+    assert s == pytest.approx(2.0) and angle_of(r) == pytest.approx(np.pi / 2)
+    assert apply(s, r, t, src) == pytest.approx(dst, abs=1e-9)
+
+
+def test_robust_similarity_without_a_consensus_uses_every_point():
+    """All sources at one place: every RANSAC pair is degenerate and skipped, so no
+    hypothesis is found and every point is kept for the least-squares fit."""
+    src = np.zeros((5, 2))
+    dst = np.random.default_rng(0).normal(0, 5, (5, 2))
+    s, r, t, inliers = robust_similarity_2d(src, dst, threshold=0.1)
+    assert inliers.all()
+    assert s == 1.0  # no spread: no scale can be estimated
+    assert t == pytest.approx(dst.mean(0))
+
+
+def test_robust_similarity_is_deterministic_for_a_seed():
+    rng = np.random.default_rng(7)
+    src = survey_track(12, rng)
+    dst = apply(1.0, rot2(0.3), np.zeros(2), src) + rng.normal(0, 0.5, (12, 2))
+    a = robust_similarity_2d(src, dst, threshold=0.6, seed=3)
+    b = robust_similarity_2d(src, dst, threshold=0.6, seed=3)
+    assert a[0] == b[0] and np.array_equal(a[1], b[1]) and np.array_equal(a[3], b[3])
 
 
 def test_robust_similarity_of_three_points_keeps_a_pair():
