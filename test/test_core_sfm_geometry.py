@@ -36,6 +36,12 @@ def test_fit_similarity_never_reflects():
     dst = src * [1.0, -1.0]
     _, r, _ = fit_similarity(src, dst)
     assert np.linalg.det(r) == pytest.approx(1.0)
+    # in 3-D: an octahedron of half-axes 30, 20, 10 m mirrored in z. Umeyama's best rotation
+    # keeps the two long axes and gives up the short one: R = I, s = (30² + 20² − 10²)/(30² + 20² + 10²)
+    src3 = np.array([[30.0, 0, 0], [-30.0, 0, 0], [0, 20.0, 0], [0, -20.0, 0], [0, 0, 10.0], [0, 0, -10.0]])
+    s, r, t = fit_similarity(src3, src3 * [1.0, 1.0, -1.0])
+    assert np.allclose(r, np.eye(3), atol=1e-12) and np.allclose(t, 0.0, atol=1e-12)
+    assert s == pytest.approx(1200.0 / 1400.0)
 
 
 def test_fit_similarity_without_scale_keeps_scale_one():
@@ -142,11 +148,13 @@ def test_fused_yaw_correction_across_north_with_a_missing_and_an_outlying_headin
     # fused with the positions' variance, computed here
     positions = np.column_stack([np.linspace(0, 30, 8), np.linspace(0, 10, 8)])
     model = np.array([10.0, 12.0, 355.0, 8.0, 11.0, 9.0, 350.0, 10.0])
-    delta = np.array([6.0, 7.0, 6.5, 7.0, 6.0, 12.0, 46.5, 0.0])
+    delta = np.array([6.0, 7.0, 6.5, 7.0, 6.0, 12.0, 40.0, 0.0])
     raw = (model + delta) % 360.0
     raw[7] = np.nan
-    kept = delta[:6]  # the median is 6.75; 12.0 is 5.25 off it, 46.5 far off
+    kept = delta[:6]  # the median is 6.75; 12.0 is 5.25 off it, 40.0 far off
     spread = np.sqrt(np.sum((positions - positions.mean(0)) ** 2))
     vp, vh = np.degrees(1.5 / spread) ** 2, 2.0 ** 2 / len(kept)
     got = fused_yaw_correction(model, raw, positions, 1.5, 2.0)
     assert got == pytest.approx(kept.mean() * vp / (vp + vh))
+    # two headings 20° apart with σ 2°: both are 10° off their median, more than 3σ: no turn
+    assert fused_yaw_correction([0.0, 0.0], [0.0, 20.0], positions[:2], 1.5, 2.0) == 0.0
