@@ -265,10 +265,35 @@ def test_remap_tables_are_shared():
     lambda: P.views(8, -10.0, pano_width=W),
     lambda: P.views(8, 90.0),
     lambda: P.View(0, 0.0, 90.0, 0, 10),
+    lambda: P.View(0, 0.0, 90.0, 10, 0),
+    lambda: P.View(0, 0.0, 90.0, 10.5, 10),
+    lambda: P.View(0, 0.0, 0.0, 10, 10),
+    lambda: P.View(0, 0.0, 180.0, 10, 10),
+    lambda: P.views(2.5, pano_width=W),
+    lambda: P.views(8, 90.0, pano_width=0),
+    lambda: P.views(8, 90.0, pano_width=-512),
+    lambda: P.pano_directions(0, 0, 512.5, 256.25),
+    lambda: P.pano_directions(0, 0, 1, 0.5),
+    lambda: P.pano_directions(0, 0, 0, 0),
+    lambda: P.split_panorama(np.zeros((0, 0, 3), np.uint8), P.views(pano_width=W)),
+    lambda: P.split_panorama(np.zeros((H, W, 2), np.uint8), P.views(pano_width=W)),
+    lambda: P.split_panorama(np.zeros((H, W, 3, 1), np.uint8), P.views(pano_width=W)),
+    lambda: P.split_panorama(np.zeros(W, np.uint8), P.views(pano_width=W)),
 ])
 def test_bad_input_raises_value_error(call):
     with pytest.raises(ValueError):
         call()
+
+
+def test_smallest_sizes_are_accepted():
+    P.check_pano_size(2, 1)  # the smallest equirectangular panorama
+    P.check_pano_size(2.0, 1.0)  # whole numbers given as floats
+    assert P.View(0, 0.0, 179.9, 1, 1).width == 1 and P.View(0, 0.0, 0.1, 1, 1).fov_deg == 0.1
+    assert len(P.views(1, 90.0, width=2)) == 1
+    # a tiny panorama still gets views of at least 2 pixels (an even width)
+    assert P.views(4, 10.0, pano_width=8)[0].width == 2
+    assert P.views(4, 90.0, pano_width=40)[0].width == 10  # a quarter of 40 px, even already
+    assert P.views(4, 90.0, pano_width=44)[0].width in (10, 12)  # 11 px: an even neighbour
 
 
 def test_not_2_to_1_message_is_clear():
