@@ -15,7 +15,9 @@ equivalent; they are counted apart, not as killed. Other equivalent mutants coun
 """
 import argparse
 import hashlib
+import json
 import os
+import re
 import sqlite3
 import subprocess
 import sys
@@ -40,6 +42,10 @@ MODULES = {
 #: -x: a mutant is killed at its first failing test; no cache plugin: nothing written per run
 TEST_COMMAND = "{python} tools/mutation_runner.py run {socket} -x -q -p no:cacheprovider {tests}"
 SOCKET = OUT / "runner.sock"
+#: Not run: bitwise replacements of arithmetic (a + b → a | b, a << b, …). On the core's float
+#: arithmetic they raise TypeError, killed by any test that runs the line, so they measure no
+#: more than the line's other mutants; leaving them out halves a run. Counted apart, not as kills.
+EXCLUDED_OPERATORS = [r"core/ReplaceBinaryOperator_\w+_(BitOr|BitAnd|BitXor|LShift|RShift)$"]
 CONFIG = """[cosmic-ray]
 module-path = "core/{module}.py"
 timeout = {timeout}
@@ -48,6 +54,9 @@ test-command = "{test_command}"
 
 [cosmic-ray.distributor]
 name = "local"
+
+[cosmic-ray.filters.operators-filter]
+exclude-operators = {excluded}
 """
 
 
@@ -62,29 +71,41 @@ def open_session(module, test_command, timeout):
     stamp = OUT / f"{module}.sha256"
     digest = hashlib.sha256((REPO / "core" / f"{module}.py").read_bytes()).hexdigest()
     # the runner stops a looping mutant at `timeout`; cosmic-ray's own limit is only a backstop
-    config.write_text(CONFIG.format(module=module, timeout=2 * timeout, test_command=test_command))
+    config.write_text(CONFIG.format(module=module, timeout=2 * timeout, test_command=test_command,
+                                    excluded=json.dumps(EXCLUDED_OPERATORS)))
     if not session.exists() or not stamp.exists() or stamp.read_text() != digest:
         session.unlink(missing_ok=True)
         subprocess.run([_tool("cosmic-ray"), "init", config, session], cwd=REPO, check=True)
         subprocess.run([_tool("cr-filter-pragma"), session], cwd=REPO, check=True)
         stamp.write_text(digest)
+    subprocess.run([_tool("cr-filter-operators"), session, config], cwd=REPO, check=True)  # pending ones only
     return config, session
 
 
 def outcomes(session):
-    """(mutants, killed, survived, skipped as equivalent, not run yet) of a session."""
+    """Counts of a session's mutants: all, killed, survived, equivalent (pragma), bitwise (not
+    run, or not counted where an earlier run did run them) and not run yet."""
+    excluded = re.compile("|".join(EXCLUDED_OPERATORS))
+    counts = dict.fromkeys(("all", "killed", "survived", "equivalent", "bitwise", "pending"), 0)
     with sqlite3.connect(session) as db:
-        total = db.execute("SELECT count(*) FROM work_items").fetchone()[0]
-        rows = dict(db.execute(
-            "SELECT CASE WHEN worker_outcome = 'SKIPPED' THEN 'SKIPPED' ELSE test_outcome END, count(*)"
-            " FROM work_results GROUP BY 1").fetchall())
-    killed = rows.get("KILLED", 0) + rows.get("INCOMPETENT", 0)
-    survived, skipped = rows.get("SURVIVED", 0), rows.get("SKIPPED", 0)
-    return total, killed, survived, skipped, total - killed - survived - skipped
+        rows = db.execute("SELECT s.operator_name, r.worker_outcome, r.test_outcome FROM mutation_specs s"
+                          " LEFT JOIN work_results r USING (job_id)").fetchall()
+    for operator, worker, test in rows:
+        counts["all"] += 1
+        if excluded.match(operator):
+            counts["bitwise"] += 1
+        elif worker == "SKIPPED":
+            counts["equivalent"] += 1
+        elif worker is None:
+            counts["pending"] += 1
+        else:
+            counts["survived" if test == "SURVIVED" else "killed"] += 1
+    return counts
 
 
 def survivors(session):
-    """The surviving mutants: line, operator and the changed line."""
+    """The surviving mutants (bitwise ones included where an earlier run ran them): line,
+    operator and the changed line."""
     with sqlite3.connect(session) as db:
         rows = db.execute(
             "SELECT s.start_pos_row, s.operator_name, r.diff FROM work_results r JOIN mutation_specs s"
@@ -130,17 +151,17 @@ def run_module(module, python, timeout, retest, server):
 
 
 def run_and_report(module, args, server):
-    """Runs one module's mutants and prints its score: (module, mutants, excluded, % killed)."""
+    """Runs one module's mutants and prints its score: (module, counts, % killed)."""
     start = time.monotonic()
-    total, killed, survived, skipped, pending = run_module(module, args.python, args.timeout, args.retest_survivors,
-                                                          server)
-    score = 100.0 * killed / max(killed + survived, 1)
-    print(f"core/{module}.py: {score:.1f} % of {killed + survived} mutants killed, {skipped} equivalent excluded,"
-          f" {pending} not run, in {time.monotonic() - start:.0f} s", flush=True)
+    c = run_module(module, args.python, args.timeout, args.retest_survivors, server)
+    score = 100.0 * c["killed"] / max(c["killed"] + c["survived"], 1)
+    print(f"core/{module}.py: {score:.1f} % of {c['killed'] + c['survived']} mutants killed; {c['equivalent']}"
+          f" equivalent and {c['bitwise']} bitwise excluded, {c['pending']} not run; {time.monotonic() - start:.0f} s",
+          flush=True)
     if args.survivors:
         for row, operator, line in survivors(OUT / f"{module}.sqlite"):
             print(f"  {row}: {operator}: {line}")
-    return module, total, skipped, score
+    return module, c, score
 
 
 def main():
@@ -158,9 +179,9 @@ def main():
     finally:
         server.terminate()
         SOCKET.unlink(missing_ok=True)
-    print("\n| module | mutants | equivalent, excluded | killed |\n|---|---:|---:|---:|")
-    for module, total, skipped, score in rows:
-        print(f"| core/{module}.py | {total} | {skipped} | {score:.1f} % |")
+    print("\n| module | mutants run | killed | equivalent, excluded | bitwise, not run |\n|---|---:|---:|---:|---:|")
+    for module, c, score in rows:
+        print(f"| core/{module}.py | {c['killed'] + c['survived']} | {score:.1f} % | {c['equivalent']} | {c['bitwise']} |")
     return 0
 
 
