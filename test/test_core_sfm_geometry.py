@@ -123,7 +123,7 @@ def test_fused_yaw_correction_weights_each_source_by_its_precision():
 def test_rotation_between_opposite_vectors_is_a_half_turn():
     # antiparallel a and −a (one along x, where the helper axis must change, and inexact ones):
     # a proper rotation taking a onto −a
-    for a in ([1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [1.0, 2.0, 3.0], [-0.95, 0.1, 0.3]):
+    for a in ([1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 2.0, 3.0], [-0.95, 0.1, 0.3]):
         a = np.asarray(a) / np.linalg.norm(a)
         r = rotation_between(a, -a)
         assert np.allclose(r @ a, -a, atol=1e-10)
@@ -140,21 +140,45 @@ def test_up_in_model_of_tilted_cameras_is_a_unit_vector():
         return np.array([right, np.cross(forward, right), forward])
     up = up_in_model([rolled(np.radians(20.0)), rolled(np.radians(-20.0))])
     assert np.allclose(up, [0.0, 0.0, 1.0], atol=1e-12)
+    # the same rig in a model turned 30° about x: up turns with it
+    c, s = np.cos(np.radians(30.0)), np.sin(np.radians(30.0))
+    q = np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])  # model from world
+    up = up_in_model([rolled(np.radians(20.0)) @ q.T, rolled(np.radians(-20.0)) @ q.T])
+    assert np.allclose(up, q @ [0.0, 0.0, 1.0], atol=1e-12)
 
 
 def test_fused_yaw_correction_across_north_with_a_missing_and_an_outlying_heading():
-    # model headings 10°…, metadata 6.5° more on average, one heading missing, one 5.5° from the
-    # median (kept: within 3σ = 6°) and one 40° off (left out); the mean of the kept differences
-    # fused with the positions' variance, computed here
-    positions = np.column_stack([np.linspace(0, 30, 8), np.linspace(0, 10, 8)])
-    model = np.array([10.0, 12.0, 355.0, 8.0, 11.0, 9.0, 350.0, 10.0])
-    delta = np.array([6.0, 7.0, 6.5, 7.0, 6.0, 12.0, 40.0, 0.0])
+    # model headings near north, metadata ~6.5° more, one heading missing; the median difference
+    # is 7°: 12.5° (5.5° off) is kept within 3σ = 6°, 14° (7° off) and 40° are left out; the mean
+    # of the kept differences fused with the positions' variance, computed here
+    positions = np.column_stack([np.linspace(0, 30, 9), np.linspace(0, 10, 9)])
+    model = np.array([10.0, 12.0, 355.0, 8.0, 11.0, 9.0, 350.0, 10.0, 5.0])
+    delta = np.array([6.0, 7.0, 6.5, 7.0, 6.0, 12.5, 14.0, 40.0, 0.0])
     raw = (model + delta) % 360.0
-    raw[7] = np.nan
-    kept = delta[:6]  # the median is 6.75; 12.0 is 5.25 off it, 40.0 far off
+    raw[8] = np.nan
+    kept = delta[:6]
     spread = np.sqrt(np.sum((positions - positions.mean(0)) ** 2))
     vp, vh = np.degrees(1.5 / spread) ** 2, 2.0 ** 2 / len(kept)
     got = fused_yaw_correction(model, raw, positions, 1.5, 2.0)
     assert got == pytest.approx(kept.mean() * vp / (vp + vh))
+    # turned the other way (the metadata 3° less): a negative correction
+    got = fused_yaw_correction(model[:4], (model[:4] - 3.0) % 360.0, positions[:4], 1.5, 2.0)
+    spread4 = np.sqrt(np.sum((positions[:4] - positions[:4].mean(0)) ** 2))
+    vp4 = np.degrees(1.5 / spread4) ** 2
+    assert got == pytest.approx(-3.0 * vp4 / (vp4 + 2.0 ** 2 / 4))
     # two headings 20° apart with σ 2°: both are 10° off their median, more than 3σ: no turn
     assert fused_yaw_correction([0.0, 0.0], [0.0, 20.0], positions[:2], 1.5, 2.0) == 0.0
+
+
+def test_fused_yaw_correction_without_spread_trusts_the_headings():
+    # every position the same (one place): the positions say nothing about the heading
+    positions = np.zeros((5, 2))
+    got = fused_yaw_correction(np.full(5, 100.0), np.full(5, 104.0), positions, 1.0, 2.0)
+    assert got == pytest.approx(4.0)
+
+
+def test_fit_similarity_of_a_small_layout_finds_its_scale():
+    # points within half a metre (variance below 1 m²): the scale is still estimated
+    src = np.array([[0.0, 0.0], [0.5, 0.0], [0.0, 0.3]])
+    s, r, t = fit_similarity(src, 2.0 * src + 1.0)
+    assert s == pytest.approx(2.0) and np.allclose(r, np.eye(2)) and np.allclose(t, 1.0)

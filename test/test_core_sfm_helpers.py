@@ -124,6 +124,8 @@ def test_view_pairs_are_the_views_looking_the_same_way():
                 if abs((90.0 * i - 100.0 - 90.0 * j + 180.0) % 360.0 - 180.0) <= 10.0]
     assert sorted(got) == sorted(expected) and len(expected) == 4
     assert view_pairs([(0, 1)], [0.0, 100.0], yaws, max_angle=9.9) == []
+    # the next nearest look directions differ by 80°: up to 79° the same four pairs
+    assert sorted(view_pairs([(0, 1)], [0.0, 100.0], yaws, max_angle=79.0)) == sorted(expected)
 
 
 def test_view_pairs_across_north_and_without_a_heading():
