@@ -34,8 +34,8 @@ MODULES = {
     "map_prior": ["test/test_core_map_prior.py"],
     "panorama": ["test/test_core_panorama.py"],
     "mrf": ["test/test_core_mrf.py"],
-    "triangulation": ["test/test_core_triangulation.py"],
-    "uncertainty": ["test/test_core_uncertainty.py", "test/test_core_triangulation.py"],
+    "triangulation": ["test/test_core_triangulation.py", "test/test_core_multiview.py"],
+    "uncertainty": ["test/test_core_uncertainty.py"],
     "sfm_geometry": ["test/test_core_sfm_geometry.py", "test/test_core_sfm_helpers.py"],
 }
 #: through the fork server (tools/mutation_runner.py: numpy, scipy and pytest imported once);
