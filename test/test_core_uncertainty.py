@@ -1,6 +1,8 @@
 """core.uncertainty against computations in the test: the information matrix of each object's
 rays summed ray by ray and inverted with numpy, axes and orientation from numpy's eigenvectors,
 Mahalanobis distances by solving the linear system, the ellipse ring checked point by point."""
+import math
+
 import numpy as np
 import pytest
 
@@ -125,7 +127,23 @@ def test_parallel_rays_without_depth_have_no_covariance():
     assert np.isnan(unc.cov[0]).all() and unc.confidence[0] == 0.0
 
 
-@pytest.mark.parametrize("a, b, c", [(4.0, 0.0, 1.0), (1.0, 0.0, 9.0), (5.0, 2.0, 2.0), (2.0, -1.5, 3.0),
+def test_nearly_parallel_rays_count_as_parallel():
+    # rays 1 µrad apart: det J / (tr J)² = sin²θ / 4 = 2.5e-13, below the 1e-12 the module
+    # treats as singular (at 1e-4 rad, 2.5e-9, it is not)
+    for theta, singular in ((1e-6, True), (1e-4, False)):
+        u = np.array([[0.0, 1.0], [np.sin(theta), np.cos(theta)]])
+        unc = object_uncertainty([0.0], [20.0], [0.0, 0.0], [20.0, 20.0], u[:, 0], u[:, 1], [20.0, 20.0],
+                                 [np.nan, np.nan], [0, 0], [2],
+                                 UncertaintyOptions(bearing_sd_deg=0.01, camera_sd_m=0.001, scale_by_residuals=False))
+        assert np.isnan(unc.cov[0]).all() == singular
+
+
+def test_chi2_95_is_that_of_two_degrees_of_freedom():
+    # χ²₂ has the CDF 1 − exp(−x/2): its 95 % point is −2 ln 0.05
+    assert CHI2_95_2D == pytest.approx(-2.0 * math.log(0.05), rel=1e-12)
+
+
+@pytest.mark.parametrize("a, b, c", [(0.04, 0.0, 0.01), (0.02, 0.005, 0.03), (4.0, 0.0, 1.0), (1.0, 0.0, 9.0), (5.0, 2.0, 2.0), (2.0, -1.5, 3.0),
                                      (3.0, 0.0, 3.0)])
 def test_summary_axes_and_orientation_are_the_eigenvectors(a, b, c):
     cov = np.array([[[a, b], [b, c]]])
@@ -154,6 +172,10 @@ def test_ellipse_ring_points_lie_at_the_probability_radius(orientation):
     major, minor, x, y, n = 3.0, 1.0, 100.0, -50.0, 48
     ring = ellipse_ring(x, y, major, minor, orientation, n=n)
     assert ring.shape == (n + 1, 2) and np.array_equal(ring[0], ring[-1])
+    assert np.array_equal(*ellipse_ring(0.0, 0.0, major, minor, orientation, n=n)[[0, -1]])  # closed exactly
+    # the whole ellipse, evenly: the n-gon's area is (n/2)·sin(2π/n)·(r·major)·(r·minor)
+    area = 0.5 * abs(np.sum(ring[:-1, 0] * ring[1:, 1] - ring[1:, 0] * ring[:-1, 1]))
+    assert area == pytest.approx(n / 2 * math.sin(2 * math.pi / n) * CHI2_95_2D * major * minor, rel=1e-9)
     # the covariance of these axes at this bearing, built in the test, gives Mahalanobis radius √χ²
     az = np.radians(orientation)
     axis = np.array([np.sin(az), np.cos(az)])  # the major axis' direction (x east, y north)
