@@ -48,7 +48,7 @@ def test_covariance_is_the_inverse_information_of_each_objects_rays():
     objects = np.array([[0.0, 20.0], [30.0, 5.0]])
     cams = np.array([[-5.0, 0.0], [3.0, 1.0], [10.0, 10.0], [30.0, -10.0], [15.0, 5.0], [0.0, 0.0]])
     obj = np.array([0, 0, 0, 1, 1, -1])
-    depth = np.array([np.nan, 19.0, np.nan, 14.0, 0.0, 5.0])
+    depth = np.array([np.nan, 19.0, -3.0, 14.0, 0.0, 5.0])  # a negative depth counts as none, too
     sx, sy, ux, uy, rng, depth = rays_at(objects[np.maximum(obj, 0)], cams, depth)
     opt = UncertaintyOptions(bearing_sd_deg=0.8, camera_sd_m=0.4, depth_sd_fraction=0.1, scale_by_residuals=False)
     unc = object_uncertainty(objects[:, 0], objects[:, 1], sx, sy, ux, uy, rng, depth, obj, [3, 2], opt)
@@ -73,6 +73,7 @@ def test_a_site_nearer_than_10_cm_counts_its_range_as_10_cm():
 
 
 @pytest.mark.parametrize("offsets, depth", [([3.0, -2.0, 4.0], [np.nan, 21.0, np.nan]),
+                                            ([3.0, -2.0, 4.0], [np.nan, np.nan, np.nan]),  # 1 dof
                                             ([0.01, 0.0, -0.01], [np.nan, np.nan, np.nan])])
 def test_covariance_grows_by_chi2_per_degree_of_freedom_when_residuals_exceed_the_noise(offsets, depth):
     # three rays at an object, their sites pushed sideways by `offsets` metres: χ²/dof from the
@@ -211,6 +212,12 @@ def test_bad_options_are_refused(options):
         options.validate()
     with pytest.raises(ValueError):
         object_uncertainty([0.0], [0.0], [0.0], [1.0], [0.0], [1.0], [1.0], [np.nan], [0], [1], options)
+
+
+def test_default_noise_model_is_the_documented_one():
+    # triangulate's docstring: 1° bearing, 1 m camera position, 20 % depth, scaled by residuals
+    o = UncertaintyOptions()
+    assert (o.bearing_sd_deg, o.camera_sd_m, o.depth_sd_fraction, o.scale_by_residuals) == (1.0, 1.0, 0.2, True)
 
 
 def test_zero_noise_on_one_source_is_allowed():
