@@ -160,6 +160,24 @@ def test_summary_axes_and_orientation_are_the_eigenvectors(a, b, c):
     assert s.confidence[0] == pytest.approx(0.75 / (1.0 + np.sqrt(w[1])))
 
 
+@pytest.mark.parametrize("bearing", [0.5, 45.0, 90.0, 135.0, 179.5])
+def test_summary_orientation_is_the_major_axis_bearing(bearing):
+    # a covariance built from its axes: sd 2 m along the grid bearing, 0.5 m across
+    e = np.array([np.sin(np.radians(bearing)), np.cos(np.radians(bearing))])
+    cov = 4.0 * np.outer(e, e) + 0.25 * (np.eye(2) - np.outer(e, e))
+    s = summarise(cov[None], [2])
+    assert s.orientation_deg[0] == pytest.approx(bearing)
+    assert (s.sd_major_m[0], s.sd_minor_m[0]) == pytest.approx((2.0, 0.5))
+
+
+def test_summary_of_a_flat_covariance_has_a_zero_minor_axis():
+    # rank 1: v vᵀ, whose smaller eigenvalue often comes out a hair below 0 in floating point
+    v = np.random.default_rng(0).normal(size=(200, 2))
+    s = summarise(np.einsum("ni,nj->nij", v, v), np.full(200, 2))
+    assert np.all(np.isfinite(s.sd_minor_m)) and np.all(s.sd_minor_m <= 1e-8 * s.sd_major_m)
+    np.testing.assert_allclose(s.sd_major_m, np.linalg.norm(v, axis=1), rtol=1e-9)
+
+
 def test_confidence_grows_with_views_and_falls_with_size():
     cov = np.repeat(np.diag([4.0, 1.0])[None], 4, axis=0)
     cov[3] *= 4.0  # sd_major 4 m instead of 2 m
@@ -189,6 +207,8 @@ def test_ellipse_ring_points_lie_at_the_probability_radius(orientation):
     far = d[np.argmax(np.hypot(*d.T))]
     assert np.hypot(*far) == pytest.approx(np.sqrt(CHI2_95_2D) * major)
     assert abs(far @ axis) == pytest.approx(np.sqrt(CHI2_95_2D) * major)
+    # by default the 95 % ellipse, in 48 segments
+    np.testing.assert_allclose(ellipse_ring(x, y, major, minor, orientation), ring, atol=1e-9)
     # another radius scales the ring
     np.testing.assert_allclose(ellipse_ring(x, y, major, minor, orientation, probability_radius=1.0, n=n) - [x, y],
                                d / np.sqrt(CHI2_95_2D), atol=1e-9)
