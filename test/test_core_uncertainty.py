@@ -174,7 +174,8 @@ def test_summary_of_a_flat_covariance_has_a_zero_minor_axis():
     # rank 1: v vᵀ, whose smaller eigenvalue often comes out a hair below 0 in floating point
     v = np.random.default_rng(0).normal(size=(200, 2))
     s = summarise(np.einsum("ni,nj->nij", v, v), np.full(200, 2))
-    assert np.all(np.isfinite(s.sd_minor_m)) and np.all(s.sd_minor_m <= 1e-8 * s.sd_major_m)
+    # never NaN; at most √(rounding of the eigenvalue, a few ε·sd_major²): √(4ε) ≈ 3e-8 of sd_major
+    assert np.all(np.isfinite(s.sd_minor_m)) and np.all(s.sd_minor_m <= 1e-7 * s.sd_major_m)
     np.testing.assert_allclose(s.sd_major_m, np.linalg.norm(v, axis=1), rtol=1e-9)
 
 
