@@ -142,8 +142,6 @@ def views(n=8, fov_deg=90.0, width=None, height=None, pano_width=None):
     """
     if int(n) != n or n < 1:
         raise ValueError(f"The number of views must be a whole number ≥ 1, not {n}.")
-    if not 0.0 < fov_deg < 180.0:
-        raise ValueError(f"The field of view must be between 0° and 180° (exclusive), not {fov_deg}°.")
     if width is None:
         if pano_width is None:
             raise ValueError("Give the view width or the panorama width it is derived from.")

@@ -39,8 +39,15 @@ def test_bearings_are_in_range_and_vectorised():
         b = P.column_to_bearing(cols, W, heading)
         assert b.shape == (W,)
         assert np.all((b >= 0.0) & (b < 360.0))
-    # a value a hair below a multiple of 360 must not come out as 360.0
-    assert P.column_to_bearing(W / 2 - 0.5, W, -1e-15) < 360.0
+    # a value a hair below a multiple of 360 must not come out as 360.0, but as (about) 0
+    assert P.column_to_bearing(W / 2 - 0.5, W, -1e-15) == pytest.approx(0.0, abs=1e-9)
+    assert P.views(pano_width=W)[0].bearing_of_column(63.5, -1e-15) == pytest.approx(0.0, abs=1e-9)
+
+
+def test_wrap_unit_is_in_0_1():
+    # np.mod(−1e-17, 1) is 1.0 in floating point: _wrap_unit's contract is [0, 1)
+    np.testing.assert_array_equal(P._wrap_unit(np.array([-1e-17, 0.0, 0.25, 1.0, 3.5, -0.25])),
+                                  [0.0, 0.0, 0.25, 0.0, 0.5, 0.75])
 
 
 @pytest.mark.parametrize("heading", [0.0, 90.0, 350.0, 359.9, -45.0])
@@ -88,6 +95,11 @@ def test_directions_pixel_round_trip():
     # scale does not matter, and the x range is [−0.5, W − 0.5)
     x3, _ = P.direction_to_pano_pixel(5.0 * d, W, H)
     assert np.allclose(x3, x, atol=1e-9)
+    # one direction alone, or a grid of them (..., 3)
+    one = P.direction_to_pano_pixel([0.0, 0.0, 1.0], W, H)
+    assert one == pytest.approx((W / 2 - 0.5, H / 2 - 0.5))
+    gx, gy = P.direction_to_pano_pixel(d[:12].reshape(2, 2, 3, 3), W, H)
+    assert gx.shape == (2, 2, 3) and np.allclose(gx.ravel(), x[:12]) and np.allclose(gy.ravel(), y[:12])
     xb, _ = P.direction_to_pano_pixel([[0.0, 0.0, -1.0], [-1e-17, 0.0, -1.0]], W, H)
     assert np.all((xb >= -0.5) & (xb < W - 0.5))
 
@@ -107,6 +119,23 @@ def test_views_defaults_and_focal():
     r = P.views(3, 60.0, width=100, height=50)
     assert (r[1].width, r[1].height, r[1].yaw_deg) == (100, 50, 120.0)
     assert hash(r[1]) == hash(P.View(1, 120.0, 60.0, 100, 50))  # frozen, usable as a key
+
+
+def test_view_rays_reach_the_field_of_view():
+    # a square 90° view: the corners of its image lie at tan 45° = 1 off the axis, both ways
+    view = P.View(0, 0.0, 90.0, 128, 128)
+    np.testing.assert_allclose(view.rays([-0.5, 127.5], [-0.5, 127.5]), [[-1.0, -1.0, 1.0], [1.0, 1.0, 1.0]])
+    # a 2:1 view of 120°: its top edge is tan 60° / 2 above the axis
+    wide = P.View(0, 0.0, 120.0, 200, 100)
+    np.testing.assert_allclose(wide.rays(99.5, -0.5), [[0.0, -math.tan(math.radians(60.0)) / 2, 1.0]])
+
+
+def test_remap_table_of_a_view_reaching_the_poles_is_clamped_to_the_first_and_last_rows():
+    # 4000 px high and 16 wide at 90°: its top and bottom rows look 89.8° up and down, beyond
+    # the panorama's first and last row centres (89.65° at H = 256)
+    map_x, map_y = P.remap_table(P.View(0, 0.0, 90.0, 16, 4000), W, H)
+    assert map_y.min() == 0.0 and map_y.max() == H - 1.0
+    assert np.all(np.diff(map_y[:, 8]) >= 0)  # down the view is down the panorama
 
 
 def test_cam_from_pano_of_view_2_looks_right():
@@ -269,6 +298,7 @@ def test_remap_tables_are_shared():
     lambda: P.View(0, 0.0, 90.0, 10.5, 10),
     lambda: P.View(0, 0.0, 0.0, 10, 10),
     lambda: P.View(0, 0.0, 180.0, 10, 10),
+    lambda: P.View(0, 0.0, -10.0, 10, 10),
     lambda: P.views(2.5, pano_width=W),
     lambda: P.views(8, 90.0, pano_width=0),
     lambda: P.views(8, 90.0, pano_width=-512),
@@ -289,7 +319,7 @@ def test_smallest_sizes_are_accepted():
     P.check_pano_size(2, 1)  # the smallest equirectangular panorama
     P.check_pano_size(2.0, 1.0)  # whole numbers given as floats
     assert P.View(0, 0.0, 179.9, 1, 1).width == 1 and P.View(0, 0.0, 0.1, 1, 1).fov_deg == 0.1
-    assert len(P.views(1, 90.0, width=2)) == 1
+    assert len(P.views(1, 90.0, width=2)) == 1 and len(P.views(4.0, 90.0, width=8)) == 4
     # a tiny panorama still gets views of at least 2 pixels (an even width)
     assert P.views(4, 10.0, pano_width=8)[0].width == 2
     assert P.views(4, 90.0, pano_width=40)[0].width == 10  # a quarter of 40 px, even already
@@ -297,7 +327,7 @@ def test_smallest_sizes_are_accepted():
 
 
 def test_not_2_to_1_message_is_clear():
-    with pytest.raises(ValueError, match=r"twice as wide.*300×100"):
+    with pytest.raises(ValueError, match=r"twice as wide.*300×100 \(width/height = 3.000, not 2\)"):
         P.split_panorama(np.zeros((100, 300, 3), np.uint8), P.views(pano_width=300))
 
 

@@ -10,6 +10,7 @@ per run, which imports the package from disk and runs pytest as `python -m pytes
 import os
 import socket
 import sys
+from pathlib import Path
 
 #: what the core modules and their tests import; nothing of street_asset_geotagger
 PRELOAD = ("numpy", "scipy.spatial", "scipy.sparse", "scipy.sparse.csgraph", "scipy.optimize", "scipy.linalg",
@@ -25,7 +26,9 @@ def _child(conn, args, cwd, timeout):
     os.dup2(conn.fileno(), 2)
     os.chdir(cwd)
     sys.path.insert(0, cwd)  # as `python -m pytest` does
-    sys.dont_write_bytecode = True  # a mutant must never leave (or meet) a stale .pyc
+    sys.dont_write_bytecode = True  # a mutant must never leave (or meet) a stale .pyc:
+    for stale in Path(cwd, "core", "__pycache__").glob("*.pyc"):  # a test's own subprocess may write one
+        stale.unlink(missing_ok=True)
     import pytest
 
     try:
