@@ -299,6 +299,7 @@ def test_remap_tables_are_shared():
     lambda: P.View(0, 0.0, 0.0, 10, 10),
     lambda: P.View(0, 0.0, 180.0, 10, 10),
     lambda: P.View(0, 0.0, -10.0, 10, 10),
+    lambda: P.View(0, 0.0, 200.0, 10, 10),
     lambda: P.views(2.5, pano_width=W),
     lambda: P.views(8, 90.0, pano_width=0),
     lambda: P.views(8, 90.0, pano_width=-512),
@@ -322,6 +323,7 @@ def test_smallest_sizes_are_accepted():
     assert len(P.views(1, 90.0, width=2)) == 1 and len(P.views(4.0, 90.0, width=8)) == 4
     # a tiny panorama still gets views of at least 2 pixels (an even width)
     assert P.views(4, 10.0, pano_width=8)[0].width == 2
+    assert P.views(4, 90.0, pano_width=1)[0].width == 2
     assert P.views(4, 90.0, pano_width=40)[0].width == 10  # a quarter of 40 px, even already
     assert P.views(4, 90.0, pano_width=44)[0].width in (10, 12)  # 11 px: an even neighbour
 
