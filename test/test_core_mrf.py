@@ -289,6 +289,9 @@ def test_icm_zero_iterations_and_no_nodes():
     labels, history = mrf.icm(rays, nodes, MRFOptions(icm_iterations=0), labels=[1, 0, 1])
     np.testing.assert_array_equal(labels, [1, 0, 1])
     assert len(history) == 1
+    # one sweep: the energy before and after it
+    _, history = mrf.icm(rays, nodes, MRFOptions(icm_iterations=1), labels=[1, 0, 1])
+    assert len(history) == 2 and history[1] <= history[0]
 
 
 @pytest.mark.parametrize("excess, expected", [(0.02, 0), (-0.02, 1)])
