@@ -140,14 +140,15 @@ def run_module(module, python, timeout, retest, server):
     test_command = TEST_COMMAND.format(python=python, socket=SOCKET, tests=" ".join(MODULES[module]))
     start = time.monotonic()
     subprocess.run(test_command.split(), cwd=REPO, check=True, stdout=subprocess.DEVNULL)
-    print(f"core/{module}.py: its tests take {time.monotonic() - start:.1f} s unmutated", flush=True)
+    seconds = time.monotonic() - start
+    print(f"core/{module}.py: its tests take {seconds:.1f} s unmutated", flush=True)
     config, session = open_session(module, test_command, timeout)
     if retest:
         retest_survivors(session)
     subprocess.run([_tool("cosmic-ray"), "exec", config, session], cwd=REPO, check=True)
     if server.poll() is not None:  # its clients fail, which cosmic-ray would count as kills
         raise RuntimeError(f"the mutation runner stopped: the results of core/{module}.py are void")
-    return outcomes(session)
+    return dict(outcomes(session), test_seconds=seconds)
 
 
 def run_and_report(module, args, server):
@@ -179,9 +180,11 @@ def main():
     finally:
         server.terminate()
         SOCKET.unlink(missing_ok=True)
-    print("\n| module | mutants run | killed | equivalent, excluded | bitwise, not run |\n|---|---:|---:|---:|---:|")
+    print("\n| module | its tests, unmutated | mutants run | killed | equivalent, excluded | bitwise, not run |\n"
+          "|---|---:|---:|---:|---:|---:|")
     for module, c, score in rows:
-        print(f"| core/{module}.py | {c['killed'] + c['survived']} | {score:.1f} % | {c['equivalent']} | {c['bitwise']} |")
+        print(f"| core/{module}.py | {c['test_seconds']:.1f} s | {c['killed'] + c['survived']} | {score:.1f} % |"
+              f" {c['equivalent']} | {c['bitwise']} |")
     return 0
 
 
