@@ -4,7 +4,7 @@ one operator at a time in a module (in place, restored after each run) and runs 
 tests; a mutant the tests do not notice "survives". Prints the share killed per module.
 
 Usage (make mutation): .build/mutation-venv/bin/python tools/mutation.py [--python /usr/bin/python3]
-       [--modules metrics,geodesy] [--timeout 30] [--retest-survivors] [--survivors]
+       [--modules metrics,geodesy] [--timeout 30] [--retest-survivors] [--survivors] [--minutes 10]
 Sessions are kept in .build/mutation/<module>.sqlite, so a rerun goes on where it stopped; a
 session is made anew when its module's text changed. The files of the checkout are mutated
 while it runs: do not edit or test in it meanwhile.
@@ -16,8 +16,10 @@ equivalent; they are counted apart, not as killed. Other equivalent mutants coun
 import argparse
 import hashlib
 import json
+import math
 import os
 import re
+import signal
 import sqlite3
 import subprocess
 import sys
@@ -136,7 +138,26 @@ def start_runner(python, timeout):
     raise RuntimeError("the mutation runner did not start")
 
 
-def run_module(module, python, timeout, retest, server):
+def run_exec(config, session, module, minutes):
+    """cosmic-ray exec, stopped after `minutes` (None: never): it takes pending mutants in random
+    order, so a stopped run is a random sample. The module's text is put back whatever happens
+    (a stopped exec may leave its current mutant in the file)."""
+    path = REPO / "core" / f"{module}.py"
+    original = path.read_bytes()
+    proc = subprocess.Popen([_tool("cosmic-ray"), "exec", config, session], cwd=REPO)
+    try:
+        proc.wait(timeout=None if minutes is None else 60.0 * minutes)
+    except subprocess.TimeoutExpired:
+        proc.terminate()
+        proc.wait()
+    finally:
+        if path.read_bytes() != original:
+            path.write_bytes(original)
+    if proc.returncode not in (0, -signal.SIGTERM):
+        raise RuntimeError(f"cosmic-ray exec failed on core/{module}.py")
+
+
+def run_module(module, python, timeout, retest, server, minutes=None):
     test_command = TEST_COMMAND.format(python=python, socket=SOCKET, tests=" ".join(MODULES[module]))
     start = time.monotonic()
     subprocess.run(test_command.split(), cwd=REPO, check=True, stdout=subprocess.DEVNULL)
@@ -145,7 +166,7 @@ def run_module(module, python, timeout, retest, server):
     config, session = open_session(module, test_command, timeout)
     if retest:
         retest_survivors(session)
-    subprocess.run([_tool("cosmic-ray"), "exec", config, session], cwd=REPO, check=True)
+    run_exec(config, session, module, minutes)
     if server.poll() is not None:  # its clients fail, which cosmic-ray would count as kills
         raise RuntimeError(f"the mutation runner stopped: the results of core/{module}.py are void")
     return dict(outcomes(session), test_seconds=seconds)
@@ -154,9 +175,13 @@ def run_module(module, python, timeout, retest, server):
 def run_and_report(module, args, server):
     """Runs one module's mutants and prints its score: (module, counts, % killed)."""
     start = time.monotonic()
-    c = run_module(module, args.python, args.timeout, args.retest_survivors, server)
-    score = 100.0 * c["killed"] / max(c["killed"] + c["survived"], 1)
-    print(f"core/{module}.py: {score:.1f} % of {c['killed'] + c['survived']} mutants killed; {c['equivalent']}"
+    c = run_module(module, args.python, args.timeout, args.retest_survivors, server, args.minutes)
+    run = c["killed"] + c["survived"]
+    score = 100.0 * c["killed"] / max(run, 1)
+    # a sample of `run` of the run + pending mutants: 95 % interval with the finite-population correction
+    c["margin"] = (1.96 * math.sqrt(score * (100.0 - score) / run) * math.sqrt(1 - run / (run + c["pending"]))
+                   if run and c["pending"] else 0.0)
+    print(f"core/{module}.py: {score:.1f} % (± {c['margin']:.1f}) of {run} mutants killed; {c['equivalent']}"
           f" equivalent and {c['bitwise']} bitwise excluded, {c['pending']} not run; {time.monotonic() - start:.0f} s",
           flush=True)
     if args.survivors:
@@ -173,6 +198,8 @@ def main():
                         help="seconds per mutant before it counts as killed (the slowest selection takes ~3 s)")
     parser.add_argument("--retest-survivors", action="store_true", help="run the surviving mutants again")
     parser.add_argument("--survivors", action="store_true", help="list the surviving mutants")
+    parser.add_argument("--minutes", type=float, default=None,
+                        help="stop each module after this long: the mutants run are a random sample")
     args = parser.parse_args()
     server = start_runner(args.python, args.timeout)
     try:
@@ -180,11 +207,12 @@ def main():
     finally:
         server.terminate()
         SOCKET.unlink(missing_ok=True)
-    print("\n| module | its tests, unmutated | mutants run | killed | equivalent, excluded | bitwise, not run |\n"
-          "|---|---:|---:|---:|---:|---:|")
+    print("\n| module | its tests, unmutated | mutants run | killed | equivalent, excluded | bitwise, not run |"
+          " not run yet |\n|---|---:|---:|---:|---:|---:|---:|")
     for module, c, score in rows:
-        print(f"| core/{module}.py | {c['test_seconds']:.1f} s | {c['killed'] + c['survived']} | {score:.1f} % |"
-              f" {c['equivalent']} | {c['bitwise']} |")
+        margin = f" ± {c['margin']:.1f}" if c["pending"] else ""
+        print(f"| core/{module}.py | {c['test_seconds']:.1f} s | {c['killed'] + c['survived']} | {score:.1f}{margin} % |"
+              f" {c['equivalent']} | {c['bitwise']} | {c['pending']} |")
     return 0
 
 
