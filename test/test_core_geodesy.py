@@ -170,3 +170,44 @@ def test_local_distances_match_ellipsoid_2_km_apart(lon0, lat0):
     for i, j in itertools.combinations(range(len(lon)), 2):
         e = float(geodesy.ellipsoidal_distance(lon[i], lat[i], lon[j], lat[j]))
         assert np.hypot(x[i] - x[j], y[i] - y[j]) == pytest.approx(e, abs=0.01)
+
+
+@pytest.mark.parametrize("bearing, distance", [(60.0, 3000.0), (225.0, 2500.0), (0.0, 4000.0)])
+def test_north_angle_is_the_projections_meridian_convergence(bearing, distance):
+    # pyproj's own factors of the frame's projection give the convergence independently; it
+    # agrees to 1e-6° (a 1° step instead of the module's 1e-5° would miss by 1e-4°)
+    from pyproj import Proj
+
+    frame = LocalFrame(-6.26, 53.35)
+    lon, lat = geodesy.destination(frame.lon0, frame.lat0, bearing, distance)
+    expected = Proj(frame.crs).get_factors(float(lon), float(lat)).meridian_convergence
+    assert np.degrees(float(frame.north_angle(lon, lat))) == pytest.approx(expected, abs=1e-6)
+
+
+def test_north_angle_next_to_the_pole():
+    # 1 m from the pole a step north would leave the globe: the module steps south there
+    frame = LocalFrame(10.0, 89.99)
+    from pyproj import Proj
+
+    expected = Proj(frame.crs).get_factors(40.0, 89.999995).meridian_convergence
+    angle = np.degrees(float(frame.north_angle(40.0, 89.999995)))
+    assert np.isfinite(angle) and angle == pytest.approx(expected, abs=1e-4)
+    assert abs(expected) > 1.0  # 30° of longitude from the centre's meridian: a large convergence
+
+
+def test_a_frame_cannot_be_moved_once_made():
+    # its transformers are cached: changing its centre afterwards must be impossible
+    import dataclasses
+
+    frame = LocalFrame(-6.26, 53.35)
+    frame.to_local(-6.26, 53.35)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        frame.lon0 = 0.0
+    assert hash(frame) == hash(LocalFrame(-6.26, 53.35))
+
+
+def test_haversine_of_antipodes_is_half_the_circumference():
+    # floating point can put the haversine a hair above 1 for antipodes: still π·R, not NaN
+    lon1, lat1 = np.array([10.0, 33.3, 0.1, 45.0, 1.0]), np.array([20.0, -41.1, 0.2, 45.0, 1.0])
+    d = geodesy.haversine_distance(lon1, lat1, lon1 - 180.0, -lat1)
+    np.testing.assert_allclose(d, np.pi * 6371008.8, rtol=1e-7)
