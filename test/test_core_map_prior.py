@@ -232,6 +232,35 @@ def test_refine_object_without_site_raises():
         mp.refine_objects(prior, [1.0, 2.0], [1.0, 2.0], [0, 2], 3)  # object 1 has no site
     with pytest.raises(ValueError):
         mp.refine_objects(prior, [1.0, 2.0], [1.0, 2.0], [0, -1], 2)  # object 1's site is noise
+    with pytest.raises(ValueError, match="beyond"):
+        mp.refine_objects(prior, [1.0, 2.0], [1.0, 2.0], [0, 1], 1)  # object 1 of only 1
+    # one site an object is enough: it stays at its site
+    r = mp.refine_objects(prior, [10.0, 20.0], [1.0, 2.0], [0, 1], 2)
+    assert r.x.tolist() == [10.0, 20.0] and r.y.tolist() == [1.0, 2.0]
+
+
+def test_kernel_sum_and_gradient_against_finite_differences():
+    # two kernels of σ 2 m and one of σ 5 m; points near them, one beyond every cutoff: the
+    # gradient is the central difference of kernel_sum (step 1 mm: error ~ step² × the third
+    # derivative, below 1e-6)
+    prior = MapPrior([0.0, 6.0, -3.0], [0.0, 1.0, 8.0], [2.0, 2.0, 5.0])
+    x = np.array([1.0, 4.5, -2.0, 0.3, 300.0])
+    y = np.array([0.5, -1.0, 6.0, 3.0, 300.0])
+    k, kx, ky = mp.kernel_sum_and_gradient(prior, x, y)
+    np.testing.assert_allclose(k, mp.kernel_sum(prior, x, y), rtol=1e-12)
+    h = 1e-3
+    fx = (mp.kernel_sum(prior, x + h, y) - mp.kernel_sum(prior, x - h, y)) / (2 * h)
+    fy = (mp.kernel_sum(prior, x, y + h) - mp.kernel_sum(prior, x, y - h)) / (2 * h)
+    np.testing.assert_allclose(kx, fx, atol=1e-6)
+    np.testing.assert_allclose(ky, fy, atol=1e-6)
+    assert k[-1] == kx[-1] == ky[-1] == 0.0 and np.all(np.abs(kx[:-1]) + np.abs(ky[:-1]) > 1e-3)
+    # a scalar point, an empty prior, no points
+    k1, kx1, ky1 = mp.kernel_sum_and_gradient(prior, 1.0, 0.5)
+    assert (k1[0], kx1[0], ky1[0]) == (k[0], kx[0], ky[0])
+    empty = mp.kernel_sum_and_gradient(MapPrior([], [], []), [0.0, 1.0], [0.0, 1.0])
+    assert all(a.tolist() == [0.0, 0.0] for a in empty)
+    assert all(len(a) == 0 for a in mp.kernel_sum_and_gradient(prior, [], []))
+    assert mp.kernel_sum(prior, np.empty((0, 3)), np.empty((0, 3))).shape == (0, 3)
 
 
 # --------------------------------------------------------------------------- Grid, heat_grid()
