@@ -117,25 +117,20 @@ def survivors(session):
             yield row, operator.rsplit("/", 1)[-1], added[-1] if added else ""
 
 
-def retest_survivors(session):
-    """Forget the survivors' results, so that exec runs them again against the current tests."""
+def retest_survivors(session, module, test_command):
+    """Runs each surviving mutant again against the current tests (cosmic-ray mutate-and-test,
+    which puts the module back), marking those now killed; mutants never run stay unrun."""
     with sqlite3.connect(session) as db:
-        db.execute("DELETE FROM work_results WHERE test_outcome = 'SURVIVED'")
-
-
-def start_runner(python, timeout):
-    """The fork server, in the tests' interpreter, one BLAS thread (2-core machines)."""
-    OUT.mkdir(parents=True, exist_ok=True)
-    SOCKET.unlink(missing_ok=True)
-    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", QT_QPA_PLATFORM="offscreen")
-    server = subprocess.Popen([python, REPO / "tools" / "mutation_runner.py", "serve", SOCKET, str(timeout)],
-                              cwd=REPO, env=env)
-    for _ in range(600):
-        if SOCKET.exists():
-            return server
-        time.sleep(0.1)
-    server.kill()
-    raise RuntimeError("the mutation runner did not start")
+        jobs = db.execute("SELECT s.job_id, s.operator_name, s.occurrence FROM work_results r JOIN mutation_specs s"
+                          " USING (job_id) WHERE r.test_outcome = 'SURVIVED'").fetchall()
+    for job_id, operator, occurrence in jobs:
+        out = subprocess.run([_tool("cosmic-ray"), "mutate-and-test", f"core/{module}.py", operator, str(occurrence),
+                              test_command], cwd=REPO, capture_output=True, text=True)
+        result = json.loads(out.stdout or "{}")
+        if result.get("test_outcome") == "killed":
+            with sqlite3.connect(session) as db:
+                db.execute("UPDATE work_results SET test_outcome = 'KILLED', output = ? WHERE job_id = ?",
+                           (result.get("output"), job_id))
 
 
 def run_exec(config, session, module, minutes):
@@ -165,7 +160,7 @@ def run_module(module, python, timeout, retest, server, minutes=None):
     print(f"core/{module}.py: its tests take {seconds:.1f} s unmutated", flush=True)
     config, session = open_session(module, test_command, timeout)
     if retest:
-        retest_survivors(session)
+        retest_survivors(session, module, test_command)
     run_exec(config, session, module, minutes)
     if server.poll() is not None:  # its clients fail, which cosmic-ray would count as kills
         raise RuntimeError(f"the mutation runner stopped: the results of core/{module}.py are void")
@@ -196,7 +191,8 @@ def main():
     parser.add_argument("--modules", default=",".join(MODULES))
     parser.add_argument("--timeout", type=float, default=30.0,
                         help="seconds per mutant before it counts as killed (the slowest selection takes ~3 s)")
-    parser.add_argument("--retest-survivors", action="store_true", help="run the surviving mutants again")
+    parser.add_argument("--retest-survivors", action="store_true",
+                        help="run the surviving mutants again first (after new tests)")
     parser.add_argument("--survivors", action="store_true", help="list the surviving mutants")
     parser.add_argument("--minutes", type=float, default=None,
                         help="stop each module after this long: the mutants run are a random sample")
