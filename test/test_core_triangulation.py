@@ -205,3 +205,42 @@ def test_unknown_method():
     _, det = _scene(13.4, 52.5)
     with pytest.raises(ValueError, match="unknown method"):
         _run(det, method="magic")
+
+
+def test_multiview_result_pieces_agree_with_its_assets_and_rays():
+    _, det = _scene(13.4, 52.5)
+    result = _run(det, method="multiview")
+    rays, sites, objects = result.rays, result.sites, result.objects
+    assert result.method == "multiview" and len(objects) == len(OBJECTS)
+    # a site is the foot of its asset on its ray: on the ray, ahead, and the asset square off it
+    asset = objects.site_object
+    ox, oy = rays.x[sites.ray], rays.y[sites.ray]
+    dx, dy = rays.dx[sites.ray], rays.dy[sites.ray]
+    along = (sites.x - ox) * dx + (sites.y - oy) * dy
+    np.testing.assert_allclose((sites.x - ox) * dy - (sites.y - oy) * dx, 0.0, atol=1e-9)
+    assert np.all(along > 0)
+    np.testing.assert_allclose((objects.x[asset] - sites.x) * dx + (objects.y[asset] - sites.y) * dy, 0.0,
+                               atol=1e-9)
+    np.testing.assert_allclose(result.site_ranges(), along, rtol=1e-9)
+    # spread: the RMS distance of an asset's sites from it
+    d2 = (sites.x - objects.x[asset]) ** 2 + (sites.y - objects.y[asset]) ** 2
+    np.testing.assert_allclose(objects.spread_m, np.sqrt(np.bincount(asset, weights=d2) / np.bincount(asset)),
+                               rtol=1e-9)
+    # one node an asset: two of its rays from different cameras (a < b), crossing at the node
+    nodes = result.nodes
+    assert len(nodes) == len(objects) and np.all(nodes.ray_a < nodes.ray_b)
+    member = np.full(len(rays), -1)
+    member[sites.ray] = asset
+    assert np.array_equal(member[nodes.ray_a], member[nodes.ray_b])
+    assert np.array_equal(result.node_object, member[nodes.ray_a])
+    assert np.all(rays.camera[nodes.ray_a] != rays.camera[nodes.ray_b])
+    for r, t in ((nodes.ray_a, nodes.dist_a), (nodes.ray_b, nodes.dist_b)):
+        np.testing.assert_allclose(rays.x[r] + t * rays.dx[r], nodes.x, atol=1e-6)
+        np.testing.assert_allclose(rays.y[r] + t * rays.dy[r], nodes.y, atol=1e-6)
+    # the pair crossing most squarely of the asset's rays from its nearest one (brute force here)
+    for k in range(len(objects)):
+        mine = sites.ray[asset == k]
+        r0 = mine[np.argmin(along[asset == k])]
+        other = mine[rays.camera[mine] != rays.camera[r0]]
+        sin = np.abs(rays.dx[r0] * rays.dy[other] - rays.dy[r0] * rays.dx[other])
+        assert {int(nodes.ray_a[k]), int(nodes.ray_b[k])} == {int(r0), int(other[np.argmax(sin)])}
