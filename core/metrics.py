@@ -21,15 +21,14 @@ def match_one_to_one(pred_xy, truth_xy, threshold):
     pred_xy = np.asarray(pred_xy, float).reshape(-1, 2)
     truth_xy = np.asarray(truth_xy, float).reshape(-1, 2)
     n_p, n_t = len(pred_xy), len(truth_xy)
-    if n_p == 0 or n_t == 0:
-        return np.empty(0, np.int64), np.empty(0, np.int64)
     near = cKDTree(pred_xy).query_ball_tree(cKDTree(truth_xy), threshold)
     rows = np.repeat(np.arange(n_p), [len(t) for t in near])
     cols = np.fromiter((j for t in near for j in t), np.int64, count=len(rows))
-    if len(rows) == 0:
+    if len(rows) == 0:  # no pair within the threshold (no prediction or no truth, too)
         return np.empty(0, np.int64), np.empty(0, np.int64)
     graph = coo_matrix((np.ones(len(rows)), (rows, n_p + cols)), shape=(n_p + n_t, n_p + n_t))
-    _, comp = connected_components(graph, directed=False)
+    # no mutate: directed=True finds weakly connected components, the same ones
+    _, comp = connected_components(graph, directed=False)  # pragma: no mutate
     dist = np.hypot(*(pred_xy[rows] - truth_xy[cols]).T)
     edge_comp = comp[rows]
     order = np.argsort(edge_comp, kind="stable")
@@ -39,8 +38,8 @@ def match_one_to_one(pred_xy, truth_xy, threshold):
         r, c, d = rows[group], cols[group], dist[group]
         ur, ri = np.unique(r, return_inverse=True)
         uc, ci = np.unique(c, return_inverse=True)
-        # a non-edge costs more than any set of real edges: maximum cardinality first
-        big = (min(len(ur), len(uc)) + 1) * threshold + 1.0
+        # a non-edge costs more than all the component's edges together: maximum cardinality first
+        big = d.sum() + 1.0
         cost = np.full((len(ur), len(uc)), big)
         cost[ri, ci] = d
         pi, ti = linear_sum_assignment(cost)
@@ -81,7 +80,7 @@ def evaluate(pred_lon, pred_lat, truth_lon, truth_lat, threshold=6.0) -> Evaluat
     pred_lon, pred_lat = np.asarray(pred_lon, float), np.asarray(pred_lat, float)
     truth_lon, truth_lat = np.asarray(truth_lon, float), np.asarray(truth_lat, float)
     n_p, n_t = len(pred_lon), len(truth_lon)
-    if n_p + n_t:
+    if n_p and n_t:  # else nothing to match (and no points for a frame)
         frame = LocalFrame.around(np.concatenate([pred_lon, truth_lon]), np.concatenate([pred_lat, truth_lat]))
         pred_xy = np.column_stack(frame.to_local(pred_lon, pred_lat))
         truth_xy = np.column_stack(frame.to_local(truth_lon, truth_lat))
