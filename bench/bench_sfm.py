@@ -1,16 +1,19 @@
 #!/usr/bin/python3
 """Time per stage of the SfM camera correction (core.sfm.Pipeline, the code correctcameras
-runs in its worker) on rendered street surveys of 2048×1024 panoramas, against exhaustive
-matching of the same views.
+runs in its worker) against COLMAP's own panorama pipeline (pycolmap.panorama, stock options)
+on the same rendered street panoramas, in the same run.
 
-Usage: /usr/bin/python3 bench/bench_sfm.py [--sizes 10,50,112] [--width 2048] [--features 6000]
-       [--exhaustive-max 10] [--cache /tmp/geotagger_bench_sfm]
-Panoramas are rendered once into the cache folder (render time is reported apart). Exhaustive
-matching (every pair of views, what COLMAP's exhaustive matcher does) is timed on the same
-features for sizes up to --exhaustive-max; for larger sizes its time is extrapolated from the
-measured time per pair and said so.
+Usage: /usr/bin/python3 bench/bench_sfm.py [--sizes 34] [--width 2048] [--features 6000]
+       [--stock-max 34] [--cache /tmp/geotagger_bench_sfm]
+Panoramas are rendered once into the cache folder (render time is reported apart). The stock
+pipeline (12 views a panorama, masks, 8192 SIFT features a view, sequential matching with rig
+verification, incremental mapping; pycolmap.panorama.run_perspective stage by stage) runs for
+sizes up to --stock-max, and its model is registered to the GPS the same way as ours (levelled,
+robust 2-D similarity), so both are scored alike. `uptime`'s load is printed beside each run:
+compare only numbers of one run.
 """
 import argparse
+import os
 import shutil
 import sys
 import time
@@ -28,6 +31,14 @@ from street_asset_geotagger.dependencies import add_vendor_paths  # noqa: E402
 
 add_vendor_paths()
 
+STAGES = ("split", "extract", "match", "verify", "map", "bundle_adjust", "register")
+LABELS = ("splitting", "extraction", "matching", "geometric verification", "mapping", "bundle adjustment",
+          "registration")
+
+
+def load():
+    return "load {:.2f} {:.2f} {:.2f}".format(*os.getloadavg())
+
 
 def survey(n, width, cache):
     from sfm_scenes import render_survey
@@ -37,90 +48,161 @@ def survey(n, width, cache):
     return s, time.perf_counter() - t
 
 
-def run(n, width, features, cache):
-    from street_asset_geotagger.core import sfm, sfm_geometry
+def scores(s, xy, heading):
+    """Registered count, position RMSE, its floor, heading RMSE (degrees, grid)."""
+    from street_asset_geotagger.core import sfm_geometry
+
+    ok = np.isfinite(xy[:, 0])
+    rmse = float(np.sqrt(np.mean(np.sum((xy[ok] - s.true_xy[ok]) ** 2, axis=1)))) if ok.any() else float("nan")
+    floor = sfm_geometry.registration_floor(s.true_xy, s.gps_xy)
+    dh = sfm_geometry.angle_difference(heading[ok], s.true_grid_heading[ok])
+    return int(ok.sum()), rmse, floor, float(np.sqrt(np.mean(dh ** 2))) if ok.any() else float("nan")
+
+
+def with_grid_headings(s):
     from sfm_scenes import FRAME
 
-    s, render_s = survey(n, width, cache)
     lon, lat = FRAME.to_lonlat(s.gps_xy[:, 0], s.gps_xy[:, 1])
     north = np.degrees(FRAME.north_angle(lon, lat))
+    s.gps_grid_heading = (s.gps_heading - north) % 360
+    tlon, tlat = FRAME.to_lonlat(s.true_xy[:, 0], s.true_xy[:, 1])
+    s.true_grid_heading = (s.true_heading - np.degrees(FRAME.north_angle(tlon, tlat))) % 360
+    return s
+
+
+def run_ours(s, width, features, cache):
+    from street_asset_geotagger.core import sfm
+
     cams = [sfm.SfmCamera(pano_id=f"p{i:03d}", image=img, x=float(s.gps_xy[i, 0]), y=float(s.gps_xy[i, 1]),
-                          z=2.5, heading=float((s.gps_heading[i] - north[i]) % 360), width=width,
-                          height=width // 2) for i, img in enumerate(s.images)]
-    ws = Path(cache) / f"ws_{n}_{width}_{features}"
+                          z=2.5, heading=float(s.gps_grid_heading[i]), width=width, height=width // 2)
+            for i, img in enumerate(s.images)]
+    ws = Path(cache) / f"ws_{len(cams)}_{width}_{features}"
     shutil.rmtree(ws, ignore_errors=True)
     job = sfm.SfmJob(str(ws), cams, sfm.SfmOptions(max_features=features, gps_sigma_m=2.0))
-    marks = {}
-
-    def report(stage, fraction, message=""):
-        marks[stage] = time.perf_counter()  # the stage's last report
-
-    pipeline = sfm.Pipeline(job, report)
+    pipeline = sfm.Pipeline(job)
+    before = load()
     t0 = time.perf_counter()
     results = pipeline.run()
     total = time.perf_counter() - t0
-    order = ["split", "extract", "match", "map", "register"]
-    # a stage runs from the end of the one before it to its own last report
-    times, prev = {}, t0
-    for k in order:
-        times[k] = marks.get(k, prev) - prev
-        prev = marks.get(k, prev)
-    n_pairs = len(pipeline.pair_list())
-    reg = sum(r.registered for r in results)
-    true = s.true_xy
-    xy = np.array([[r.x, r.y] for r in results])
-    rmse = float(np.sqrt(np.mean(np.sum((xy - true) ** 2, axis=1))))
-    floor = sfm_geometry.registration_floor(true, s.gps_xy)
-    return dict(n=n, render=render_s, times=times, total=total, pairs=n_pairs, registered=reg, rmse=rmse,
-                floor=floor, ws=ws, n_views=len(cams) * job.options.n_views)
+    xy = np.array([[r.x, r.y] if r.registered else [np.nan, np.nan] for r in results])
+    heading = np.array([r.heading if r.registered else np.nan for r in results], float)
+    return dict(times=dict(pipeline.timings), total=total, pairs=len(pipeline.pair_list()),
+                score=scores(s, xy, heading), load=f"{before} → {load()}")
 
 
-def exhaustive(ws):
+def run_stock(s, cache):
+    """pycolmap.panorama.run_perspective with its default options, stage by stage (matching
+    with the verification split off, as ours), then the same GPS registration as ours."""
     import pycolmap
+    from pycolmap import panorama as pano
 
-    db = ws / "exhaustive.db"
-    shutil.copyfile(ws / "database.db", db)
+    from street_asset_geotagger.core import sfm_geometry
+
+    out = Path(cache) / f"stock_{len(s.images)}_{s.width}"
+    shutil.rmtree(out, ignore_errors=True)
+    src = out / "panoramas"  # the survey folder holds only panoramas, but stock reads all it finds
+    src.mkdir(parents=True)
+    names = []
+    for img in s.images:
+        os.symlink(img, src / Path(img).name)
+        names.append(Path(img).name)
+    options = pano.PanoramaReconstructionOptions(use_gpu=False, show_progress=False)
+    pycolmap.set_random_seed(options.random_seed)
+    db = out / "database.db"
+    times = dict.fromkeys(STAGES, 0.0)
+    before = load()
+    t0 = time.perf_counter()
+    t = t0
+
+    def lap(stage):
+        nonlocal t
+        now = time.perf_counter()
+        times[stage] += now - t
+        t = now
+
+    image_dir, mask_dir = out / "images", out / "masks"
+    processor = pano.render_perspective_images(sorted(names), src, image_dir, mask_dir,
+                                               pano.PANO_RENDER_OPTIONS[options.render_type], False)
+    lap("split")
+    camera = processor.rig_config.cameras[0].camera
+    eo = pycolmap.FeatureExtractionOptions(use_gpu=False, num_threads=options.num_threads)
+    pycolmap.extract_features(db, image_dir, reader_options=pycolmap.ImageReaderOptions(
+        mask_path=mask_dir, camera_model=camera.model_name, camera_params=camera.params_to_string()),
+        camera_mode=pycolmap.CameraMode.PER_FOLDER, extraction_options=eo, device=pycolmap.Device.cpu)
     with pycolmap.Database.open(db) as d:
-        d.clear_matches()
-        d.clear_two_view_geometries()
-    mo = pycolmap.FeatureMatchingOptions()
-    mo.num_threads = 2
-    t = time.perf_counter()
-    pycolmap.match_exhaustive(db, matching_options=mo, device=pycolmap.Device.cpu)
-    return time.perf_counter() - t
+        pycolmap.apply_rig_config([processor.rig_config], d)
+    lap("extract")
+    mo = pycolmap.FeatureMatchingOptions(use_gpu=False, num_threads=options.num_threads)
+    mo.skip_image_pairs_in_same_frame = True
+    mo.skip_geometric_verification = True
+    pycolmap.match_sequential(db, pairing_options=pycolmap.SequentialPairingOptions(), matching_options=mo,
+                              device=pycolmap.Device.cpu)
+    lap("match")
+    pycolmap.geometric_verification(db, verifier_options=pycolmap.GeometricVerifierOptions(
+        num_threads=options.num_threads, rig_verification=True))
+    lap("verify")
+    with pycolmap.Database.open(db) as d:
+        pairs = d.num_matched_image_pairs()
+    opts = pycolmap.IncrementalPipelineOptions(
+        num_threads=options.num_threads, random_seed=options.random_seed, ba_refine_sensor_from_rig=False,
+        ba_refine_focal_length=False, ba_refine_principal_point=False, ba_refine_extra_params=False)
+    (out / "sparse").mkdir()
+    recs = pycolmap.incremental_mapping(db, image_dir, out / "sparse", opts)
+    lap("map")  # the incremental mapper's bundle adjustments are inside
+    rec = max(recs.values(), key=lambda r: r.num_reg_images()) if recs else None
+    xy = np.full((len(names), 2), np.nan)
+    heading = np.full(len(names), np.nan)
+    if rec is not None:
+        ref = {rec.image(i).name: rec.image(i) for i in rec.reg_image_ids()}
+        found = [(k, ref[f"pano_camera0/{n}"]) for k, n in enumerate(names) if f"pano_camera0/{n}" in ref]
+        idx = np.array([k for k, _ in found])
+        rots = [im.cam_from_world().rotation.matrix() for _, im in found]
+        level = sfm_geometry.rotation_between(sfm_geometry.up_in_model(rots), [0.0, 0.0, 1.0])
+        centres = (level @ np.array([im.projection_center() for _, im in found]).T).T
+        scale, rot2, t2, _ = sfm_geometry.robust_similarity_2d(centres[:, :2], s.gps_xy[idx], 6.0, 0)
+        xy[idx] = scale * centres[:, :2] @ rot2.T + t2
+        rotation = np.eye(3)
+        rotation[:2, :2] = rot2
+        rotation = rotation @ level
+        # a camera's rotation in the registered frame: cam_from_world · rotationᵀ
+        model_heading = np.array([sfm_geometry.heading_from_rotation(r @ rotation.T) for r in rots])
+        # stock has no heading fusion: the model's yaw is the GPS similarity's
+        heading[idx] = model_heading
+    lap("register")
+    total = time.perf_counter() - t0
+    return dict(times=times, total=total, pairs=pairs, score=scores(s, xy, heading),
+                load=f"{before} → {load()}")
 
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--sizes", default="10,50,112")
+    parser.add_argument("--sizes", default="34")
     parser.add_argument("--width", type=int, default=2048)
     parser.add_argument("--features", type=int, default=6000)
-    parser.add_argument("--exhaustive-max", type=int, default=10)
+    parser.add_argument("--stock-max", type=int, default=34)
     parser.add_argument("--cache", default="/tmp/geotagger_bench_sfm")
     args = parser.parse_args()
-    rows = []
-    per_pair = None
     for n in [int(v) for v in args.sizes.split(",")]:
-        r = run(n, args.width, args.features, args.cache)
-        all_pairs = r["n_views"] * (r["n_views"] - 1) // 2
-        if n <= args.exhaustive_max:
-            ex = exhaustive(r["ws"])
-            per_pair = ex / all_pairs
-            ex_text = f"{ex:.0f}"
-        else:
-            ex_text = f"≈{per_pair * all_pairs:.0f} (extrapolated)" if per_pair else "not run"
-        rows.append((r, all_pairs, ex_text))
-        print(f"done {n}: {r['total']:.0f} s", flush=True)
-    print(f"\nSfM camera correction, {args.width}×{args.width // 2} panoramas, 8 views each, "
-          f"{args.features} features per view, GPS σ 2 m, heading σ 5°\n")
-    print("| panoramas | render (s) | split | extract | match | map | register | total (s) | view pairs "
-          "| exhaustive pairs | exhaustive match (s) | registered | position RMSE / floor (m) |")
-    print("|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
-    for r, all_pairs, ex_text in rows:
-        t = r["times"]
-        print(f"| {r['n']} | {r['render']:.0f} | {t['split']:.0f} | {t['extract']:.0f} | {t['match']:.0f} "
-              f"| {t['map']:.0f} | {t['register']:.0f} | {r['total']:.0f} | {r['pairs']:,} | {all_pairs:,} "
-              f"| {ex_text} | {r['registered']}/{r['n']} | {r['rmse']:.2f} / {r['floor']:.2f} |")
+        s, render_s = survey(n, args.width, args.cache)
+        s = with_grid_headings(s)
+        runs = [("correctcameras (core.sfm.Pipeline)", run_ours(s, args.width, args.features, args.cache))]
+        print(f"done {n} ours: {runs[0][1]['total']:.0f} s ({runs[0][1]['load']})", flush=True)
+        if n <= args.stock_max:
+            runs.append(("stock pycolmap.panorama", run_stock(s, args.cache)))
+            print(f"done {n} stock: {runs[1][1]['total']:.0f} s ({runs[1][1]['load']})", flush=True)
+        print(f"\n{n} panoramas {args.width}×{args.width // 2}, 5 m apart, GPS σ 2 m, heading σ 5° "
+              f"(rendered in {render_s:.0f} s, not counted); ours: {args.features} features a view\n")
+        print("| pipeline | " + " | ".join(LABELS) + " | total (s) | s / panorama | image pairs | registered "
+              "| position RMSE / floor (m) | heading RMSE (°) | load (1, 5, 15 min) before → after |")
+        print("|---|" + "---:|" * (len(LABELS) + 6) + "---|")
+        for name, r in runs:
+            t = r["times"]
+            reg, rmse, floor, h = r["score"]
+            print(f"| {name} | " + " | ".join(f"{t[k]:.1f}" for k in STAGES)
+                  + f" | {r['total']:.0f} | {r['total'] / n:.2f} | {r['pairs']:,} | {reg}/{n} "
+                    f"| {rmse:.2f} / {floor:.2f} | {h:.2f} | {r['load']} |")
+        if len(runs) == 2:
+            print(f"\nratio correctcameras / stock: {runs[0][1]['total'] / runs[1][1]['total']:.2f}")
     print("\n" + machine_line())
 
 

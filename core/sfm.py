@@ -15,6 +15,8 @@ import hashlib
 import json
 import os
 import shutil
+import time
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Callable, List, Optional
@@ -22,7 +24,7 @@ from typing import Callable, List, Optional
 import numpy as np
 
 from .sfm_geometry import (camera_pairs, fused_yaw_correction, heading_from_rotation, robust_similarity_2d,
-                           rotation_between, up_in_model, view_pairs)
+                           facade_view_pairs, rotation_between, up_in_model, view_pairs)
 
 PANORAMA = "panorama"
 PERSPECTIVE = "perspective"
@@ -31,6 +33,8 @@ IMAGES = "images"
 DATABASE = "database.db"
 MANIFEST = "manifest.json"
 RESULT = "result.json"
+GLOBAL = "global"
+INCREMENTAL = "incremental"
 
 
 @dataclass
@@ -55,14 +59,18 @@ class SfmOptions:
     fov_deg: float = 90.0
     view_size: int = 0  # 0: pano width · fov / 360
     max_features: int = 6000
+    first_octave: Optional[int] = None  # SIFT's first octave: -1 doubles the view; None: by size (Pipeline)
     gps_sigma_m: float = 2.0
     heading_sigma_deg: float = 5.0  # expected error of the metadata's headings
     altitude_sigma_m: float = 5.0
     neighbours: int = 4  # matched panoramas (photos) per panorama (photo), by GPS distance
     max_pair_distance_m: float = 40.0
     max_view_angle_deg: float = 60.0  # views whose directions differ more are not matched
+    pairs_per_view: int = 3  # each view's best pairs of views on the same façade (0: every pair)
     num_threads: int = 2
     seed: int = 0
+    mapper: str = ""  # GLOBAL or INCREMENTAL; empty: the one measured best for the kind (Pipeline)
+    prior_adjustment: bool = True  # a bundle adjustment with the GPS priors after registration
 
     def validate(self):
         if self.kind not in (PANORAMA, PERSPECTIVE):
@@ -77,6 +85,8 @@ class SfmOptions:
             raise ValueError("at least 100 features per image are needed")
         if self.neighbours < 1:
             raise ValueError("each camera needs at least one neighbour to match")
+        if self.mapper not in ("", GLOBAL, INCREMENTAL):
+            raise ValueError(f"unknown mapper {self.mapper!r}")
 
 
 @dataclass
@@ -132,10 +142,10 @@ def stage_key(job: SfmJob, stage):
     o = job.options
     base = {"kind": o.kind, "n_views": o.n_views, "fov": o.fov_deg, "view_size": o.view_size,
             "images": sorted([c.pano_id, *file_signature(c.image)] for c in job.cameras),
-            "max_features": o.max_features}
+            "max_features": o.max_features, "first_octave": o.first_octave}
     if stage == "matches":
         base.update(neighbours=o.neighbours, max_pair_distance=o.max_pair_distance_m,
-                    max_view_angle=o.max_view_angle_deg,
+                    max_view_angle=o.max_view_angle_deg, pairs_per_view=o.pairs_per_view,
                     positions=[[round(c.x, 2), round(c.y, 2), None if c.heading is None else round(c.heading, 2)]
                                for c in job.cameras])
     return hashlib.sha256(json.dumps(base, sort_keys=True).encode()).hexdigest()
@@ -172,6 +182,9 @@ class Pipeline:
     """The SfM stages over a workspace folder; `report(stage, fraction, message)` gets progress."""
 
     STAGES = ("split", "extract", "match", "map", "register")
+    #: What `timings` measures: the reported stages, with matching's geometric verification and
+    #: mapping's final bundle adjustment apart (bench/bench_sfm.py prints them).
+    TIMED = ("split", "extract", "match", "verify", "map", "bundle_adjust", "register")
 
     def __init__(self, job: SfmJob, report: Callable = None):
         job.options.validate()
@@ -185,6 +198,16 @@ class Pipeline:
         self.names = [safe_name(c.pano_id) for c in job.cameras]
         if len(set(self.names)) != len(self.names):
             raise ValueError("camera ids must be unique")
+        self.timings = {stage: 0.0 for stage in self.TIMED}
+
+    @contextmanager
+    def timed(self, stage):
+        """Add the wall time of the block to timings[stage]."""
+        start = time.perf_counter()
+        try:
+            yield
+        finally:
+            self.timings[stage] += time.perf_counter() - start
 
     # -- images --------------------------------------------------------------------------
     def view_list(self):
@@ -242,6 +265,7 @@ class Pipeline:
         eo.num_threads = o.num_threads
         eo.use_gpu = False
         eo.sift.max_num_features = o.max_features
+        eo.sift.first_octave = self.first_octave()
         if o.kind == PANORAMA:
             view = self.view_list()[0]
             params = f"{view.focal_px},{view.width / 2},{view.height / 2}"
@@ -273,6 +297,18 @@ class Pipeline:
                     cam.has_prior_focal_length = False
                     db.update_camera(cam)
 
+    #: Views at least this wide are not doubled before SIFT (first octave 0): measured on
+    #: 2048×1024 panoramas (512 px views), doubling ...
+    FULL_SIZE_SIFT_PX = 512
+
+    def first_octave(self):
+        o = self.options
+        if o.first_octave is not None:
+            return o.first_octave
+        if o.kind == PERSPECTIVE:
+            return -1
+        return 0 if self.view_list()[0].width >= self.FULL_SIZE_SIFT_PX else -1
+
     def rig_config(self):
         import pycolmap
 
@@ -295,8 +331,12 @@ class Pipeline:
             return [(self.image_names(a)[0], self.image_names(b)[0]) for a, b in pairs.tolist()]
         yaws = [v.yaw_deg for v in self.view_list()]
         heading = [c.heading for c in cams]
-        return [(self.image_names(a)[i], self.image_names(b)[j])
-                for a, i, b, j in view_pairs(pairs, heading, yaws, o.max_view_angle_deg)]
+        if o.pairs_per_view:
+            chosen = facade_view_pairs(pairs, [(c.x, c.y) for c in cams], heading, yaws, o.fov_deg,
+                                       o.max_view_angle_deg, per_view=o.pairs_per_view)
+        else:
+            chosen = view_pairs(pairs, heading, yaws, o.max_view_angle_deg)
+        return [(self.image_names(a)[i], self.image_names(b)[j]) for a, i, b, j in chosen]
 
     def match(self, db_path):
         import pycolmap
@@ -308,21 +348,27 @@ class Pipeline:
         mo = pycolmap.FeatureMatchingOptions()
         mo.num_threads = self.options.num_threads
         mo.use_gpu = False
+        # verified below in one call over all pairs (timed apart; the same RANSAC per pair)
+        mo.skip_geometric_verification = True
         if self.options.kind == PANORAMA:
-            mo.rig_verification = True
             mo.skip_image_pairs_in_same_frame = True
         vo = pycolmap.TwoViewGeometryOptions()
         vo.ransac.random_seed = self.options.seed
         chunk = 200
-        for start in range(0, len(pairs), chunk):
-            path = self.ws / "pairs.txt.partial"
-            path.write_text("\n".join(f"{a} {b}" for a, b in pairs[start:start + chunk]) + "\n")
-            po = pycolmap.ImportedPairingOptions()
-            po.match_list_path = path
-            pycolmap.match_image_pairs(db_path, matching_options=mo, pairing_options=po,
-                                       verification_options=vo, device=pycolmap.Device.cpu)
-            self.report("match", min(1.0, (start + chunk) / len(pairs)), f"{len(pairs)} image pairs")
-        (self.ws / "pairs.txt.partial").unlink(missing_ok=True)
+        with self.timed("match"):
+            for start in range(0, len(pairs), chunk):
+                path = self.ws / "pairs.txt.partial"
+                path.write_text("\n".join(f"{a} {b}" for a, b in pairs[start:start + chunk]) + "\n")
+                po = pycolmap.ImportedPairingOptions()
+                po.match_list_path = path
+                pycolmap.match_image_pairs(db_path, matching_options=mo, pairing_options=po,
+                                           verification_options=vo, device=pycolmap.Device.cpu)
+                self.report("match", min(1.0, (start + chunk) / len(pairs)), f"{len(pairs)} image pairs")
+            (self.ws / "pairs.txt.partial").unlink(missing_ok=True)
+        with self.timed("verify"):
+            verifier = pycolmap.GeometricVerifierOptions(num_threads=self.options.num_threads,
+                                                         rig_verification=self.options.kind == PANORAMA)
+            pycolmap.geometric_verification(db_path, verifier_options=verifier, two_view_geometry_options=vo)
         return len(pairs)
 
     # -- mapping -------------------------------------------------------------------------
@@ -379,12 +425,46 @@ class Pipeline:
         out = self.ws / "sparse.partial"
         shutil.rmtree(out, ignore_errors=True)
         out.mkdir(parents=True)
-        recs = pycolmap.incremental_mapping(db_path, self.ws / IMAGES, out, opts,
-                                            next_image_callback=next_image)
+        if self.mapper() == GLOBAL:
+            recs = pycolmap.global_mapping(db_path, self.ws / IMAGES, out, self.global_options())
+            self.report("map", 1.0)
+        else:
+            recs = pycolmap.incremental_mapping(db_path, self.ws / IMAGES, out, opts,
+                                                next_image_callback=next_image)
         shutil.rmtree(out, ignore_errors=True)
         if not recs:
             return None
         return max(recs.values(), key=lambda r: r.num_reg_images())
+
+    def mapper(self):
+        return self.options.mapper or INCREMENTAL
+
+    def global_options(self):
+        """GLOMAP (rotation averaging, global positioning, bundle adjustment) with the rig and
+        the views' intrinsics held, as pycolmap.panorama does for its virtual cameras."""
+        import pycolmap
+
+        o = self.options
+        opts = pycolmap.GlobalPipelineOptions(num_threads=o.num_threads, random_seed=o.seed)
+        mapper = opts.mapper
+        mapper.num_threads = o.num_threads
+        mapper.random_seed = o.seed
+        mapper.refine_sensor_from_rig = o.kind != PANORAMA
+        mapper.rotation_averaging.random_seed = o.seed
+        mapper.global_positioning.random_seed = o.seed
+        mapper.global_positioning.use_gpu = False
+        mapper.bundle_adjustment.ceres.use_gpu = False
+        mapper.retriangulation.random_seed = o.seed
+        if o.kind == PANORAMA:
+            mapper.rotation_averaging.refine_sensor_from_rig = False
+            mapper.global_positioning.refine_sensor_from_rig = False
+            ba = mapper.bundle_adjustment
+            ba.refine_sensor_from_rig = False
+            ba.refine_focal_length = False
+            ba.refine_principal_point = False
+            ba.refine_extra_params = False
+        opts.mapper = mapper
+        return opts
 
     def prior_bundle_adjust(self, rec, db_path):
         """Bundle adjustment of the registered model with the GPS positions as priors of the
@@ -542,23 +622,31 @@ class Pipeline:
                 db_path.unlink(missing_ok=True)
                 write_json_atomic(self.ws / MANIFEST, {})
                 shutil.rmtree(self.ws / IMAGES, ignore_errors=True)
-                self.split()
-                self.extract(work)
+                with self.timed("split"):
+                    self.split()
+                with self.timed("extract"):
+                    self.extract(work)
             self.match(work)
             os.replace(work, db_path)
             write_json_atomic(self.ws / MANIFEST, {"features": features_key, "matches": matches_key})
         # mapping works on a copy: the kept database holds features and matches only
         shutil.copyfile(db_path, work)
-        rec = self.map(work)
-        registered = rec is not None and self.register(rec)
+        with self.timed("map"):
+            rec = self.map(work)
+        with self.timed("register"):
+            registered = rec is not None and self.register(rec)
         if registered:
-            if self.prior_bundle_adjust(rec, work) and self.tilt_deg(rec) > 1.0:
+            with self.timed("bundle_adjust"):
+                adjusted = self.options.prior_adjustment and self.prior_bundle_adjust(rec, work)
+            if adjusted and self.tilt_deg(rec) > 1.0:
                 # COLMAP's adjuster first re-aligns the model to the priors with a 3-D
                 # similarity; for cameras near a line (a street) its RANSAC may pick the model
                 # turned about that line (by 180°: lateral offsets mirrored, still within the
                 # error bound). The registered model was level: level and register it again
-                self.register(rec)
-            self.fuse_headings(rec)
+                with self.timed("register"):
+                    self.register(rec)
+            with self.timed("register"):
+                self.fuse_headings(rec)
         work.unlink(missing_ok=True)
         self.report("register", 1.0)
         results = self.results(rec if registered else None)

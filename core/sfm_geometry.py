@@ -41,6 +41,49 @@ def view_pairs(pairs, heading, view_yaws, max_angle):
     return out
 
 
+def facade_view_pairs(pairs, xy, heading, view_yaws, fov_deg, max_angle, depths_m=(8.0, 25.0), per_view=3):
+    """(pano a, view i, pano b, view j) of views that look at the same façade: directions at
+    most `max_angle` apart (surfaces seen from one side), and the point at a nominal depth on
+    each view's centre ray (a street's kerb-side façades, and farther down the street) inside
+    the other view's field of view. Each view keeps the `per_view`
+    pairs whose points lie nearest the other's centre; a pair stays when either view keeps
+    it. Unknown headings pair every view (view_pairs)."""
+    yaws = np.asarray(view_yaws, float)
+    xy = np.asarray(xy, float)
+    half = fov_deg / 2.0
+    scored, unranked = [], []
+    for a, b in np.asarray(pairs).tolist():
+        if heading[a] is None or heading[b] is None:
+            unranked.extend((a, i, b, j) for i in range(len(yaws)) for j in range(len(yaws)))
+            continue
+        da, db = np.radians(heading[a] + yaws), np.radians(heading[b] + yaws)
+        dir_a = np.column_stack([np.sin(da), np.cos(da)])  # compass bearings: x east, y north
+        dir_b = np.column_stack([np.sin(db), np.cos(db)])
+        cost = np.full((len(yaws), len(yaws)), np.inf)
+        for d in depths_m:
+            # angle, seen from b's views, of a's centre-ray points (and the other way round)
+            seen_b = _off_axis_deg(xy[a] + d * dir_a[:, None, :] - xy[b], dir_b[None, :, :])
+            seen_a = _off_axis_deg(xy[b] + d * dir_b[None, :, :] - xy[a], dir_a[:, None, :])
+            cost = np.minimum(cost, np.maximum(seen_a, seen_b))
+        cost[angle_difference(np.degrees(da)[:, None], np.degrees(db)[None, :]) > max_angle] = np.inf
+        scored.extend((float(cost[i, j]), a, i, b, j) for i, j in zip(*np.nonzero(cost <= half)))
+    keep = set()
+    by_view = {}
+    for k, (cost, a, i, b, j) in enumerate(scored):
+        by_view.setdefault((a, i), []).append((cost, k))
+        by_view.setdefault((b, j), []).append((cost, k))
+    for ranked in by_view.values():
+        keep.update(k for _, k in sorted(ranked)[:per_view])
+    return unranked + [scored[k][1:] for k in sorted(keep)]
+
+
+def _off_axis_deg(offsets, axes):
+    """Angle (degrees) between offset vectors and unit axis vectors (broadcast, last axis xy)."""
+    offsets, axes = np.broadcast_arrays(offsets, axes)
+    cos = np.sum(offsets * axes, axis=-1) / np.maximum(np.linalg.norm(offsets, axis=-1), 1e-9)
+    return np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+
+
 def heading_from_rotation(cam_from_world_rotation):
     """Grid bearing (degrees clockwise from the frame's +y) of a camera's optical axis."""
     r = np.asarray(cam_from_world_rotation)
