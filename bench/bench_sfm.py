@@ -86,8 +86,12 @@ def run_ours(s, width, features, cache):
     total = time.perf_counter() - t0
     xy = np.array([[r.x, r.y] if r.registered else [np.nan, np.nan] for r in results])
     heading = np.array([r.heading if r.registered else np.nan for r in results], float)
+    view = pipeline.view_list()[0]
+    setup = (f"{job.options.n_views} views of {view.width} px, SIFT first octave {pipeline.first_octave()}, "
+             f"at most {features} features a view, {pipeline.mapper()} mapping, "
+             f"{'with' if pipeline.prior_adjustment() else 'no'} bundle adjustment with GPS priors")
     return dict(times=dict(pipeline.timings), total=total, pairs=len(pipeline.pair_list()),
-                score=scores(s, xy, heading), load=f"{before} → {load()}")
+                score=scores(s, xy, heading), load=f"{before} → {load()}", setup=setup)
 
 
 def run_stock(s, cache):
@@ -191,7 +195,8 @@ def main():
             runs.append(("stock pycolmap.panorama", run_stock(s, args.cache)))
             print(f"done {n} stock: {runs[1][1]['total']:.0f} s ({runs[1][1]['load']})", flush=True)
         print(f"\n{n} panoramas {args.width}×{args.width // 2}, 5 m apart, GPS σ 2 m, heading σ 5° "
-              f"(rendered in {render_s:.0f} s, not counted); ours: {args.features} features a view\n")
+              f"(rendered in {render_s:.0f} s, not counted); ours: {runs[0][1]['setup']}; stock: 12 views "
+              f"of {args.width // 4} px (masked), SIFT first octave -1, at most 8192 features a view\n")
         print("| pipeline | " + " | ".join(LABELS) + " | total (s) | s / panorama | image pairs | registered "
               "| position RMSE / floor (m) | heading RMSE (°) | load (1, 5, 15 min) before → after |")
         print("|---|" + "---:|" * (len(LABELS) + 6) + "---|")

@@ -2,10 +2,11 @@
 
 The GPS positions and headings of street-view cameras are noisy. The views of each panorama
 (8 rectilinear views, one rig frame) or each perspective photo are reconstructed with pycolmap:
-SIFT features, pairs chosen from GPS neighbours and view directions that can overlap (never
-all pairs), geometric verification, incremental mapping with the GPS positions as priors of a
-stated covariance, then a similarity transform that registers the model to the GPS frame.
-Corrected positions and headings come from the registered poses.
+SIFT features, pairs chosen from GPS neighbours and views that look at the same façade (never
+all pairs), geometric verification, incremental mapping, then a similarity transform that
+registers the model to the GPS frame (for photos also a bundle adjustment with the GPS
+positions as priors of a stated covariance). Corrected positions and headings come from the
+registered poses. Pipeline.timings holds each stage's time (bench/bench_sfm.py).
 
 pycolmap is only imported inside the functions that need it, which run in a worker process
 (core/sfm_worker.py): its bundled libraries never meet QGIS's, and a cancel ends the worker.
@@ -16,6 +17,7 @@ import json
 import os
 import shutil
 import time
+from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -70,7 +72,7 @@ class SfmOptions:
     num_threads: int = 2
     seed: int = 0
     mapper: str = ""  # GLOBAL or INCREMENTAL; empty: the one measured best for the kind (Pipeline)
-    prior_adjustment: bool = True  # a bundle adjustment with the GPS priors after registration
+    prior_adjustment: Optional[bool] = None  # bundle adjustment with the GPS priors; None: by kind (Pipeline)
 
     def validate(self):
         if self.kind not in (PANORAMA, PERSPECTIVE):
@@ -85,6 +87,10 @@ class SfmOptions:
             raise ValueError("at least 100 features per image are needed")
         if self.neighbours < 1:
             raise ValueError("each camera needs at least one neighbour to match")
+        if self.pairs_per_view < 0:
+            raise ValueError("the pairs per view must be 0 (every pair) or more")
+        if self.first_octave not in (None, -1, 0, 1):
+            raise ValueError("SIFT's first octave is -1, 0 or 1")
         if self.mapper not in ("", GLOBAL, INCREMENTAL):
             raise ValueError(f"unknown mapper {self.mapper!r}")
 
@@ -210,13 +216,23 @@ class Pipeline:
             self.timings[stage] += time.perf_counter() - start
 
     # -- images --------------------------------------------------------------------------
+    #: The largest view SIFT gets (pixels, square) when view_size is 0, and the size from
+    #: which it is not doubled (first octave 0). On 34 panoramas 2048×1024 (bench/bench_sfm.py,
+    #: two runs in a row): views of 512 not doubled took 62 s to extract, of 384 25 s, at the
+    #: same accuracy (position RMSE 0.401 and 0.403 m on a floor of 0.399 m, heading 0.06° and
+    #: 0.07°); of 256 not doubled only 12 of the 34 registered. Doubled 512 (the former
+    #: default) took 233 s in an earlier run.
+    SIFT_VIEW_PX = 384
+
     def view_list(self):
         from .panorama import views
 
+        o = self.options
         cam = self.job.cameras[0]
-        size = self.options.view_size or None
-        return views(self.options.n_views, self.options.fov_deg, width=size, height=size,
-                     pano_width=cam.width)
+        size = o.view_size or None
+        if size is None and cam.width * o.fov_deg / 360.0 > self.SIFT_VIEW_PX:
+            size = self.SIFT_VIEW_PX
+        return views(o.n_views, o.fov_deg, width=size, height=size, pano_width=cam.width)
 
     def image_names(self, index):
         """COLMAP image names of camera `index` (one per view; one for a photo)."""
@@ -244,7 +260,9 @@ class Pipeline:
         tables = RemapTables()
         for v in range(len(vlist)):
             (root / f"pano_camera{v}").mkdir(parents=True, exist_ok=True)
-        for i, c in enumerate(cams):
+
+        def split_one(i):
+            c = cams[i]
             pano = read_image(c.image)
             if pano is None:
                 raise ValueError(f"cannot read panorama {c.image}")
@@ -252,7 +270,13 @@ class Pipeline:
                 raise ValueError(f"{c.image} is not a 2:1 equirectangular panorama")
             for name, img in zip(self.image_names(i), split_panorama(pano, vlist, tables)):
                 write_jpeg(root / name, img, 95)
-            self.report("split", (i + 1) / len(cams))
+
+        split_one(0)  # the remap tables, once, before the threads share them
+        self.report("split", 1 / len(cams))
+        # OpenCV's decode, remap and encode release the GIL: one panorama per thread
+        with ThreadPoolExecutor(max(1, self.options.num_threads)) as pool:
+            for done, _ in enumerate(pool.map(split_one, range(1, len(cams))), 2):
+                self.report("split", done / len(cams))
 
     # -- features ------------------------------------------------------------------------
     def extract(self, db_path):
@@ -297,17 +321,15 @@ class Pipeline:
                     cam.has_prior_focal_length = False
                     db.update_camera(cam)
 
-    #: Views at least this wide are not doubled before SIFT (first octave 0): measured on
-    #: 2048×1024 panoramas (512 px views), doubling ...
-    FULL_SIZE_SIFT_PX = 512
-
     def first_octave(self):
+        """SIFT's first octave: views smaller than SIFT_VIEW_PX are doubled (−1, COLMAP's
+        default, kept for photos), larger ones are not (0)."""
         o = self.options
         if o.first_octave is not None:
             return o.first_octave
         if o.kind == PERSPECTIVE:
             return -1
-        return 0 if self.view_list()[0].width >= self.FULL_SIZE_SIFT_PX else -1
+        return 0 if self.view_list()[0].width >= self.SIFT_VIEW_PX else -1
 
     def rig_config(self):
         import pycolmap
@@ -437,7 +459,18 @@ class Pipeline:
         return max(recs.values(), key=lambda r: r.num_reg_images())
 
     def mapper(self):
+        """Incremental unless asked: on 34 panoramas 2048×1024 (bench/bench_sfm.py) the global
+        mapper reached the same accuracy in 3.3× the time (160 s against 48 s, its global
+        positioning alone 91 s)."""
         return self.options.mapper or INCREMENTAL
+
+    def prior_adjustment(self):
+        """The bundle adjustment with GPS priors, for photos only unless asked: a model of
+        panoramas (8 views one rig) moved by less than 1 mm of position RMSE and 0.01° of
+        heading RMSE through it on 34 panoramas 2048×1024, in 18 s (bench/bench_sfm.py)."""
+        if self.options.prior_adjustment is not None:
+            return self.options.prior_adjustment
+        return self.options.kind == PERSPECTIVE
 
     def global_options(self):
         """GLOMAP (rotation averaging, global positioning, bundle adjustment) with the rig and
@@ -637,7 +670,7 @@ class Pipeline:
             registered = rec is not None and self.register(rec)
         if registered:
             with self.timed("bundle_adjust"):
-                adjusted = self.options.prior_adjustment and self.prior_bundle_adjust(rec, work)
+                adjusted = self.prior_adjustment() and self.prior_bundle_adjust(rec, work)
             if adjusted and self.tilt_deg(rec) > 1.0:
                 # COLMAP's adjuster first re-aligns the model to the priors with a 3-D
                 # similarity; for cameras near a line (a street) its RANSAC may pick the model
