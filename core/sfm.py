@@ -69,7 +69,7 @@ class SfmOptions:
     max_pair_distance_m: float = 40.0
     max_view_angle_deg: float = 60.0  # views whose directions differ more are not matched
     pairs_per_view: int = 3  # each view's best pairs of views on the same façade (0: every pair)
-    num_threads: int = 2
+    num_threads: int = 0  # 0: every core of the machine
     seed: int = 0
     mapper: str = ""  # GLOBAL or INCREMENTAL; empty: the one measured best for the kind (Pipeline)
     prior_adjustment: Optional[bool] = None  # bundle adjustment with the GPS priors; None: by kind (Pipeline)
@@ -87,6 +87,8 @@ class SfmOptions:
             raise ValueError("at least 100 features per image are needed")
         if self.neighbours < 1:
             raise ValueError("each camera needs at least one neighbour to match")
+        if self.num_threads < 0:
+            raise ValueError("the number of threads must be 0 (every core) or more")
         if self.pairs_per_view < 0:
             raise ValueError("the pairs per view must be 0 (every pair) or more")
         if self.first_octave not in (None, -1, 0, 1):
@@ -205,6 +207,8 @@ class Pipeline:
         if len(set(self.names)) != len(self.names):
             raise ValueError("camera ids must be unique")
         self.timings = {stage: 0.0 for stage in self.TIMED}
+        #: threads of every stage but incremental mapping (one thread, for a seed's own result)
+        self.threads = job.options.num_threads or os.cpu_count() or 1
 
     @contextmanager
     def timed(self, stage):
@@ -274,7 +278,7 @@ class Pipeline:
         split_one(0)  # the remap tables, once, before the threads share them
         self.report("split", 1 / len(cams))
         # OpenCV's decode, remap and encode release the GIL: one panorama per thread
-        with ThreadPoolExecutor(max(1, self.options.num_threads)) as pool:
+        with ThreadPoolExecutor(self.threads) as pool:
             for done, _ in enumerate(pool.map(split_one, range(1, len(cams))), 2):
                 self.report("split", done / len(cams))
 
@@ -286,7 +290,7 @@ class Pipeline:
 
         o = self.options
         eo = pycolmap.FeatureExtractionOptions()
-        eo.num_threads = o.num_threads
+        eo.num_threads = self.threads
         eo.use_gpu = False
         eo.sift.max_num_features = o.max_features
         eo.sift.first_octave = self.first_octave()
@@ -368,7 +372,7 @@ class Pipeline:
             raise ValueError("no two cameras are close enough to be matched "
                              f"(within {self.options.max_pair_distance_m} m)")
         mo = pycolmap.FeatureMatchingOptions()
-        mo.num_threads = self.options.num_threads
+        mo.num_threads = self.threads
         mo.use_gpu = False
         # verified below in one call over all pairs (timed apart; the same RANSAC per pair)
         mo.skip_geometric_verification = True
@@ -388,7 +392,7 @@ class Pipeline:
                 self.report("match", min(1.0, (start + chunk) / len(pairs)), f"{len(pairs)} image pairs")
             (self.ws / "pairs.txt.partial").unlink(missing_ok=True)
         with self.timed("verify"):
-            verifier = pycolmap.GeometricVerifierOptions(num_threads=self.options.num_threads,
+            verifier = pycolmap.GeometricVerifierOptions(num_threads=self.threads,
                                                          rig_verification=self.options.kind == PANORAMA)
             pycolmap.geometric_verification(db_path, verifier_options=verifier, two_view_geometry_options=vo)
         return len(pairs)
@@ -478,9 +482,9 @@ class Pipeline:
         import pycolmap
 
         o = self.options
-        opts = pycolmap.GlobalPipelineOptions(num_threads=o.num_threads, random_seed=o.seed)
+        opts = pycolmap.GlobalPipelineOptions(num_threads=self.threads, random_seed=o.seed)
         mapper = opts.mapper
-        mapper.num_threads = o.num_threads
+        mapper.num_threads = self.threads
         mapper.random_seed = o.seed
         mapper.refine_sensor_from_rig = o.kind != PANORAMA
         mapper.rotation_averaging.random_seed = o.seed
@@ -528,7 +532,7 @@ class Pipeline:
             ba.refine_focal_length = False
             ba.refine_extra_params = False
         solver = ba.ceres.solver_options
-        solver.num_threads = self.options.num_threads
+        solver.num_threads = self.threads
         # the registered model is close to the optimum: 100 iterations (the default) changed
         # the cost by 0.1 % on 50 panoramas and took 72 s
         solver.max_num_iterations = 30
