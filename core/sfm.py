@@ -208,7 +208,8 @@ class Pipeline:
             raise ValueError("camera ids must be unique")
         self.timings = {stage: 0.0 for stage in self.TIMED}
         #: threads of every stage but incremental mapping (one thread, for a seed's own result)
-        self.threads = job.options.num_threads or os.cpu_count() or 1
+        self.threads = job.options.num_threads or (
+            len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1)
 
     @contextmanager
     def timed(self, stage):
