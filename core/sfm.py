@@ -191,7 +191,7 @@ class Pipeline:
 
     STAGES = ("split", "extract", "match", "map", "register")
     #: What `timings` measures: the reported stages, with matching's geometric verification and
-    #: mapping's final bundle adjustment apart (bench/bench_sfm.py prints them).
+    #: the bundle adjustment with GPS priors apart (bench/bench_sfm.py prints them).
     TIMED = ("split", "extract", "match", "verify", "map", "bundle_adjust", "register")
 
     def __init__(self, job: SfmJob, report: Callable = None):
@@ -470,9 +470,9 @@ class Pipeline:
         return self.options.mapper or INCREMENTAL
 
     def prior_adjustment(self):
-        """The bundle adjustment with GPS priors, for photos only unless asked: a model of
-        panoramas (8 views one rig) moved by less than 1 mm of position RMSE and 0.01° of
-        heading RMSE through it on 34 panoramas 2048×1024, in 18 s (bench/bench_sfm.py)."""
+        """The bundle adjustment with GPS priors, for photos only unless asked: on 34 panoramas
+        2048×1024 (8 views one rig, bench/bench_sfm.py) it took 18 s and left the position RMSE
+        (0.401 m) and the heading RMSE (0.063°) as they were without it, on the same matches."""
         if self.options.prior_adjustment is not None:
             return self.options.prior_adjustment
         return self.options.kind == PERSPECTIVE
