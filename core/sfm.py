@@ -2,10 +2,11 @@
 
 The GPS positions and headings of street-view cameras are noisy. The views of each panorama
 (8 rectilinear views, one rig frame) or each perspective photo are reconstructed with pycolmap:
-SIFT features, pairs chosen from GPS neighbours and view directions that can overlap (never
-all pairs), geometric verification, incremental mapping with the GPS positions as priors of a
-stated covariance, then a similarity transform that registers the model to the GPS frame.
-Corrected positions and headings come from the registered poses.
+SIFT features, pairs chosen from GPS neighbours and views that look at the same façade (never
+all pairs), geometric verification, incremental mapping, then a similarity transform that
+registers the model to the GPS frame (for photos also a bundle adjustment with the GPS
+positions as priors of a stated covariance). Corrected positions and headings come from the
+registered poses. Pipeline.timings holds each stage's time (bench/bench_sfm.py).
 
 pycolmap is only imported inside the functions that need it, which run in a worker process
 (core/sfm_worker.py): its bundled libraries never meet QGIS's, and a cancel ends the worker.
@@ -14,6 +15,9 @@ results and the workspace's cache in core/sfm_job.py (re-exported here).
 """
 import os
 import shutil
+import time
+from concurrent.futures import ThreadPoolExecutor
+from contextlib import contextmanager
 from dataclasses import asdict
 from pathlib import Path
 from typing import Callable
@@ -21,9 +25,11 @@ from typing import Callable
 import numpy as np
 
 from .sfm_geometry import (camera_pairs, fused_yaw_correction, heading_from_rotation, robust_similarity_2d,
-                           rotation_between, up_in_model, view_pairs)
-from .sfm_job import (DATABASE, IMAGES, MANIFEST, PANORAMA, PERSPECTIVE, RESULT, CameraResult, SfmCamera,  # noqa: F401
-                      SfmJob, SfmOptions, clean_partial, colmap_stem, read_manifest, stage_key, write_json_atomic)
+                           facade_view_pairs, rotation_between, up_in_model, view_pairs)
+
+from .sfm_job import (DATABASE, GLOBAL, IMAGES, INCREMENTAL, MANIFEST, PANORAMA, PERSPECTIVE, RESULT,  # noqa: F401
+                      CameraResult, SfmCamera, SfmJob, SfmOptions, clean_partial, colmap_stem, read_manifest,
+                      stage_key, write_json_atomic)
 
 
 # ----------------------------------------------------------------------------- the pipeline
@@ -32,6 +38,9 @@ class Pipeline:
     """The SfM stages over a workspace folder; `report(stage, fraction, message)` gets progress."""
 
     STAGES = ("split", "extract", "match", "map", "register")
+    #: What `timings` measures: the reported stages, with matching's geometric verification and
+    #: the bundle adjustment with GPS priors apart (bench/bench_sfm.py prints them).
+    TIMED = ("split", "extract", "match", "verify", "map", "bundle_adjust", "register")
 
     def __init__(self, job: SfmJob, report: Callable = None):
         job.options.validate()
@@ -45,15 +54,38 @@ class Pipeline:
         self.names = [colmap_stem(c.pano_id) for c in job.cameras]
         if len(set(self.names)) != len(self.names):
             raise ValueError("camera ids must be unique")
+        self.timings = {stage: 0.0 for stage in self.TIMED}
+        #: threads of every stage but incremental mapping (one thread, for a seed's own result)
+        self.threads = job.options.num_threads or (
+            len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1)
+
+    @contextmanager
+    def timed(self, stage):
+        """Add the wall time of the block to timings[stage]."""
+        start = time.perf_counter()
+        try:
+            yield
+        finally:
+            self.timings[stage] += time.perf_counter() - start
 
     # -- images --------------------------------------------------------------------------
+    #: The largest view SIFT gets (pixels, square) when view_size is 0, and the size from
+    #: which it is not doubled (first octave 0). On 34 panoramas 2048×1024 (bench/bench_sfm.py,
+    #: two runs in a row): views of 512 not doubled took 62 s to extract, of 384 25 s, at the
+    #: same accuracy (position RMSE 0.401 and 0.403 m on a floor of 0.399 m, heading 0.06° and
+    #: 0.07°); of 256 not doubled only 12 of the 34 registered. Doubled 512 (the former
+    #: default) took 233 s in an earlier run.
+    SIFT_VIEW_PX = 384
+
     def view_list(self):
         from .panorama import views
 
+        o = self.options
         cam = self.job.cameras[0]
-        size = self.options.view_size or None
-        return views(self.options.n_views, self.options.fov_deg, width=size, height=size,
-                     pano_width=cam.width)
+        size = o.view_size or None
+        if size is None and cam.width * o.fov_deg / 360.0 > self.SIFT_VIEW_PX:
+            size = self.SIFT_VIEW_PX
+        return views(o.n_views, o.fov_deg, width=size, height=size, pano_width=cam.width)
 
     def image_names(self, index):
         """COLMAP image names of camera `index` (one per view; one for a photo)."""
@@ -81,7 +113,9 @@ class Pipeline:
         tables = RemapTables()
         for v in range(len(vlist)):
             (root / f"pano_camera{v}").mkdir(parents=True, exist_ok=True)
-        for i, c in enumerate(cams):
+
+        def split_one(i):
+            c = cams[i]
             pano = read_image(c.image)
             if pano is None:
                 raise ValueError(f"cannot read panorama {c.image}")
@@ -89,7 +123,13 @@ class Pipeline:
                 raise ValueError(f"{c.image} is not a 2:1 equirectangular panorama")
             for name, img in zip(self.image_names(i), split_panorama(pano, vlist, tables)):
                 write_jpeg(root / name, img, 95)
-            self.report("split", (i + 1) / len(cams))
+
+        split_one(0)  # the remap tables, once, before the threads share them
+        self.report("split", 1 / len(cams))
+        # OpenCV's decode, remap and encode release the GIL: one panorama per thread
+        with ThreadPoolExecutor(self.threads) as pool:
+            for done, _ in enumerate(pool.map(split_one, range(1, len(cams))), 2):
+                self.report("split", done / len(cams))
 
     # -- features ------------------------------------------------------------------------
     def extract(self, db_path):
@@ -99,9 +139,10 @@ class Pipeline:
 
         o = self.options
         eo = pycolmap.FeatureExtractionOptions()
-        eo.num_threads = o.num_threads
+        eo.num_threads = self.threads
         eo.use_gpu = False
         eo.sift.max_num_features = o.max_features
+        eo.sift.first_octave = self.first_octave()
         if o.kind == PANORAMA:
             view = self.view_list()[0]
             params = f"{view.focal_px},{view.width / 2},{view.height / 2}"
@@ -133,6 +174,16 @@ class Pipeline:
                     cam.has_prior_focal_length = False
                     db.update_camera(cam)
 
+    def first_octave(self):
+        """SIFT's first octave: views smaller than SIFT_VIEW_PX are doubled (−1, COLMAP's
+        default, kept for photos), larger ones are not (0)."""
+        o = self.options
+        if o.first_octave is not None:
+            return o.first_octave
+        if o.kind == PERSPECTIVE:
+            return -1
+        return 0 if self.view_list()[0].width >= self.SIFT_VIEW_PX else -1
+
     def rig_config(self):
         import pycolmap
 
@@ -155,8 +206,12 @@ class Pipeline:
             return [(self.image_names(a)[0], self.image_names(b)[0]) for a, b in pairs.tolist()]
         yaws = [v.yaw_deg for v in self.view_list()]
         heading = [c.heading for c in cams]
-        return [(self.image_names(a)[i], self.image_names(b)[j])
-                for a, i, b, j in view_pairs(pairs, heading, yaws, o.max_view_angle_deg)]
+        if o.pairs_per_view:
+            chosen = facade_view_pairs(pairs, [(c.x, c.y) for c in cams], heading, yaws, o.fov_deg,
+                                       o.max_view_angle_deg, per_view=o.pairs_per_view)
+        else:
+            chosen = view_pairs(pairs, heading, yaws, o.max_view_angle_deg)
+        return [(self.image_names(a)[i], self.image_names(b)[j]) for a, i, b, j in chosen]
 
     def match(self, db_path):
         import pycolmap
@@ -166,23 +221,29 @@ class Pipeline:
             raise ValueError("no two cameras are close enough to be matched "
                              f"(within {self.options.max_pair_distance_m} m)")
         mo = pycolmap.FeatureMatchingOptions()
-        mo.num_threads = self.options.num_threads
+        mo.num_threads = self.threads
         mo.use_gpu = False
+        # verified below in one call over all pairs (timed apart; the same RANSAC per pair)
+        mo.skip_geometric_verification = True
         if self.options.kind == PANORAMA:
-            mo.rig_verification = True
             mo.skip_image_pairs_in_same_frame = True
         vo = pycolmap.TwoViewGeometryOptions()
         vo.ransac.random_seed = self.options.seed
         chunk = 200
-        for start in range(0, len(pairs), chunk):
-            path = self.ws / "pairs.txt.partial"
-            path.write_text("\n".join(f"{a} {b}" for a, b in pairs[start:start + chunk]) + "\n")
-            po = pycolmap.ImportedPairingOptions()
-            po.match_list_path = path
-            pycolmap.match_image_pairs(db_path, matching_options=mo, pairing_options=po,
-                                       verification_options=vo, device=pycolmap.Device.cpu)
-            self.report("match", min(1.0, (start + chunk) / len(pairs)), f"{len(pairs)} image pairs")
-        (self.ws / "pairs.txt.partial").unlink(missing_ok=True)
+        with self.timed("match"):
+            for start in range(0, len(pairs), chunk):
+                path = self.ws / "pairs.txt.partial"
+                path.write_text("\n".join(f"{a} {b}" for a, b in pairs[start:start + chunk]) + "\n")
+                po = pycolmap.ImportedPairingOptions()
+                po.match_list_path = path
+                pycolmap.match_image_pairs(db_path, matching_options=mo, pairing_options=po,
+                                           verification_options=vo, device=pycolmap.Device.cpu)
+                self.report("match", min(1.0, (start + chunk) / len(pairs)), f"{len(pairs)} image pairs")
+            (self.ws / "pairs.txt.partial").unlink(missing_ok=True)
+        with self.timed("verify"):
+            verifier = pycolmap.GeometricVerifierOptions(num_threads=self.threads,
+                                                         rig_verification=self.options.kind == PANORAMA)
+            pycolmap.geometric_verification(db_path, verifier_options=verifier, two_view_geometry_options=vo)
         return len(pairs)
 
     # -- mapping -------------------------------------------------------------------------
@@ -239,12 +300,57 @@ class Pipeline:
         out = self.ws / "sparse.partial"
         shutil.rmtree(out, ignore_errors=True)
         out.mkdir(parents=True)
-        recs = pycolmap.incremental_mapping(db_path, self.ws / IMAGES, out, opts,
-                                            next_image_callback=next_image)
+        if self.mapper() == GLOBAL:
+            recs = pycolmap.global_mapping(db_path, self.ws / IMAGES, out, self.global_options())
+            self.report("map", 1.0)
+        else:
+            recs = pycolmap.incremental_mapping(db_path, self.ws / IMAGES, out, opts,
+                                                next_image_callback=next_image)
         shutil.rmtree(out, ignore_errors=True)
         if not recs:
             return None
         return max(recs.values(), key=lambda r: r.num_reg_images())
+
+    def mapper(self):
+        """Incremental unless asked: on 34 panoramas 2048×1024 (bench/bench_sfm.py) the global
+        mapper reached the same accuracy in 3.3× the time (160 s against 48 s, its global
+        positioning alone 91 s)."""
+        return self.options.mapper or INCREMENTAL
+
+    def prior_adjustment(self):
+        """The bundle adjustment with GPS priors, for photos only unless asked: on 34 panoramas
+        2048×1024 (8 views one rig, bench/bench_sfm.py) it took 18 s and left the position RMSE
+        (0.401 m) and the heading RMSE (0.063°) as they were without it, on the same matches."""
+        if self.options.prior_adjustment is not None:
+            return self.options.prior_adjustment
+        return self.options.kind == PERSPECTIVE
+
+    def global_options(self):
+        """GLOMAP (rotation averaging, global positioning, bundle adjustment) with the rig and
+        the views' intrinsics held, as pycolmap.panorama does for its virtual cameras."""
+        import pycolmap
+
+        o = self.options
+        opts = pycolmap.GlobalPipelineOptions(num_threads=self.threads, random_seed=o.seed)
+        mapper = opts.mapper
+        mapper.num_threads = self.threads
+        mapper.random_seed = o.seed
+        mapper.refine_sensor_from_rig = o.kind != PANORAMA
+        mapper.rotation_averaging.random_seed = o.seed
+        mapper.global_positioning.random_seed = o.seed
+        mapper.global_positioning.use_gpu = False
+        mapper.bundle_adjustment.ceres.use_gpu = False
+        mapper.retriangulation.random_seed = o.seed
+        if o.kind == PANORAMA:
+            mapper.rotation_averaging.refine_sensor_from_rig = False
+            mapper.global_positioning.refine_sensor_from_rig = False
+            ba = mapper.bundle_adjustment
+            ba.refine_sensor_from_rig = False
+            ba.refine_focal_length = False
+            ba.refine_principal_point = False
+            ba.refine_extra_params = False
+        opts.mapper = mapper
+        return opts
 
     def prior_bundle_adjust(self, rec, db_path):
         """Bundle adjustment of the registered model with the GPS positions as priors of the
@@ -275,7 +381,7 @@ class Pipeline:
             ba.refine_focal_length = False
             ba.refine_extra_params = False
         solver = ba.ceres.solver_options
-        solver.num_threads = self.options.num_threads
+        solver.num_threads = self.threads
         # the registered model is close to the optimum: 100 iterations (the default) changed
         # the cost by 0.1 % on 50 panoramas and took 72 s
         solver.max_num_iterations = 30
@@ -402,23 +508,31 @@ class Pipeline:
                 db_path.unlink(missing_ok=True)
                 write_json_atomic(self.ws / MANIFEST, {})
                 shutil.rmtree(self.ws / IMAGES, ignore_errors=True)
-                self.split()
-                self.extract(work)
+                with self.timed("split"):
+                    self.split()
+                with self.timed("extract"):
+                    self.extract(work)
             self.match(work)
             os.replace(work, db_path)
             write_json_atomic(self.ws / MANIFEST, {"features": features_key, "matches": matches_key})
         # mapping works on a copy: the kept database holds features and matches only
         shutil.copyfile(db_path, work)
-        rec = self.map(work)
-        registered = rec is not None and self.register(rec)
+        with self.timed("map"):
+            rec = self.map(work)
+        with self.timed("register"):
+            registered = rec is not None and self.register(rec)
         if registered:
-            if self.prior_bundle_adjust(rec, work) and self.tilt_deg(rec) > 1.0:
+            with self.timed("bundle_adjust"):
+                adjusted = self.prior_adjustment() and self.prior_bundle_adjust(rec, work)
+            if adjusted and self.tilt_deg(rec) > 1.0:
                 # COLMAP's adjuster first re-aligns the model to the priors with a 3-D
                 # similarity; for cameras near a line (a street) its RANSAC may pick the model
                 # turned about that line (by 180°: lateral offsets mirrored, still within the
                 # error bound). The registered model was level: level and register it again
-                self.register(rec)
-            self.fuse_headings(rec)
+                with self.timed("register"):
+                    self.register(rec)
+            with self.timed("register"):
+                self.fuse_headings(rec)
         work.unlink(missing_ok=True)
         self.report("register", 1.0)
         results = self.results(rec if registered else None)

@@ -21,6 +21,8 @@ IMAGES = "images"
 DATABASE = "database.db"
 MANIFEST = "manifest.json"
 RESULT = "result.json"
+GLOBAL = "global"
+INCREMENTAL = "incremental"
 
 
 @dataclass
@@ -45,14 +47,18 @@ class SfmOptions:
     fov_deg: float = 90.0
     view_size: int = 0  # 0: pano width · fov / 360
     max_features: int = 6000
+    first_octave: Optional[int] = None  # SIFT's first octave: -1 doubles the view; None: by size (Pipeline)
     gps_sigma_m: float = 2.0
     heading_sigma_deg: float = 5.0  # expected error of the metadata's headings
     altitude_sigma_m: float = 5.0
     neighbours: int = 4  # matched panoramas (photos) per panorama (photo), by GPS distance
     max_pair_distance_m: float = 40.0
     max_view_angle_deg: float = 60.0  # views whose directions differ more are not matched
-    num_threads: int = 2
+    pairs_per_view: int = 3  # each view's best pairs of views on the same façade (0: every pair)
+    num_threads: int = 0  # 0: every core of the machine
     seed: int = 0
+    mapper: str = ""  # GLOBAL or INCREMENTAL; empty: the one measured best for the kind (Pipeline)
+    prior_adjustment: Optional[bool] = None  # bundle adjustment with the GPS priors; None: by kind (Pipeline)
 
     def validate(self):
         if self.kind not in (PANORAMA, PERSPECTIVE):
@@ -67,6 +73,14 @@ class SfmOptions:
             raise ValueError("at least 100 features per image are needed")
         if self.neighbours < 1:
             raise ValueError("each camera needs at least one neighbour to match")
+        if self.num_threads < 0:
+            raise ValueError("the number of threads must be 0 (every core) or more")
+        if self.pairs_per_view < 0:
+            raise ValueError("the pairs per view must be 0 (every pair) or more")
+        if self.first_octave not in (None, -1, 0, 1):
+            raise ValueError("SIFT's first octave is -1, 0 or 1")
+        if self.mapper not in ("", GLOBAL, INCREMENTAL):
+            raise ValueError(f"unknown mapper {self.mapper!r}")
 
 
 @dataclass
@@ -122,10 +136,10 @@ def stage_key(job: SfmJob, stage):
     o = job.options
     base = {"kind": o.kind, "n_views": o.n_views, "fov": o.fov_deg, "view_size": o.view_size,
             "images": sorted([c.pano_id, colmap_stem(c.pano_id), *file_signature(c.image)] for c in job.cameras),
-            "max_features": o.max_features}
+            "max_features": o.max_features, "first_octave": o.first_octave}
     if stage == "matches":
         base.update(neighbours=o.neighbours, max_pair_distance=o.max_pair_distance_m,
-                    max_view_angle=o.max_view_angle_deg,
+                    max_view_angle=o.max_view_angle_deg, pairs_per_view=o.pairs_per_view,
                     positions=[[round(c.x, 2), round(c.y, 2), None if c.heading is None else round(c.heading, 2)]
                                for c in job.cameras])
     return hashlib.sha256(json.dumps(base, sort_keys=True).encode()).hexdigest()
