@@ -98,6 +98,17 @@ class EvidenceAlgorithm(GeotaggerAlgorithm):
         self.addParameter(QgsProcessingParameterFeatureSink(
             self.OUTPUT, self.tr("Assets with evidence"), QgsProcessing.TypeVectorPoint))
         self.addOutput(QgsProcessingOutputNumber("CROP_COUNT", self.tr("Crops written")))
+        self.describe_parameters({
+            self.ASSETS: "The assets of triangulate or refineassets.",
+            self.SITES: "The Sites of the same triangulate run: which detections each asset is made of.",
+            self.DETECTIONS: "The detections of the same run: where each box is in its image.",
+            self.CAMERAS: "The panoramas' cameras: a crop around a detection's column where it has no box.",
+            self.IMAGES: "The images the detections name (views or cameras), where the detections' paths lead to no file.",
+            self.MAX_CROPS: "At most this many crops per asset.",
+            self.CROP_SIZE: "Each crop's longer side.",
+            self.FOLDER: "Where the crops and each asset's page go.",
+            self.OUTPUT: "The assets with their crops (evidence, evidence_page, n_evidence) for the map tip.",
+        }, (self.CROP_SIZE,))
 
     @staticmethod
     def _fields(source, names):

@@ -159,6 +159,23 @@ class ImportMapillaryAlgorithm(GeotaggerAlgorithm):
                            ("DETECTION_COUNT", "Detections"), ("MAP_FEATURE_COUNT", "Map features"),
                            ("REQUESTS", "HTTP requests")):
             self.addOutput(QgsProcessingOutputNumber(name, self.tr(text)))
+        self.describe_parameters({
+            self.EXTENT: "The images within this extent (any CRS), or give SEQUENCE.",
+            self.SEQUENCE: "The images of these Mapillary sequences (ids, comma separated), or give EXTENT.",
+            self.START_DATE: "Only the images captured on or after this date (UTC).",
+            self.END_DATE: "Only the images captured on or before this date (UTC).",
+            self.ACCESS_TOKEN: "A Mapillary client token (MLY|…); sent only in the Authorization header, never logged.",
+            self.AUTH_CONFIG: "A QGIS authentication configuration holding the token, instead of ACCESS_TOKEN.",
+            self.IMAGE_SIZE: "The width of the thumbnails downloaded (or the original).",
+            self.POSITIONS: "The cameras' positions and headings: as captured, or as Mapillary's own SfM computed them.",
+            self.FOLDER: "Where the images are downloaded; a rerun downloads nothing already there.",
+            self.CLASS_MAP: "Mapillary value → asset class, 'value=class' pairs separated by ';' (* matches anything).",
+            self.CLASS_HEIGHTS: "Each class's real height (m): a detection's box height then gives its depth.",
+            self.API_URL: "The API's root URL (a mirror or a test server).",
+            self.CAMERAS: "The images as cameras, the layer Import panoramas writes.",
+            self.DETECTIONS: "Mapillary's detections of mapped classes, the layer Import detections writes.",
+            self.MAP_FEATURES: "Mapillary's map features in the extent, as points.",
+        })
 
     def _given(self, parameters, name):
         value = parameters.get(name)

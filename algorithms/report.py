@@ -83,6 +83,19 @@ class ReportAlgorithm(GeotaggerAlgorithm):
             self.TABLE1, self.tr("Table 1 (JSON rows)"), extension="json", optional=True))
         self.addParameter(QgsProcessingParameterFileDestination(
             self.OUTPUT, self.tr("Report"), "HTML files (*.html)"))
+        self.describe_parameters({
+            self.ASSETS: "The assets to show, each with its uncertainty and, from Image evidence of assets, its crops.",
+            self.RAW_CAMERAS: "The cameras as their metadata put them.",
+            self.CAMERAS: "The corrected cameras: shown with their shift from the raw ones.",
+            self.GROUND_TRUTH: "Where the objects really are: the report then scores the assets.",
+            self.HEATMAP: "The map prior's heat map W(x), drawn under the assets.",
+            self.THRESHOLD: "A predicted and a true object farther apart than this are never matched.",
+            self.SITES: "The assets' rays, drawn when an asset is clicked.",
+            self.ROADS: "Road lines drawn as context.",
+            self.BUILDINGS: "Building polygons drawn as context.",
+            self.TABLE1: "Rows of the paper's Table 1 (a JSON list, as the demo writes it), shown as a table.",
+            self.OUTPUT: "One self-contained HTML page (no remote load).",
+        })
 
     def _table(self, parameters, name, context, feedback, fields=()):
         """(PointTable, {field: index}) of an optional point source; (None, {}) when not given."""

@@ -63,6 +63,24 @@ class SimulateDetectionsAlgorithm(GeotaggerAlgorithm):
         self.addParameter(QgsProcessingParameterFeatureSink(
             self.OUTPUT, self.tr("Simulated detections"), QgsProcessing.TypeVectorPoint))
         self.addOutput(QgsProcessingOutputNumber("DETECTIONS", self.tr("Detections")))
+        self.describe_parameters({
+            self.OBJECTS: "Where the objects are (points): survey planning, or a test of the method.",
+            self.CAMERAS: "Where the cameras are (points).",
+            "MAX_RANGE": "Objects farther than this from a camera are not seen.",
+            "MIN_RANGE": "Objects nearer than this to a camera are not seen.",
+            "BEARING_SD": "The detector's bearing noise.",
+            "DEPTH_SD": "The depth estimate's noise, relative to the distance.",
+            "DEPTH_SCALE": "Depths are reported as scale × metres (a detector's relative depths).",
+            "GPS_SD": "The cameras' GPS noise: each camera's detections share its error.",
+            "MISS_RATE": "The share of the visible objects a detector misses.",
+            "FALSE_PER_CAMERA": "False detections per camera, on average.",
+            "FALSE_RATE": "A further share of all detections that are false.",
+            "GPS_CORRELATION": "How far along the drive the GPS error stays alike (0: independent per camera).",
+            "TWIN_RATE": "The share of objects that are two heads 0.3 m apart (as traffic lights often are).",
+            "SEED": "The random seed: the same input and seed give the same detections.",
+            self.OUTPUT: "The detections at their cameras: bearing, depth, the object seen (NULL: false) and its "
+                         "true distance.",
+        })
 
     def processAlgorithm(self, parameters, context, feedback):  # noqa: N802
         objects, cameras = self.read_points(parameters, (self.OBJECTS, self.CAMERAS), context, feedback)

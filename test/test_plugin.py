@@ -77,16 +77,16 @@ def test_every_help_renders_as_written(qgis_app):
     assert "&lt;pano_id&gt;_v&lt;i&gt;.jpg" in split
 
 
-def test_the_chains_parameters_each_have_their_own_help_and_the_tuning_is_advanced(qgis_plugin):
-    """setHelp on every parameter of the chain (the toolbox's tooltip), and the MRF's tuning
-    under Advanced parameters, its inputs and outputs not."""
+def test_every_parameter_has_its_own_help_and_the_tuning_is_advanced(qgis_plugin):
+    """setHelp on every parameter of every algorithm (the toolbox's tooltip), and the MRF's
+    tuning under Advanced parameters, its inputs and outputs not."""
     from qgis.core import QgsApplication, QgsProcessingParameterDefinition
 
     registry = QgsApplication.processingRegistry()
-    for name in ("importpanoramas", "splitpanoramas", "importdetections", "detectobjects", "correctcameras",
-                 "triangulate", "mapprior", "refineassets", "geotagobjects", "evaluate"):
-        alg = registry.algorithmById(f"geotagger:{name}")
-        assert [p.name() for p in alg.parameterDefinitions() if not p.help().strip()] == [], name
+    algorithms = registry.providerById("geotagger").algorithms()
+    assert len(algorithms) == 14
+    for alg in algorithms:
+        assert [p.name() for p in alg.parameterDefinitions() if not p.help().strip()] == [], alg.id()
     advanced = {p.name() for p in registry.algorithmById("geotagger:triangulate").parameterDefinitions()
                 if p.flags() & QgsProcessingParameterDefinition.FlagAdvanced}
     assert {"DEPTH_WEIGHT", "MULTIVIEW_WEIGHT", "ICM_ITERATIONS"} <= advanced
