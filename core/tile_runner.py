@@ -79,7 +79,8 @@ def _run(client, function, payloads, progress, log):
     if log:
         log(f"{len(payloads)} tiles on {workers} Dask workers ({client.scheduler.address}).")
     run = uuid.uuid4().hex[:8]
-    futures = [client.submit(function, payload, pure=False, key=f"tile-{run}-{i}") for i, payload in enumerate(payloads)]
+    futures = [client.submit(function, payload, pure=False, key=f"tile-{run}-{i}")
+               for i, payload in enumerate(payloads)]
     index = {f.key: i for i, f in enumerate(futures)}
     results: List[Any] = [None] * len(futures)
     failures = []
