@@ -89,7 +89,7 @@ def run_ours(s, width, features, cache):
     view = pipeline.view_list()[0]
     setup = (f"{job.options.n_views} views of {view.width} px, SIFT first octave {pipeline.first_octave()}, "
              f"at most {features} features a view, {pipeline.mapper()} mapping, "
-             f"{'with' if pipeline.prior_adjustment() else 'no'} bundle adjustment with GPS priors")
+             f"{'with' if job.options.prior_adjustment else 'no'} bundle adjustment with GPS priors")
     return dict(times=dict(pipeline.timings), total=total, pairs=len(pipeline.pair_list()),
                 score=scores(s, xy, heading), load=f"{before} → {load()}", setup=setup)
 

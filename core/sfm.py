@@ -4,9 +4,9 @@ The GPS positions and headings of street-view cameras are noisy. The views of ea
 (8 rectilinear views, one rig frame) or each perspective photo are reconstructed with pycolmap:
 SIFT features, pairs chosen from GPS neighbours and views that look at the same façade (never
 all pairs), geometric verification, incremental mapping, then a similarity transform that
-registers the model to the GPS frame (for photos also a bundle adjustment with the GPS
-positions as priors of a stated covariance). Corrected positions and headings come from the
-registered poses. Pipeline.timings holds each stage's time (bench/bench_sfm.py).
+registers the model to the GPS frame and a bundle adjustment with the GPS positions as priors
+of a stated covariance. Corrected positions and headings come from the registered poses.
+Pipeline.timings holds each stage's time (bench/bench_sfm.py).
 
 pycolmap is only imported inside the functions that need it, which run in a worker process
 (core/sfm_worker.py): its bundled libraries never meet QGIS's, and a cancel ends the worker.
@@ -68,11 +68,11 @@ class SfmOptions:
     neighbours: int = 4  # matched panoramas (photos) per panorama (photo), by GPS distance
     max_pair_distance_m: float = 40.0
     max_view_angle_deg: float = 60.0  # views whose directions differ more are not matched
-    pairs_per_view: int = 3  # each view's best pairs of views on the same façade (0: every pair)
+    pairs_per_view: int = 6  # each view's best pairs of views on the same façade (0: every pair)
     num_threads: int = 0  # 0: every core of the machine
     seed: int = 0
     mapper: str = ""  # GLOBAL or INCREMENTAL; empty: the one measured best for the kind (Pipeline)
-    prior_adjustment: Optional[bool] = None  # bundle adjustment with the GPS priors; None: by kind (Pipeline)
+    prior_adjustment: bool = True  # bundle adjustment with the GPS priors after registration
 
     def validate(self):
         if self.kind not in (PANORAMA, PERSPECTIVE):
@@ -469,14 +469,6 @@ class Pipeline:
         positioning alone 91 s)."""
         return self.options.mapper or INCREMENTAL
 
-    def prior_adjustment(self):
-        """The bundle adjustment with GPS priors, for photos only unless asked: on 34 panoramas
-        2048×1024 (8 views one rig, bench/bench_sfm.py) it took 18 s and left the position RMSE
-        (0.401 m) and the heading RMSE (0.063°) as they were without it, on the same matches."""
-        if self.options.prior_adjustment is not None:
-            return self.options.prior_adjustment
-        return self.options.kind == PERSPECTIVE
-
     def global_options(self):
         """GLOMAP (rotation averaging, global positioning, bundle adjustment) with the rig and
         the views' intrinsics held, as pycolmap.panorama does for its virtual cameras."""
@@ -675,7 +667,7 @@ class Pipeline:
             registered = rec is not None and self.register(rec)
         if registered:
             with self.timed("bundle_adjust"):
-                adjusted = self.prior_adjustment() and self.prior_bundle_adjust(rec, work)
+                adjusted = self.options.prior_adjustment and self.prior_bundle_adjust(rec, work)
             if adjusted and self.tilt_deg(rec) > 1.0:
                 # COLMAP's adjuster first re-aligns the model to the priors with a 3-D
                 # similarity; for cameras near a line (a street) its RANSAC may pick the model
