@@ -54,11 +54,11 @@ class SfmOptions:
     neighbours: int = 4  # matched panoramas (photos) per panorama (photo), by GPS distance
     max_pair_distance_m: float = 40.0
     max_view_angle_deg: float = 60.0  # views whose directions differ more are not matched
-    pairs_per_view: int = 3  # each view's best pairs of views on the same façade (0: every pair)
+    pairs_per_view: int = 6  # each view's best pairs of views on the same façade (0: every pair)
     num_threads: int = 0  # 0: every core of the machine
     seed: int = 0
     mapper: str = ""  # GLOBAL or INCREMENTAL; empty: the one measured best for the kind (Pipeline)
-    prior_adjustment: Optional[bool] = None  # bundle adjustment with the GPS priors; None: by kind (Pipeline)
+    prior_adjustment: bool = True  # bundle adjustment with the GPS priors after registration
 
     def validate(self):
         if self.kind not in (PANORAMA, PERSPECTIVE):
