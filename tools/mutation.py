@@ -133,6 +133,21 @@ def retest_survivors(session, module, test_command):
                            (result.get("output"), job_id))
 
 
+def start_runner(python, timeout):
+    """The fork server, in the tests' interpreter, one BLAS thread (2-core machines)."""
+    OUT.mkdir(parents=True, exist_ok=True)
+    SOCKET.unlink(missing_ok=True)
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", QT_QPA_PLATFORM="offscreen")
+    server = subprocess.Popen([python, REPO / "tools" / "mutation_runner.py", "serve", SOCKET, str(timeout)],
+                              cwd=REPO, env=env)
+    for _ in range(600):
+        if SOCKET.exists():
+            return server
+        time.sleep(0.1)
+    server.kill()
+    raise RuntimeError("the mutation runner did not start")
+
+
 def run_exec(config, session, module, minutes):
     """cosmic-ray exec, stopped after `minutes` (None: never): it takes pending mutants in random
     order, so a stopped run is a random sample. The module's text is put back whatever happens
