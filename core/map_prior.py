@@ -21,7 +21,7 @@ from .progress import report
 #: Default kernel cut-off, in σ.
 DEFAULT_CUTOFF = 4.0
 #: Grid cells splatted per vectorised batch of the heat map.
-_SPLAT_BATCH = 1 << 22
+_SPLAT_BATCH = 1 << 22  # pragma: no mutate (it bounds memory only: any batch gives the same grid)
 
 
 @dataclass

@@ -14,9 +14,9 @@ from .progress import report
 from .rays import Rays
 
 #: Ray pairs tested per vectorised chunk: bounds peak memory on city-scale inputs.
-_PAIR_CHUNK = 1 << 20
+_PAIR_CHUNK = 1 << 20  # pragma: no mutate (it bounds memory only: any chunk gives the same nodes)
 #: ICM steps between two progress reports (and cancel checks).
-_ICM_REPORT_EVERY = 1 << 13
+_ICM_REPORT_EVERY = 1 << 13  # pragma: no mutate (how often it reports, not what ICM does)
 #: Rays closer to parallel than this (|sin| of the angle between them) do not intersect.
 _MIN_SIN_ANGLE = 1e-9
 

@@ -71,15 +71,17 @@ def open_session(module, test_command, timeout):
     OUT.mkdir(parents=True, exist_ok=True)
     config, session = OUT / f"{module}.toml", OUT / f"{module}.sqlite"
     stamp = OUT / f"{module}.sha256"
-    digest = hashlib.sha256((REPO / "core" / f"{module}.py").read_bytes()).hexdigest()
+    # a pragma added at a line's end moves no mutant: the session stays, the filter below skips it
+    text = re.sub(r"[ \t]*# pragma: no mutate[^\n]*", "", (REPO / "core" / f"{module}.py").read_text())
+    digest = hashlib.sha256(text.encode()).hexdigest()
     # the runner stops a looping mutant at `timeout`; cosmic-ray's own limit is only a backstop
     config.write_text(CONFIG.format(module=module, timeout=2 * timeout, test_command=test_command,
                                     excluded=json.dumps(EXCLUDED_OPERATORS)))
     if not session.exists() or not stamp.exists() or stamp.read_text() != digest:
         session.unlink(missing_ok=True)
         subprocess.run([_tool("cosmic-ray"), "init", config, session], cwd=REPO, check=True)
-        subprocess.run([_tool("cr-filter-pragma"), session], cwd=REPO, check=True)
         stamp.write_text(digest)
+    subprocess.run([_tool("cr-filter-pragma"), session], cwd=REPO, check=True)
     subprocess.run([_tool("cr-filter-operators"), session, config], cwd=REPO, check=True)  # pending ones only
     return config, session
 
