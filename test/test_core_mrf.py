@@ -154,6 +154,8 @@ def test_options_defaults():
     assert o.unexplained_cost == pytest.approx(0.6)
     MRFOptions(depth_weight=0.5, multiview_weight=0.5).validate()  # sum exactly 1 is allowed
     MRFOptions(icm_iterations=0, min_camera_separation=0.0).validate()
+    MRFOptions(depth_weight=0.0, multiview_weight=0.0).validate()  # weights of 0 are allowed
+    MRFOptions(max_distance=0.5, max_camera_separation=10.0).validate()  # any positive reach
 
 
 @pytest.mark.parametrize("kwargs", [
@@ -163,6 +165,8 @@ def test_options_defaults():
     dict(multiview_weight=-0.1),
     dict(max_distance=0.0),
     dict(max_distance=-5.0),
+    dict(max_distance=0.0, max_camera_separation=10.0),  # refused for itself, not for the separation
+    dict(max_distance=-5.0, max_camera_separation=10.0),
     dict(min_camera_separation=-0.1),
     dict(max_camera_separation=0.5),  # equal to the minimum
     dict(max_camera_separation=0.2),
