@@ -71,15 +71,17 @@ def open_session(module, test_command, timeout):
     OUT.mkdir(parents=True, exist_ok=True)
     config, session = OUT / f"{module}.toml", OUT / f"{module}.sqlite"
     stamp = OUT / f"{module}.sha256"
-    digest = hashlib.sha256((REPO / "core" / f"{module}.py").read_bytes()).hexdigest()
+    # a pragma added at a line's end moves no mutant: the session stays, the filter below skips it
+    text = re.sub(r"[ \t]*# pragma: no mutate[^\n]*", "", (REPO / "core" / f"{module}.py").read_text())
+    digest = hashlib.sha256(text.encode()).hexdigest()
     # the runner stops a looping mutant at `timeout`; cosmic-ray's own limit is only a backstop
     config.write_text(CONFIG.format(module=module, timeout=2 * timeout, test_command=test_command,
                                     excluded=json.dumps(EXCLUDED_OPERATORS)))
     if not session.exists() or not stamp.exists() or stamp.read_text() != digest:
         session.unlink(missing_ok=True)
         subprocess.run([_tool("cosmic-ray"), "init", config, session], cwd=REPO, check=True)
-        subprocess.run([_tool("cr-filter-pragma"), session], cwd=REPO, check=True)
         stamp.write_text(digest)
+    subprocess.run([_tool("cr-filter-pragma"), session], cwd=REPO, check=True)
     subprocess.run([_tool("cr-filter-operators"), session, config], cwd=REPO, check=True)  # pending ones only
     return config, session
 
@@ -131,6 +133,21 @@ def retest_survivors(session, module, test_command):
             with sqlite3.connect(session) as db:
                 db.execute("UPDATE work_results SET test_outcome = 'KILLED', output = ? WHERE job_id = ?",
                            (result.get("output"), job_id))
+
+
+def start_runner(python, timeout):
+    """The fork server, in the tests' interpreter, one BLAS thread (2-core machines)."""
+    OUT.mkdir(parents=True, exist_ok=True)
+    SOCKET.unlink(missing_ok=True)
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", QT_QPA_PLATFORM="offscreen")
+    server = subprocess.Popen([python, REPO / "tools" / "mutation_runner.py", "serve", SOCKET, str(timeout)],
+                              cwd=REPO, env=env)
+    for _ in range(600):
+        if SOCKET.exists():
+            return server
+        time.sleep(0.1)
+    server.kill()
+    raise RuntimeError("the mutation runner did not start")
 
 
 def run_exec(config, session, module, minutes):
