@@ -8,7 +8,8 @@ import itertools
 import numpy as np
 import pytest
 
-from street_asset_geotagger.core.sfm_geometry import camera_pairs, heading_from_rotation, robust_similarity_2d, view_pairs
+from street_asset_geotagger.core.sfm_geometry import (camera_pairs, heading_from_rotation, robust_similarity_2d,
+                                                      view_pairs)
 
 
 def rot2(theta):

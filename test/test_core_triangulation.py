@@ -121,7 +121,7 @@ def test_progress_and_cancel():
 def test_result_pieces_agree_with_the_detections():
     frame, det = _scene(13.4, 52.5)
     result = _run(det)
-    rays, sites = result.rays, result.sites
+    sites = result.sites
     cam_x, cam_y = result.frame.to_local(det.lon, det.lat)  # each detection's camera, in the result's frame
     # a site lies on its ray ahead of the camera: its range is its distance from the camera
     ranges = np.hypot(sites.x - cam_x[sites.ray], sites.y - cam_y[sites.ray])
@@ -137,7 +137,8 @@ def test_result_pieces_agree_with_the_detections():
     options = UncertaintyOptions(bearing_sd_deg=0.3, camera_sd_m=0.2)
     result = _run(det, uncertainty=options)
     expected = object_uncertainty(result.objects.x, result.objects.y, sites.x, sites.y,
-                                  (sites.x - cam_x[sites.ray]) / ranges, (sites.y - cam_y[sites.ray]) / ranges, ranges, det.depth[sites.ray], result.objects.site_object,
+                                  (sites.x - cam_x[sites.ray]) / ranges, (sites.y - cam_y[sites.ray]) / ranges, ranges,
+                                  det.depth[sites.ray], result.objects.site_object,
                                   result.objects.n_views, options)
     np.testing.assert_allclose(result.uncertainty.cov, expected.cov, rtol=1e-6)
     assert result.method == "paper" and result.refinement is None

@@ -144,7 +144,8 @@ def test_chi2_95_is_that_of_two_degrees_of_freedom():
     assert CHI2_95_2D == pytest.approx(-2.0 * math.log(0.05), rel=1e-12)
 
 
-@pytest.mark.parametrize("a, b, c", [(0.04, 0.0, 0.01), (0.02, 0.005, 0.03), (4.0, 0.0, 1.0), (1.0, 0.0, 9.0), (5.0, 2.0, 2.0), (2.0, -1.5, 3.0),
+@pytest.mark.parametrize("a, b, c", [(0.04, 0.0, 0.01), (0.02, 0.005, 0.03), (4.0, 0.0, 1.0), (1.0, 0.0, 9.0),
+                                     (5.0, 2.0, 2.0), (2.0, -1.5, 3.0),
                                      (3.0, 0.0, 3.0)])
 def test_summary_axes_and_orientation_are_the_eigenvectors(a, b, c):
     cov = np.array([[[a, b], [b, c]]])

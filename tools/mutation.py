@@ -115,7 +115,8 @@ def survivors(session):
             "SELECT s.start_pos_row, s.operator_name, r.diff FROM work_results r JOIN mutation_specs s"
             " USING (job_id) WHERE r.test_outcome = 'SURVIVED' ORDER BY s.start_pos_row, s.start_pos_col")
         for row, operator, diff in rows:
-            added = [line[1:].strip() for line in diff.splitlines() if line.startswith("+") and not line.startswith("+++")]
+            added = [line[1:].strip() for line in diff.splitlines()
+                     if line.startswith("+") and not line.startswith("+++")]
             yield row, operator.rsplit("/", 1)[-1], added[-1] if added else ""
 
 
@@ -224,7 +225,8 @@ def main():
           " not run yet |\n|---|---:|---:|---:|---:|---:|---:|")
     for module, c, score in rows:
         margin = f" ± {c['margin']:.1f}" if c["pending"] else ""
-        print(f"| core/{module}.py | {c['test_seconds']:.1f} s | {c['killed'] + c['survived']} | {score:.1f}{margin} % |"
+        print(f"| core/{module}.py | {c['test_seconds']:.1f} s | {c['killed'] + c['survived']} | "
+              f"{score:.1f}{margin} % |"
               f" {c['equivalent']} | {c['bitwise']} | {c['pending']} |")
     return 0
 
