@@ -208,7 +208,8 @@ def test_a_frame_cannot_be_moved_once_made():
 
 
 def test_haversine_of_antipodes_is_half_the_circumference():
-    # floating point can put the haversine a hair above 1 for antipodes: still π·R, not NaN
+    # the tests' reference distance (testing.reference): floating point can put the haversine a
+    # hair above 1 for antipodes: still π·R, not NaN
     lon1, lat1 = np.array([10.0, 33.3, 0.1, 45.0, 1.0]), np.array([20.0, -41.1, 0.2, 45.0, 1.0])
-    d = geodesy.haversine_distance(lon1, lat1, lon1 - 180.0, -lat1)
+    d = haversine_distance(lon1, lat1, lon1 - 180.0, -lat1)
     np.testing.assert_allclose(d, np.pi * 6371008.8, rtol=1e-7)

@@ -118,6 +118,52 @@ def test_progress_and_cancel():
         _run(det, progress=lambda f: False)
 
 
+def test_progress_stages_end_at_their_shares():
+    """paper: the intersections take the bar to 0.3 (_STAGES[0]), ICM to 0.95 (+ 0.65), then 1;
+    multiview: its rays and tracks fill [0, 0.95], then 1. A stage never runs past its share."""
+    _, det = _scene(13.4, 52.5)
+    for method, ends in (("paper", (0.3, 0.95, 1.0)), ("multiview", (0.95, 1.0))):
+        seen = []
+        _run(det, method=method, progress=seen.append)
+        assert seen == sorted(seen) and seen[0] >= 0.0 and seen[-1] == 1.0, method
+        for end in ends:
+            assert any(f == pytest.approx(end, abs=1e-12) for f in seen), (method, end)
+        inner = [f for f in seen if f < 1.0]
+        assert max(inner) == pytest.approx(0.95, abs=1e-12)
+        if method == "paper":  # the intersections report within their 30 %
+            first_stage = seen[:seen.index(next(f for f in seen if f == pytest.approx(0.3, abs=1e-12))) + 1]
+            assert all(f <= 0.3 + 1e-12 for f in first_stage)
+        else:  # the candidates are the first 2 % of multiview's 95 %
+            assert any(0.0 < f <= 0.02 * 0.95 + 1e-12 for f in seen)
+        with pytest.raises(Cancelled):
+            _run(det, method=method, progress=lambda f: False)
+
+
+def test_multiview_refuses_no_detections_and_bad_noise():
+    with pytest.raises(ValueError, match="no detections"):
+        triangulation.triangulate([], [], [], [], [], method="multiview")
+    _, det = _scene(13.4, 52.5)
+    from street_asset_geotagger.core.uncertainty import UncertaintyOptions
+
+    with pytest.raises(ValueError):
+        _run(det, method="multiview", uncertainty=UncertaintyOptions(bearing_sd_deg=-1.0))
+
+
+def test_multiview_ellipses_are_its_covariance_with_or_without_the_residuals():
+    _, det = _scene(13.4, 52.5)
+    from street_asset_geotagger.core.uncertainty import UncertaintyOptions, summarise
+
+    for scale in (True, False):
+        result = _run(det, method="multiview", uncertainty=UncertaintyOptions(scale_by_residuals=scale))
+        mv = result.multiview
+        # the rays' J⁻¹ (× the jackknife inflation when the residuals are trusted) + the cameras' common error
+        expected = (mv.model_cov * (mv.inflation[:, None, None] if scale else 1.0)
+                    + mv.common_camera_sd ** 2 * np.eye(2))
+        np.testing.assert_allclose(result.uncertainty.cov, expected, rtol=1e-12)
+        np.testing.assert_allclose(result.uncertainty.sd_major_m,
+                                   summarise(expected, result.objects.n_views).sd_major_m)
+
+
 def test_result_pieces_agree_with_the_detections():
     frame, det = _scene(13.4, 52.5)
     result = _run(det)

@@ -276,12 +276,12 @@ def test_correctcameras_in_tiles_on_a_cluster_through_qgis_process(dask_cluster,
 
     address, workers = dask_cluster
     n, length, overlap = 40, 60.0, 20.0
-    survey = render_survey(tmp_path / "panoramas", n=n, width=768, seed=7)
+    survey = render_survey(tmp_path / "panoramas", n=n, width=1024, seed=7)
     qp = QgisProcess(tmp_path / "qgis_process")
     gpkg = tmp_path / "run.gpkg"
     cams = qp.run("geotagger:importpanoramas", FOLDER=survey.folder, CAMERAS=gpkg_layer(gpkg, "cameras"))
     workspace = tmp_path / "ws"
-    args = {"INPUT": cams["results"]["CAMERAS"], "GPS_SIGMA": 2.0, "MAX_FEATURES": 1000, "WORKSPACE": workspace,
+    args = {"INPUT": cams["results"]["CAMERAS"], "GPS_SIGMA": 2.0, "MAX_FEATURES": 2000, "WORKSPACE": workspace,
             "TILE_LENGTH": length, "TILE_OVERLAP": overlap, "SCHEDULER": address,
             "CAMERAS": gpkg_layer(gpkg, "corrected"), "CORRECTIONS": gpkg_layer(gpkg, "corrections")}
     proc = subprocess.Popen([qp.executable, "--json", "run", "geotagger:correctcameras", "--",
