@@ -105,12 +105,11 @@ def correct_in_tiles(job: SfmJob, length, overlap, scheduler="", python=None, pr
     """The SfM of `job` as tiles on Dask (core.tile_runner): a LocalCluster of this machine's
     cores when `scheduler` is empty, else the cluster at that address. Raises ValueError when no
     tile could be reconstructed; tiles that failed are in the result's `failures`."""
-    from .tile_runner import run_tiles
+    from .tile_runner import local_workers, run_tiles
 
-    cores = os.cpu_count() or 1
-    workers = n_workers or (max(1, min(cores, 8)) if not scheduler else None)
+    workers = n_workers if scheduler else local_workers(n_workers)
     # pycolmap's threads per tile: the local cores shared by the local workers
-    threads = max(1, cores // workers) if workers else job.options.num_threads
+    threads = max(1, (os.cpu_count() or 1) // workers) if workers else job.options.num_threads
     tiles, jobs = tile_jobs(job, length, overlap, threads_per_tile=threads)
     if log:
         sizes = [len(j.cameras) for j in jobs]

@@ -31,14 +31,18 @@ class TileRun:
     workers: int = 0                        # workers the cluster had when the run started
 
 
+def local_workers(n_workers=None):
+    """Workers of a LocalCluster: those asked for, else one per core (at most 8)."""
+    return n_workers or max(1, min(os.cpu_count() or 1, 8))
+
+
 def _local_cluster(n_workers, python):
     import distributed
     if python:
         # Dask starts local workers with multiprocessing's spawn: inside QGIS (qgis_process, the
         # desktop) sys.executable is not always QGIS's interpreter, so name it
         multiprocessing.get_context("spawn").set_executable(python)
-    n = n_workers or max(1, min(os.cpu_count() or 1, 8))
-    return distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+    return distributed.LocalCluster(n_workers=local_workers(n_workers), threads_per_worker=1, processes=True,
                                     dashboard_address=None, silence_logs=40)
 
 

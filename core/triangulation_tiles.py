@@ -18,6 +18,7 @@ from .clustering import Objects, Sites
 from .geodesy import LocalFrame
 from .mrf import Nodes
 from .multiview import noise_from_data
+from .progress import report
 from .rays import camera_index, rays_from_detections
 from .tiles import SpaceCell, space_cells
 from .triangulation import TriangulationResult, multiview_options_for, triangulate
@@ -113,8 +114,8 @@ def triangulate_in_cells(lon, lat, bearing_deg, depth_m, camera_key, cell_size, 
     if log:
         for line in noise_model.log:
             log(f"Noise of the survey: {line}")
-    cx, cy = frame.to_local(lon, lat)  # a detection's lon/lat is its camera's
-    cells = space_cells(cx, cy, cell_size, cell_margin(options.max_distance))
+    # a ray starts at its detection's camera: the cells take the detections by their cameras
+    cells = space_cells(rays.x, rays.y, cell_size, cell_margin(options.max_distance))
     payloads = [(cell, (lon[cell.members], lat[cell.members], bearing_deg[cell.members], depth_m[cell.members],
                         camera_key[cell.members]), dict(kwargs, frame=frame, noise_model=noise_model))
                 for cell in cells]
@@ -126,9 +127,7 @@ def triangulate_in_cells(lon, lat, bearing_deg, depth_m, camera_key, cell_size, 
         out = []
         for k, payload in enumerate(payloads):
             out.append(triangulate_cell(payload))
-            if progress is not None and progress((k + 1) / len(payloads)) is False:
-                from .progress import Cancelled
-                raise Cancelled()
+            report(progress, (k + 1) / len(payloads))
         results = out
     else:
         from .tile_runner import run_tiles

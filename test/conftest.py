@@ -37,6 +37,20 @@ def qgis_plugin():
     del app
 
 
+@pytest.fixture(scope="session")
+def city_detections(tmp_path_factory, qgis_plugin):
+    """100k simulated detections of a city (bench/bench_triangulate.py's), in a GeoPackage."""
+    sys.path.insert(0, str(REPO / "bench"))
+    import bench_triangulate as city
+    from bench_triangulate_algorithm import write_detections
+
+    pilot = city.simulate(4, 4, 0)[0]
+    det = city.city_for(100_000, 0, len(pilot) / city._n_segments(4, 4))[0]
+    path = tmp_path_factory.mktemp("city") / "detections.gpkg"
+    write_detections(det, path)
+    return path
+
+
 @pytest.fixture
 def qgis_app(qgis_plugin):
     from qgis.core import QgsApplication

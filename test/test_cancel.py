@@ -1,7 +1,6 @@
 """Cancel, as a user presses it: each long algorithm is cancelled from another thread a moment
 after it started and must come back promptly (the issue's bound: 2 s) with a result, never an
 exception or a traceback in its log. And the user errors that once ended in a traceback."""
-import sys
 import threading
 import time
 
@@ -9,7 +8,7 @@ import processing
 import pytest
 from qgis.core import QgsProcessingContext, QgsProcessingException
 
-from conftest import REPO, SAMPLE
+from conftest import SAMPLE
 from helpers import Messages
 from sfm_scenes import render_survey
 from test_model_file import WIDTH, detections_and_roads
@@ -55,20 +54,6 @@ def survey(tmp_path_factory, qgis_plugin):
     cameras = processing.run("geotagger:importpanoramas", {"FOLDER": str(survey.folder), "CAMERAS": "memory:"},
                              context=QgsProcessingContext())["CAMERAS"]
     return tmp, cameras, detections
-
-
-@pytest.fixture(scope="module")
-def city_detections(tmp_path_factory, qgis_plugin):
-    """100k simulated detections of a city (bench/bench_triangulate.py's), in a GeoPackage."""
-    sys.path.insert(0, str(REPO / "bench"))
-    import bench_triangulate as city
-    from bench_triangulate_algorithm import write_detections
-
-    pilot = city.simulate(4, 4, 0)[0]
-    det = city.city_for(100_000, 0, len(pilot) / city._n_segments(4, 4))[0]
-    path = tmp_path_factory.mktemp("city") / "detections.gpkg"
-    write_detections(det, path)
-    return path
 
 
 @pytest.mark.parametrize("delay_s", [1.0, 6.0])  # while reading, and in the intersections/ICM

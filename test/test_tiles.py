@@ -5,7 +5,6 @@ import json
 import os
 import signal
 import subprocess
-import sys
 import time
 
 import numpy as np
@@ -14,6 +13,7 @@ import pytest
 from conftest import PLUGIN_PATH, REPO
 from sfm_scenes import FRAME
 from street_asset_geotagger import dependencies
+from street_asset_geotagger.algorithms.layers import is_null
 from street_asset_geotagger.core.progress import Cancelled
 from street_asset_geotagger.core.tile_runner import run_tiles
 from street_asset_geotagger.core.tiles import space_cells, trajectory_tiles
@@ -203,9 +203,6 @@ def test_a_local_cluster_runs_on_the_interpreter_it_is_given():
 
 # ----------------------------------------------------------------------------- SfM tiles
 
-def is_null(value):
-    return value is None or (hasattr(value, "isNull") and value.isNull())
-
 
 def street_job(tmp_path, n=40, step=5.0):
     from street_asset_geotagger.core.sfm_job import SfmCamera, SfmJob
@@ -334,21 +331,7 @@ def test_correctcameras_in_tiles_on_a_cluster_through_qgis_process(dask_cluster,
 
 # ----------------------------------------------------------------------------- triangulate in cells
 
-@pytest.fixture(scope="module")
-def city_100k(tmp_path_factory, qgis_plugin):
-    """bench_triangulate.py's simulated city at 100k detections, in a GeoPackage."""
-    sys.path.insert(0, str(REPO / "bench"))
-    import bench_triangulate as city
-    from bench_triangulate_algorithm import write_detections
-
-    pilot = city.simulate(4, 4, 0)[0]
-    det = city.city_for(100_000, 0, len(pilot) / city._n_segments(4, 4))[0]
-    path = tmp_path_factory.mktemp("city") / "detections.gpkg"
-    write_detections(det, path)
-    return path
-
-
-def test_triangulate_in_cells_through_qgis_process_equals_one_job(city_100k, tmp_path):
+def test_triangulate_in_cells_through_qgis_process_equals_one_job(city_detections, tmp_path):
     """The 100k city in cells of 1 km on a LocalCluster (qgis_process, whose sys.executable is not
     QGIS's python) gives the one job's assets: the same number, at the same places."""
     from qgis.core import QgsVectorLayer
@@ -361,7 +344,7 @@ def test_triangulate_in_cells_through_qgis_process_equals_one_job(city_100k, tmp
     out = {}
     for name, extra in (("one", {}), ("cells", {"TILE_SIZE": 1000})):
         gpkg = tmp_path / f"{name}.gpkg"
-        res = qp.run("geotagger:triangulate", INPUT=city_100k, NODES=gpkg_layer(gpkg, "nodes"),
+        res = qp.run("geotagger:triangulate", INPUT=city_detections, NODES=gpkg_layer(gpkg, "nodes"),
                      ASSETS=gpkg_layer(gpkg, "assets"), **extra)
         lon, lat, attrs = layer_points_wgs84(QgsVectorLayer(res["results"]["ASSETS"], name, "ogr"))
         out[name] = (res, np.column_stack([lon, lat]), attrs)
