@@ -547,7 +547,8 @@ def estimate_noise(rays: Rays, tx, ty, ray_track, noise: Noise, min_views=_ESTIM
     return Noise(bearing_sd, camera_sd, depth_sd, bias)
 
 
-def merge_tracks(rays: Rays, tx, ty, ray_track, noise: Noise, gates: _Gates, distance, fragments=True):
+def merge_tracks(rays: Rays, tx, ty, ray_track, noise: Noise, gates: _Gates, distance, fragments=True,
+                 max_reach=np.inf):
     """Track → asset. Tracks closer than `distance` are one asset (two heads on one pole are
     seen by the same cameras); so are tracks with no camera in common whose positions agree
     within the gate (χ²₂ of their difference under the sum of their covariances): one object
@@ -565,11 +566,22 @@ def merge_tracks(rays: Rays, tx, ty, ray_track, noise: Noise, gates: _Gates, dis
     det = np.maximum(jxx * jyy - jxy ** 2, 1e-300)
     cxx, cxy, cyy = jyy / det, -jxy / det, jxx / det
     sd = np.sqrt(np.maximum(cxx + cyy, 0.0))
-    reach = max(distance, float(np.sqrt(gates.g2) * 2.0 * np.quantile(sd, 0.99)))
-    pairs = cKDTree(np.column_stack([tx, ty])).query_pairs(reach, output_type="ndarray")
-    if len(pairs) == 0:
+    # every pair that can join: m² ≤ G₂ needs |d|² ≤ G₂ (sdᵢ² + sdⱼ²), so |d| ≤ √(2 G₂) of the larger sd; each
+    # track's own radius (capped at the rays' reach, beyond which a fragment is no evidence) keeps the search
+    # local, so a cell of a survey pairs its tracks as the one job does
+    radius = np.full(n, float(distance))
+    if fragments:
+        radius = np.maximum(radius, np.minimum(np.sqrt(2.0 * gates.g2) * sd, max_reach))
+    xy = np.column_stack([tx, ty])
+    found = cKDTree(xy).query_ball_point(xy, radius, return_sorted=True)
+    lengths = np.fromiter((len(f) for f in found), np.int64, n)
+    i = np.repeat(np.arange(n), lengths)
+    j = np.concatenate(found).astype(np.int64) if lengths.sum() else np.empty(0, np.int64)
+    lo, hi = np.minimum(i, j), np.maximum(i, j)
+    pair_key = np.unique(lo[lo != hi] * n + hi[lo != hi])
+    if len(pair_key) == 0:
         return np.arange(n), ray_track.copy()
-    i, j = pairs[:, 0], pairs[:, 1]
+    i, j = pair_key // n, pair_key % n
     dx, dy = tx[i] - tx[j], ty[i] - ty[j]
     near = np.hypot(dx, dy) < distance
     a, b, c = cxx[i] + cxx[j], cxy[i] + cxy[j], cyy[i] + cyy[j]
@@ -645,9 +657,13 @@ def merge_close(rays: Rays, ax, ay, ray_asset, noise: Noise, gates: _Gates, dist
     if n == len(ax):
         return ax, ay, ray_asset
     cnt = np.bincount(asset_of, minlength=n)
-    x0, y0 = np.bincount(asset_of, ax, n) / cnt, np.bincount(asset_of, ay, n) / cnt
+    x, y = np.bincount(asset_of, ax, n) / cnt, np.bincount(asset_of, ay, n) / cnt
+    # only the merged ones refitted: the others stay as they were, wherever else a merge happened
     members = np.flatnonzero(ray_asset >= 0)
-    x, y = fit(rays, ray_asset[members], members, x0, y0, noise, n)
+    merged = cnt > 1
+    members = members[merged[ray_asset[members]]]
+    kept, local = np.unique(ray_asset[members], return_inverse=True)
+    x[kept], y[kept] = fit(rays, local, members, x[kept], y[kept], noise, len(kept))
     return x, y, ray_asset
 
 
@@ -921,27 +937,52 @@ def noise_from_data(rays: Rays, options: MultiviewOptions, candidates=None, prog
     return NoiseModel(given, noise, estimated, (line,))
 
 
-def multiview(rays: Rays, options: MultiviewOptions = None, prior: MapPrior = None, cutoff=DEFAULT_CUTOFF,
-              progress: Callable = None, noise_model: NoiseModel = None) -> MultiviewResult:
-    """Assets from rays by greedy multi-view track formation (see the module's text).
-    `noise_model`: the first pass's decision when the caller made it (tiles of one survey)."""
-    options = options or MultiviewOptions()
-    options.validate()
-    candidates = admissible_intersections(rays, options.mrf_options(),
-                                          None if progress is None else (lambda f: progress(0.02 * f)))
+@dataclass
+class Assets:
+    """The assets between multiview's steps: positions (local frame) and the asset of each ray
+    (−1 for none), numbered in canonical order (canonical)."""
 
-    def stage(lo, span):
-        return None if progress is None else (lambda f: progress(lo + span * f))
+    x: np.ndarray
+    y: np.ndarray
+    ray_asset: np.ndarray
 
-    first_pass = noise_model is None and options.estimate_noise
-    if noise_model is None:
-        noise_model = noise_from_data(rays, options, candidates, stage(0.0, 0.45))
-    given, noise, estimated, log = noise_model.given, noise_model.noise, noise_model.estimated, list(noise_model.log)
-    second = stage(0.45, 0.45) if first_pass else stage(0.0, 0.9)
-    tx, ty, ray_track, ca, cb, rounds = form_tracks(rays, options, noise, candidates, second)
+    def __len__(self):
+        return len(self.x)
+
+    def members(self):
+        """The rays of some asset and their assets."""
+        members = np.flatnonzero(self.ray_asset >= 0)
+        return members, self.ray_asset[members]
+
+
+def canonical(x, y, ray_asset) -> Assets:
+    """Assets numbered by position (x, then y): an order that does not depend on which rays or
+    assets a computation saw besides them, so that cells of one survey and the one job hand the
+    joint adjustment the same problem in the same order (core.triangulation_tiles)."""
+    order = np.lexsort((y, x))
+    new = np.empty(len(order) + 1, np.int64)
+    new[order] = np.arange(len(order))
+    new[-1] = -1
+    return Assets(x[order], y[order], new[np.where(ray_asset >= 0, ray_asset, len(order))])
+
+
+@dataclass
+class Formed:
+    """What the greedy pass leaves: the assets and, for the log, the candidates and rounds."""
+
+    assets: Assets
+    candidate_a: np.ndarray
+    candidate_b: np.ndarray
+    rounds: int
+
+
+def form_assets(rays: Rays, options: MultiviewOptions, noise: Noise, candidates, progress: Callable = None) -> Formed:
+    """Tracks (form_tracks), merged into assets (merge_tracks), fitted, and each ray given to an
+    asset it fits (reassign). Local: an asset depends on the rays within a few reaches of it."""
+    tx, ty, ray_track, ca, cb, rounds = form_tracks(rays, options, noise, candidates, progress)
     gates = _Gates(options.gate_probability)
     asset, ray_asset = merge_tracks(rays, tx, ty, ray_track, noise, gates, options.merge_distance,
-                                    options.merge_fragments)
+                                    options.merge_fragments, options.max_distance)
     n_assets = int(asset.max()) + 1 if len(asset) else 0
     members = np.flatnonzero(ray_asset >= 0)
     a = ray_asset[members]
@@ -953,33 +994,59 @@ def multiview(rays: Rays, options: MultiviewOptions = None, prior: MapPrior = No
     if options.reassign_rounds:
         ux, uy, ray_asset = reassign(rays, ux, uy, ray_asset, noise, gates, options.max_distance, options.min_views,
                                      options.reassign_rounds)
-        n_assets = len(ux)
-        members = np.flatnonzero(ray_asset >= 0)
-        a = ray_asset[members]
+    return Formed(canonical(ux, uy, ray_asset), ca, cb, rounds)
+
+
+@dataclass
+class Adjusted:
+    """The joint adjustment's answer: the assets at their adjusted positions and, per camera,
+    the offset and its posterior variance per axis."""
+
+    assets: Assets
+    offset_x: np.ndarray
+    offset_y: np.ndarray
+    camera_var: np.ndarray
+
+
+def adjust(rays: Rays, assets: Assets, noise: Noise, start: Adjusted = None, progress: Callable = None) -> Adjusted:
+    """adjust_cameras over all the assets and their rays (the one global step of multiview)."""
+    members, a = assets.members()
+    ax, ay, ex, ey, camera_var = adjust_cameras(rays, a, members, assets.x, assets.y, noise, len(assets),
+                                                None if start is None else (start.offset_x, start.offset_y),
+                                                progress=progress)
+    return Adjusted(Assets(ax, ay, assets.ray_asset), ex, ey, camera_var)
+
+
+def regroup(rays: Rays, adjusted: Adjusted, noise: Noise, options: MultiviewOptions) -> Assets:
+    """Each ray given again to the asset it fits best from the moved cameras, each camera with
+    its own posterior σ (a neighbour's ray that fitted within the GPS σ no longer does), and
+    assets closer than the merge distance made one. Local, as form_assets."""
+    gates = _Gates(options.gate_probability)
+    moved = shifted(rays, adjusted.offset_x, adjusted.offset_y)
+    moved_noise = replace(noise, camera_var=adjusted.camera_var)
+    a = adjusted.assets
+    ux, uy, ray_asset = reassign(moved, a.x, a.y, a.ray_asset, moved_noise, gates, options.max_distance,
+                                 options.min_views, 1)
+    ux, uy, ray_asset = merge_close(moved, ux, uy, ray_asset, moved_noise, gates, options.merge_distance)
+    return canonical(ux, uy, ray_asset)
+
+
+def finish(rays: Rays, assets: Assets, noise_model: NoiseModel, formed: Formed, adjusted: Optional[Adjusted] = None,
+           prior: MapPrior = None, cutoff=DEFAULT_CUTOFF) -> MultiviewResult:
+    """The final fit of every asset (from the adjusted cameras, with the map prior's term) and
+    what is reported of it: residuals, views, covariance. Per asset."""
+    given, noise, estimated, log = noise_model.given, noise_model.noise, noise_model.estimated, list(noise_model.log)
+    n_assets = len(assets)
+    members, a = assets.members()
     ex = ey = np.zeros(rays.n_cameras)
     fit_rays, fit_noise = rays, noise
-    if options.adjust_cameras:
-        # adjust, then give each ray again to the asset it fits best from the moved cameras, each camera with its
-        # own posterior σ (a neighbour's ray that fitted within the GPS σ no longer does), and adjust again
-        steps = 1 + options.reassign_rounds
-        for _ in range(steps):
-            ux, uy, ex, ey, camera_var = adjust_cameras(rays, a, members, ux, uy, noise, n_assets,
-                                                        None if _ == 0 else (ex, ey),
-                                                        progress=stage(0.9 + 0.1 * _ / steps, 0.1 / steps))
-            if _ == options.reassign_rounds:
-                break
-            moved, moved_noise = shifted(rays, ex, ey), replace(noise, camera_var=camera_var)
-            ux, uy, ray_asset = reassign(moved, ux, uy, ray_asset, moved_noise, gates, options.max_distance,
-                                         options.min_views, 1)
-            ux, uy, ray_asset = merge_close(moved, ux, uy, ray_asset, moved_noise, gates, options.merge_distance)
-            n_assets = len(ux)
-            members = np.flatnonzero(ray_asset >= 0)
-            a = ray_asset[members]
+    if adjusted is not None:
+        ex, ey = adjusted.offset_x, adjusted.offset_y
         fit_rays, fit_noise = shifted(rays, ex, ey), replace(noise, camera_sd=0.05 * noise.camera_sd)
         seen = np.bincount(rays.camera[members], minlength=rays.n_cameras) > 0
         log.append("cameras adjusted jointly with the assets: RMS offset {:.2f} m over {} camera(s)".format(
             float(np.sqrt(np.mean(ex[seen] ** 2 + ey[seen] ** 2))) if seen.any() else 0.0, int(seen.sum())))
-    ux, uy, px, py, _ = place(fit_rays, a, members, ux, uy, fit_noise, n_assets, prior, cutoff)
+    ux, uy, px, py, _ = place(fit_rays, a, members, assets.x, assets.y, fit_noise, n_assets, prior, cutoff)
     shift = None if prior is None else np.hypot(px - ux, py - uy)
     _, _, zl2, za2, has = residuals(rays, members, px[a], py[a], noise)
     residual = np.sqrt(np.bincount(a, weights=zl2 + za2, minlength=n_assets)
@@ -987,7 +1054,6 @@ def multiview(rays: Rays, options: MultiviewOptions = None, prior: MapPrior = No
     n_rays = np.bincount(a, minlength=n_assets)
     views = np.unique(np.column_stack([a, rays.camera[members]]), axis=0) if len(a) else np.empty((0, 2), np.int64)
     n_views = np.bincount(views[:, 0], minlength=n_assets) if len(views) else np.zeros(n_assets, np.int64)
-    report(progress, 1.0)
     inflation = jackknife_inflation(rays, a, members, px, py, noise, n_assets)
     # the covariance: the rays' own noise with the cameras' independent GPS error, and the GPS error the cameras
     # share on top (independent_and_common_camera_sd)
@@ -998,8 +1064,41 @@ def multiview(rays: Rays, options: MultiviewOptions = None, prior: MapPrior = No
         log.append("GPS error common to the cameras of an asset (correlated along the drive): {:.2f} m of the "
                    "given {:.2f} m; the rays scatter as if {:.2f} m were independent".format(
                        common_sd, given.camera_sd, independent_sd))
-    return MultiviewResult(x=px, y=py, ray_asset=ray_asset, n_views=n_views, n_rays=n_rays, residual=residual,
+    return MultiviewResult(x=px, y=py, ray_asset=assets.ray_asset, n_views=n_views, n_rays=n_rays, residual=residual,
                            inflation=inflation, model_cov=model_cov, common_camera_sd=common_sd,
                            camera_offset_x=ex, camera_offset_y=ey,
-                           prior_shift_m=shift, unrefined_x=ux, unrefined_y=uy, candidate_a=ca, candidate_b=cb,
-                           noise_given=given, noise_used=noise, noise_estimated=estimated, rounds=rounds, log=log)
+                           prior_shift_m=shift, unrefined_x=ux, unrefined_y=uy, candidate_a=formed.candidate_a,
+                           candidate_b=formed.candidate_b, noise_given=given, noise_used=noise,
+                           noise_estimated=estimated, rounds=formed.rounds, log=log)
+
+
+def multiview(rays: Rays, options: MultiviewOptions = None, prior: MapPrior = None, cutoff=DEFAULT_CUTOFF,
+              progress: Callable = None, noise_model: NoiseModel = None) -> MultiviewResult:
+    """Assets from rays by greedy multi-view track formation (see the module's text).
+    `noise_model`: the first pass's decision when the caller made it (tiles of one survey).
+    The steps are form_assets, then adjust and regroup in turn (1 + reassign_rounds
+    adjustments), then finish: core.triangulation_tiles runs the local ones in cells."""
+    options = options or MultiviewOptions()
+    options.validate()
+    candidates = admissible_intersections(rays, options.mrf_options(),
+                                          None if progress is None else (lambda f: progress(0.02 * f)))
+
+    def stage(lo, span):
+        return None if progress is None else (lambda f: progress(lo + span * f))
+
+    first_pass = noise_model is None and options.estimate_noise
+    if noise_model is None:
+        noise_model = noise_from_data(rays, options, candidates, stage(0.0, 0.45))
+    noise = noise_model.noise
+    formed = form_assets(rays, options, noise, candidates, stage(0.45, 0.45) if first_pass else stage(0.0, 0.9))
+    assets, adjusted = formed.assets, None
+    if options.adjust_cameras:
+        steps = 1 + options.reassign_rounds
+        for step in range(steps):
+            adjusted = adjust(rays, assets, noise, adjusted, stage(0.9 + 0.1 * step / steps, 0.1 / steps))
+            assets = adjusted.assets
+            if step < options.reassign_rounds:
+                assets = regroup(rays, adjusted, noise, options)
+    result = finish(rays, assets, noise_model, formed, adjusted, prior, cutoff)
+    report(progress, 1.0)
+    return result

@@ -159,6 +159,15 @@ def _triangulate_multiview(lon, lat, bearing_deg, depth_m, camera_key, options, 
     if prior is not None:
         map_prior = MapPrior(*frame.to_local(prior[0], prior[1]), prior[2])
     mv_result = multiview(rays, mv, map_prior, kernel_cutoff, _stage(progress, 0.0, 0.95), noise_model)
+    result = multiview_triangulation(frame, rays, mv_result, map_prior, kernel_cutoff, uncertainty)
+    if progress is not None:
+        progress(1.0)
+    return result
+
+
+def multiview_triangulation(frame, rays, mv_result, map_prior, kernel_cutoff, uncertainty: UncertaintyOptions):
+    """A multiview result as triangulate's result: a site per member ray (its asset's foot on
+    it), one node per asset (_asset_nodes), the prior's refinement, the uncertainty."""
     n = len(mv_result)
     member = np.flatnonzero(mv_result.ray_asset >= 0)
     asset = mv_result.ray_asset[member]
@@ -185,8 +194,6 @@ def _triangulate_multiview(lon, lat, bearing_deg, depth_m, camera_key, options, 
     result = TriangulationResult(frame, rays, nodes, np.ones(len(nodes), np.uint8), sites, objects, node_object,
                                  [], refinement, method="multiview", multiview=mv_result)
     result.uncertainty = summarise(mv_result.covariance(uncertainty.scale_by_residuals), objects.n_views)
-    if progress is not None:
-        progress(1.0)
     return result
 
 

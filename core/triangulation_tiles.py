@@ -9,19 +9,22 @@ asset to the other assets of its cameras, one reach further per iteration, so th
 CELL_MARGIN_REACHES reaches. All cells share one local frame and one noise model: the noise is
 estimated once from the whole survey (multiview's first pass), not per cell.
 """
-from dataclasses import fields, replace
+from dataclasses import dataclass, fields, replace
 from typing import Callable, List, Optional
 
 import numpy as np
 
 from .clustering import Objects, Sites
 from .geodesy import LocalFrame
-from .mrf import Nodes
-from .multiview import noise_from_data
-from .progress import report
-from .rays import camera_index, rays_from_detections
+from .map_prior import DEFAULT_CUTOFF, MapPrior
+from .mrf import Nodes, admissible_intersections
+from .multiview import (Adjusted, Assets, Formed, MultiviewOptions, NoiseModel, adjust, canonical, finish,
+                        form_assets, noise_from_data, regroup)
+from .rays import Rays, camera_index, rays_from_detections
+from .tile_runner import TileSession
 from .tiles import SpaceCell, space_cells
-from .triangulation import TriangulationResult, multiview_options_for, triangulate
+from .triangulation import TriangulationResult, multiview_options_for, multiview_triangulation
+from .uncertainty import UncertaintyOptions
 
 #: The cells' margin in reaches (maximum distances): a ray pair spans one, the camera adjustment's
 #: four iterations one more each way and back. Measured: at 6 reaches the 100k city's assets agree
@@ -83,19 +86,101 @@ def cell_margin(max_distance):
     return CELL_MARGIN_REACHES * max_distance
 
 
-def triangulate_cell(payload):
-    """One cell's job (on a Dask worker or here): triangulate its detections, keep what it owns."""
-    cell, arrays, kwargs = payload
-    result = triangulate(*arrays, **kwargs)
-    return restrict(result, cell)
+@dataclass
+class _CellState:
+    """A cell's state on its worker between rounds: its rays (cameras numbered within the cell)
+    and where they are in the survey, and its current assets (over its own rays)."""
+
+    cell: SpaceCell
+    rays: Rays
+    ray_id: np.ndarray     # the survey's index of each of the cell's rays
+    camera_id: np.ndarray  # the survey's index of each of the cell's cameras
+    options: MultiviewOptions
+    noise_model: NoiseModel
+    formed: Formed = None
+    assets: Assets = None
+
+
+def _cell_rays(rays: Rays, members):
+    """The rays of `members` with their cameras numbered within them, and the survey's number of
+    each such camera (the order kept: np.unique sorts, as camera_index does)."""
+    camera_id, camera = np.unique(rays.camera[members], return_inverse=True)
+    return Rays(rays.x[members], rays.y[members], rays.dx[members], rays.dy[members], rays.depth[members],
+                camera.astype(np.int64)), camera_id
+
+
+def _cell_start(state: _CellState) -> _CellState:
+    """The greedy pass over the cell's rays (multiview.form_assets)."""
+    candidates = admissible_intersections(state.rays, state.options.mrf_options())
+    formed = form_assets(state.rays, state.options, state.noise_model.noise, candidates)
+    return replace(state, formed=formed, assets=formed.assets)
+
+
+def _cell_owned(state: _CellState):
+    """The assets the cell owns (by position): x, y, and the survey's rays with their asset."""
+    a = state.assets
+    keep = state.cell.owns(a.x, a.y)
+    members, asset = a.members()
+    take = keep[asset]
+    return a.x[keep], a.y[keep], state.ray_id[members[take]], _renumber(asset[take], keep)
+
+
+def _cell_regroup(state: _CellState, region: Adjusted) -> _CellState:
+    """multiview.regroup over the survey's adjusted assets near the cell."""
+    return replace(state, assets=regroup(state.rays, region, state.noise_model.noise, state.options))
+
+
+def _cell_finish(state: _CellState, region: Optional[Adjusted], frame, prior, cutoff, uncertainty):
+    """multiview.finish and the triangulation result of the cell, restricted to what it owns."""
+    assets = state.assets if region is None else region.assets
+    mv_result = finish(state.rays, assets, state.noise_model, state.formed, region, prior, cutoff)
+    return restrict(multiview_triangulation(frame, state.rays, mv_result, prior, cutoff, uncertainty), state.cell)
+
+
+def _union(owned, n_rays) -> Assets:
+    """The cells' owned assets as one set over the survey's rays, in canonical order."""
+    xs, ys, ray_asset, offset = [], [], np.full(n_rays, -1, np.int64), 0
+    for x, y, ray_id, asset in owned:
+        ray_asset[ray_id] = asset + offset
+        xs.append(x)
+        ys.append(y)
+        offset += len(x)
+    return canonical(np.concatenate(xs) if xs else np.empty(0), np.concatenate(ys) if ys else np.empty(0), ray_asset)
+
+
+def _region(adjusted: Adjusted, cell: SpaceCell, ray_id, camera_id, grow) -> Adjusted:
+    """What a cell needs of the survey's adjusted assets: those within `grow` of it (every ray of
+    such an asset starts within the cell's margin), over the cell's rays, and its cameras'
+    offsets. The assets keep their canonical order."""
+    a = adjusted.assets
+    near = (a.x >= cell.x0 - grow) & (a.x < cell.x1 + grow) & (a.y >= cell.y0 - grow) & (a.y < cell.y1 + grow)
+    local = a.ray_asset[ray_id]
+    local = np.where((local >= 0) & near[np.maximum(local, 0)], local, -1)
+    assets = Assets(a.x[near], a.y[near], _renumber(local, near))
+    return Adjusted(assets, adjusted.offset_x[camera_id], adjusted.offset_y[camera_id],
+                    adjusted.camera_var[camera_id])
+
+
+def _restricted_prior(prior: Optional[MapPrior], cell: SpaceCell, grow):
+    if prior is None or cell.x0 == -np.inf:
+        return prior
+    near = (prior.x >= cell.x0 - grow) & (prior.x < cell.x1 + grow) & (prior.y >= cell.y0 - grow) \
+        & (prior.y < cell.y1 + grow)
+    return MapPrior(prior.x[near], prior.y[near], prior.sigma[near])
 
 
 def triangulate_in_cells(lon, lat, bearing_deg, depth_m, camera_key, cell_size, scheduler=None,
                          python=None, n_workers=None, progress: Callable = None, log: Callable = None,
-                         frame: Optional[LocalFrame] = None, **kwargs) -> List[tuple]:
-    """triangulate() over square cells of `cell_size` metres: [(cell, detection indices, the
-    cell's restricted TriangulationResult)] in the cells' order. scheduler None runs the cells
-    here one after the other; "" on a Dask LocalCluster; an address on that cluster."""
+                         frame: Optional[LocalFrame] = None, prior=None, kernel_cutoff=DEFAULT_CUTOFF,
+                         uncertainty: UncertaintyOptions = None, **kwargs) -> List[tuple]:
+    """triangulate(method="multiview") over square cells of `cell_size` metres: [(cell, detection
+    indices, the cell's restricted TriangulationResult)] in the cells' order. scheduler None runs
+    the cells here one after the other; "" on a Dask LocalCluster; an address on that cluster.
+
+    multiview's local steps (the greedy pass, the regrouping of rays after each adjustment, the
+    final fit) run in the cells; its one global step, the joint adjustment of cameras and assets,
+    runs here over the cells' assets put together in canonical order, so the cells hand it the
+    one job's problem, and the union of what the cells own is the one job's result."""
     lon, lat = np.asarray(lon, float), np.asarray(lat, float)
     if lon.size == 0:
         raise ValueError("there are no detections")
@@ -103,41 +188,60 @@ def triangulate_in_cells(lon, lat, bearing_deg, depth_m, camera_key, cell_size, 
         raise ValueError("Tiles need the multiview method: the paper's MRF couples its ICM decisions along "
                          "chains of shared rays of any length, so its cells would not add up to one job.")
     frame = frame or LocalFrame.around(lon, lat)
-    camera_key = np.asarray(camera_key)
-    bearing_deg, depth_m = np.asarray(bearing_deg, float), np.asarray(depth_m, float)
-    # one noise model for all cells, from the whole survey (a sample of it when large), as one job has
+    uncertainty = uncertainty or UncertaintyOptions()
+    uncertainty.validate()
     options = kwargs.get("multiview_options") or multiview_options_for(
-        kwargs.get("options"), kwargs.get("uncertainty"), kwargs.get("cluster_distance", 1.0),
-        kwargs.get("min_views", 2))
+        kwargs.get("options"), uncertainty, kwargs.get("cluster_distance", 1.0), kwargs.get("min_views", 2))
+    options.validate()
     rays = rays_from_detections(frame, lon, lat, bearing_deg, depth_m, camera_index(camera_key))
-    noise_model = noise_from_data(rays, options)
+    map_prior = None if prior is None else MapPrior(*frame.to_local(prior[0], prior[1]), prior[2])
+
+    def stage(lo, span):
+        return None if progress is None else (lambda f: progress(lo + span * f))
+
+    # one noise model for all cells, from the whole survey (a sample of it when large), as one job has
+    noise_model = noise_from_data(rays, options, progress=stage(0.0, 0.1))
     if log:
         for line in noise_model.log:
             log(f"Noise of the survey: {line}")
+    margin = cell_margin(options.max_distance)
+    grow = margin - options.max_distance  # an asset this near has every ray in the cell
     # a ray starts at its detection's camera: the cells take the detections by their cameras
-    cells = space_cells(rays.x, rays.y, cell_size, cell_margin(options.max_distance))
-    payloads = [(cell, (lon[cell.members], lat[cell.members], bearing_deg[cell.members], depth_m[cell.members],
-                        camera_key[cell.members]), dict(kwargs, frame=frame, noise_model=noise_model))
-                for cell in cells]
+    cells = space_cells(rays.x, rays.y, cell_size, margin)
     if log:
         sizes = [len(c.members) for c in cells]
-        log(f"{len(cells)} cell(s) of {cell_size:g} m with a {cell_margin(options.max_distance):g} m margin, "
+        log(f"{len(cells)} cell(s) of {cell_size:g} m with a {margin:g} m margin, "
             f"{min(sizes)}–{max(sizes)} detections each ({sum(sizes) / len(lon):.2f}× the detections)")
-    if scheduler is None:
-        out = []
-        for k, payload in enumerate(payloads):
-            out.append(triangulate_cell(payload))
-            report(progress, (k + 1) / len(payloads))
-        results = out
-    else:
-        from .tile_runner import run_tiles
-
-        run = run_tiles(triangulate_cell, payloads, scheduler=scheduler, n_workers=n_workers, python=python,
-                        progress=progress, log=log)
-        if run.failures:
-            raise ValueError("triangulation failed in {} cell(s): {}".format(
-                len(run.failures), "; ".join(f.error for f in run.failures[:3])))
-        results = run.results
+    cameras = []
+    states = []
+    for cell in cells:
+        cell_rays, camera_id = _cell_rays(rays, cell.members)
+        cameras.append(camera_id)
+        states.append(_CellState(cell, cell_rays, cell.members, camera_id, options, noise_model))
+    steps = 1 + options.reassign_rounds if options.adjust_cameras else 0
+    span = 0.9 / (1.0 + 0.4 * steps)  # the greedy pass costs about as much as the rest together
+    with TileSession(scheduler, n_workers, python, log) as session:
+        handles = session.submit(_cell_start, [(st,) for st in states])
+        owned = session.gather(session.submit(_cell_owned, [(h,) for h in handles]), stage(0.1, span))
+        assets, adjusted, done = _union(owned, len(rays)), None, 0.1 + span
+        for step in range(steps):
+            adjusted = adjust(rays, assets, noise_model.noise, adjusted, stage(done, 0.2 * span))
+            done += 0.2 * span
+            assets = adjusted.assets
+            if step < options.reassign_rounds:
+                regions = [_region(adjusted, c, c.members, cam, grow) for c, cam in zip(cells, cameras)]
+                handles = session.submit(_cell_regroup, list(zip(handles, regions)))
+                owned = session.gather(session.submit(_cell_owned, [(h,) for h in handles]), stage(done, 0.2 * span))
+                done += 0.2 * span
+                assets = _union(owned, len(rays))
+        if adjusted is None:
+            regions = [None] * len(cells)
+        else:
+            adjusted = replace(adjusted, assets=assets)
+            regions = [_region(adjusted, c, c.members, cam, grow) for c, cam in zip(cells, cameras)]
+        results = session.gather(session.submit(
+            _cell_finish, [(h, region, frame, _restricted_prior(map_prior, c, margin), kernel_cutoff, uncertainty)
+                           for h, region, c in zip(handles, regions, cells)]), stage(done, 1.0 - done))
     return [(cell, cell.members, result) for cell, result in zip(cells, results)]
 
 
@@ -155,15 +259,14 @@ def triangulate_by_class_in_cells(lon, lat, bearing_deg, depth_m, camera_key, cl
     classes = np.asarray([str(c) for c in classes], dtype=object)
     names = sorted(set(classes.tolist()))
     total, done, out = max(len(classes), 1), 0, []
-    frame = LocalFrame.around(np.asarray(lon, float), np.asarray(lat, float))
-    for name in names:
+    for name in names:  # each class in its own frame, as triangulate_by_class
         idx = np.flatnonzero(classes == name)
         step = None if progress is None else \
             (lambda f, lo=done / total, span=len(idx) / total: progress(lo + span * f))
         parts = triangulate_in_cells(
             np.asarray(lon)[idx], np.asarray(lat)[idx], np.asarray(bearing_deg)[idx], np.asarray(depth_m)[idx],
             np.asarray(camera_key)[idx], cell_size, scheduler=scheduler, python=python, n_workers=n_workers,
-            progress=step, log=log, frame=frame, prior=(priors or {}).get(name), **kwargs)
+            progress=step, log=log, prior=(priors or {}).get(name), **kwargs)
         out += [(name, idx[members], result) for _, members, result in parts]
         done += len(idx)
     return out
