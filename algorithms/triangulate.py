@@ -360,9 +360,13 @@ class TriangulateAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
     @staticmethod
     def _estimates(results):
         """The noise multiview estimated, over the classes weighted by their detections (None each
-        without an estimate)."""
-        estimated = [(r.multiview.noise_estimated, len(idx)) for _, idx, r in results or []
-                     if r.multiview is not None and r.multiview.noise_estimated is not None]
+        without an estimate). The cells of a class share its estimate: it is taken once."""
+        per_class = {}
+        for name, idx, r in results or []:
+            if r.multiview is not None and r.multiview.noise_estimated is not None:
+                noise, seen = per_class.setdefault(name, (r.multiview.noise_estimated, []))
+                seen.append(idx)
+        estimated = [(noise, len(np.unique(np.concatenate(seen)))) for noise, seen in per_class.values()]
         out = {}
         for key, attr in (("BEARING_SD_ESTIMATED", "bearing_sd_deg"), ("CAMERA_SD_ESTIMATED", "camera_sd_m"),
                           ("DEPTH_SD_ESTIMATED", "depth_sd_fraction"), ("DEPTH_SCALE_ESTIMATED", "depth_scale")):

@@ -333,9 +333,9 @@ def test_correctcameras_in_tiles_on_a_cluster_through_qgis_process(dask_cluster,
 
 def test_triangulate_in_cells_through_qgis_process_equals_one_job(city_detections, tmp_path):
     """The 100k city in cells of 1 km on a LocalCluster (qgis_process, whose sys.executable is not
-    QGIS's python) gives the one job's assets: the same number, at the same places."""
+    QGIS's python) gives the one job's assets exactly: the same assets, each of the same rays, at
+    the same coordinates, with the same attributes."""
     from qgis.core import QgsVectorLayer
-    from scipy.spatial import cKDTree
 
     from helpers import layer_points_wgs84
     from street_asset_geotagger.testing.headless import QgisProcess, gpkg_layer
@@ -345,26 +345,27 @@ def test_triangulate_in_cells_through_qgis_process_equals_one_job(city_detection
     for name, extra in (("one", {}), ("cells", {"TILE_SIZE": 1000})):
         gpkg = tmp_path / f"{name}.gpkg"
         res = qp.run("geotagger:triangulate", INPUT=city_detections, NODES=gpkg_layer(gpkg, "nodes"),
-                     ASSETS=gpkg_layer(gpkg, "assets"), **extra)
+                     ASSETS=gpkg_layer(gpkg, "assets"), SITES=gpkg_layer(gpkg, "sites"), **extra)
         lon, lat, attrs = layer_points_wgs84(QgsVectorLayer(res["results"]["ASSETS"], name, "ogr"))
-        out[name] = (res, np.column_stack([lon, lat]), attrs)
+        sites = QgsVectorLayer(res["results"]["SITES"], name, "ogr")
+        rays_of = {}
+        for f in sites.getFeatures():
+            rays_of.setdefault(f["cluster_id"], set()).add(f["ray"])
+        out[name] = (res, lon, lat, attrs, rays_of)
         if name == "cells":
             assert "cell(s) of 1000 m" in json.dumps(res["log"]), json.dumps(res["log"])[-2000:]
     one, cells = out["one"], out["cells"]
     assert cells[0]["results"]["ASSET_COUNT"] == one[0]["results"]["ASSET_COUNT"] > 10_000
     for key in ("BEARING_SD_ESTIMATED", "DEPTH_SD_ESTIMATED"):  # one noise model for the survey
-        assert cells[0]["results"][key] == pytest.approx(one[0]["results"][key], rel=1e-9)
-    from street_asset_geotagger.core.geodesy import LocalFrame
+        assert cells[0]["results"][key] == one[0]["results"][key]
+    # every asset of the one job is an asset of the cells: the same rays (detections), the same place
+    # to the last bit, the same attributes but its ids (the cells number theirs cell by cell)
+    def by_position(run):
+        _, lon, lat, attrs, rays_of = run
+        return {(x, y): (frozenset(rays_of[a["asset_id"]]), {k: v for k, v in a.items() if k not in ("asset_id", "fid")})
+                for x, y, a in zip(lon.tolist(), lat.tolist(), attrs)}
 
-    frame = LocalFrame.around(one[1][:, 0], one[1][:, 1])
-    a = np.column_stack(frame.to_local(one[1][:, 0], one[1][:, 1]))
-    b = np.column_stack(frame.to_local(cells[1][:, 0], cells[1][:, 1]))
-    d, match = cKDTree(a).query(b)
-    assert len(set(match.tolist())) == len(b)  # one to one
-    # the same decisions: every asset within the joint adjustment's solver tolerance (LSMR's 1e-4,
-    # a few millimetres), of the same cameras
-    assert np.percentile(d, 99) < 0.01 and np.median(d) < 1e-3
-    same_views = np.mean([one[2][j]["n_views"] == x["n_views"] for j, x in zip(match, cells[2])])
-    print(f"cells vs one job: median {np.median(d) * 1000:.2f} mm, 99 % {np.percentile(d, 99) * 1000:.2f} mm, "
-          f"max {d.max():.3f} m, same cameras {same_views:.4f}")
-    assert same_views >= 0.99
+    a, b = by_position(one), by_position(cells)
+    assert len(a) == len(one[1]) and set(a) == set(b)
+    differ = [p for p in a if a[p] != b[p]]
+    assert not differ, f"{len(differ)} asset(s) differ, e.g. {a[differ[0]]} against {b[differ[0]]}"
