@@ -42,19 +42,13 @@ CORRECTION_FIELDS = (("pano_id", FieldType.String), ("shift_m", FieldType.Double
                      ("heading_delta_deg", FieldType.Double))
 MODES = ("Position only (τ)", "Position and heading (R and τ)")
 
-HELP = """Corrects the noisy GPS positions and headings of street-view cameras with Structure from Motion (pycolmap), as in the paper "Context Aware Object Geotagging".
+HELP = """Corrects the noisy GPS positions and headings of street-view cameras with Structure from Motion (pycolmap), the camera correction of the paper "Context Aware Object Geotagging".
 
-Input: a cameras layer (from "Import panoramas", or any point layer with an image path field, and optionally pano_id, heading and projection fields), in any CRS. Panoramas (equirectangular, width = 2 × height) are split into N_VIEWS rectilinear views of 90° (yaw every 45° from the heading: view 0 looks at the panorama's centre column), the views of one panorama forming one rig frame; perspective photos (phones, dash cams) are each one image, grouped into one camera per device (size and EXIF focal length, which starts the camera but is not trusted). SIFT features (MAX_FEATURES per image), pairs chosen from each camera's NEIGHBOURS nearest GPS neighbours within MAX_PAIR_DISTANCE (and, for panoramas, views that look at the same façade: directions at most 60° apart, the 6 best pairs per view), never all pairs; geometric verification; incremental mapping; registration of the model to the GPS positions (levelled, robust similarity); bundle adjustment with the GPS positions as priors of standard deviation GPS_SIGMA metres; finally the model's yaw is set where the GPS positions and the metadata's headings (HEADING_SIGMA degrees) agree best, each weighted by its precision.
+Use it before triangulate, on Import panoramas' cameras or any point layer with an image field. MODE: position only (τ) or position and heading (R and τ), the two corrections of the paper's Table 1.
 
-MODE: position only (τ) keeps the metadata's headings, position and heading (R and τ) also corrects the headings — the two corrections of the paper's Table 1. Heading: compass bearing of the panorama's centre column (the photo's optical axis), degrees clockwise from true north.
+Outputs: CAMERAS (pano_id, image, heading, heading_raw, heading_delta_deg, shift_m, registered, n_observations, reprojection_error_px; a camera SfM cannot register keeps its raw metadata) and CORRECTIONS (a line from each raw to each corrected position).
 
-Outputs
-- CAMERAS (input CRS): pano_id, image, heading (corrected, or the raw one in τ mode), heading_raw, heading_delta_deg (corrected − raw), shift_m (raw → corrected position), registered, n_observations (3-D points seen), reprojection_error_px, tile (tiles only: the tile its pose comes from, from 1), tile_disagreement_m (tiles only: largest distance between the poses of the tiles holding the camera; empty for a camera in one tile). A camera SfM cannot register, or whose image is missing or not a panorama, keeps its raw metadata with registered = false: none is dropped.
-- CORRECTIONS: a line from each raw to each corrected position.
-
-Large surveys: TILE_LENGTH > 0 splits the cameras along their trajectories into tiles of about that many metres sharing TILE_OVERLAP metres, each an SfM job of its own (its own folder under WORKSPACE/tiles, so a rerun redoes only the tiles whose cameras changed), run on Dask: on this machine's cores (SCHEDULER empty) or on the cluster whose scheduler address SCHEDULER gives (tcp://host:8786; workers are started with the plugin's dask_worker, see README). A camera in two tiles takes its pose from the tile where it lies most central; tile_disagreement_m says how far the tiles' poses of it lie apart (a measure of the correction's own uncertainty). A tile that fails is reported and its cameras keep their raw metadata unless another tile registered them.
-
-WORKSPACE keeps the COLMAP database (features and matches) and model: a second run on the same images reuses the features and matches. pycolmap runs in a worker process, so a cancel ends it at once and leaves the workspace as it was before the interrupted stage.
+Headings: degrees clockwise from true north of the panorama's centre column. Needs pycolmap and OpenCV. WORKSPACE keeps features and matches for a rerun; TILE_LENGTH splits a large survey into tiles on Dask.
 """
 
 #: Each parameter's own help: what it is and why one would change it.

@@ -10,13 +10,13 @@ from ..core.progress import Cancelled
 from ..dependencies import require
 from .importdetections import ImportDetectionsAlgorithm
 
-HELP = """Runs an object detection model of your own (ONNX, YOLOv8-style output) over the images of a views layer (Split panoramas into views) or of a cameras layer of panoramas, and writes the detections layer that Geotag objects from detections (triangulate) takes — the same fields as Import detections from a detector's output.
+HELP = """Runs an object detection model of your own (ONNX, YOLOv8-style output, as Ultralytics exports it) over the images of a views layer (Split panoramas into views) or of a cameras layer of panoramas.
 
-Needs onnxruntime in QGIS's Python (pip install onnxruntime, or the plugin's dependency folder); no model is shipped or downloaded.
+Use it when you have a model but no detections yet; for a detector's output files use Import detections from a detector's output.
 
-Model: input (1, 3, S, S), RGB scaled to [0, 1], the image letterboxed into S×S (grey 114 padding; S from the model, or INPUT_SIZE when the model's size is dynamic); output (1, 4 + C, N) (or (1, N, 4 + C)): box centre x, y, width, height in input pixels and C class scores per candidate, as Ultralytics exports YOLOv8 and later. Candidates below MIN_SCORE are dropped, then per-class non-maximum suppression at IOU. The class index is the detector label: map it to asset classes with CLASS_MAP (e.g. '9=traffic_light;11=traffic_sign' for the COCO classes).
+OUTPUT: the same detections layer as Import detections (pano_id, view, image, column, bearing, class, score, depth, depth_source, the box, edge_cut, merged), ready for Geotag objects from detections (triangulate).
 
-Then as Import detections: depth from the depth maps or the box height (CLASS_HEIGHTS), boxes cut by an image edge flagged, boxes of one object in two overlapping views merged (MERGE_ANGLE).
+Needs onnxruntime in QGIS's Python; no model is shipped or downloaded. Map the model's class indices to asset classes with CLASS_MAP (e.g. 9=traffic_light for COCO).
 """
 
 

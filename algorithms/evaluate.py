@@ -17,13 +17,13 @@ from ..core.metrics import evaluate
 from .base import GeotaggerAlgorithm, style_on_load
 from .layers import from_wgs84, make_fields, null_if_nan, transform_arrays
 
-HELP = """Compares geotagged objects with ground truth, as in the paper's Table 1.
+HELP = """Compares geotagged objects with ground truth, as in the paper's Table 1: precision, recall, F-measure and the errors of the matched objects.
 
-Predictions and ground truth are point layers in any CRS (each may differ). A prediction counts as a true positive when it is matched to a reference object within the threshold (6 m by default). Matching is one-to-one and maximises the number of matches (an exact assignment, then the smallest summed distance), not a greedy nearest-first order.
+Use it to score a run (or any point layer, e.g. Mapillary's map features) against surveyed positions; the two layers may each be in any CRS.
 
-Outputs
-- Metrics: a table (no geometry) with one row: n_actual, n_detected, tp, precision, recall, f_measure, mean_error_m and median_error_m (ellipsoidal WGS84 distance of the matched pairs; NULL when nothing is matched). The same values are in the results (shown by qgis_process --json).
-- Matches: a line from each matched prediction to its reference (pred_fid, truth_fid, error_m), in the predictions' CRS.
+Matching is one-to-one within THRESHOLD metres and maximises the number of matches (an exact assignment, then the smallest summed distance), not nearest first.
+
+Outputs: METRICS (one row: n_actual, n_detected, tp, precision, recall, f_measure, mean_error_m, median_error_m; also in the results) and MATCHES (a line per matched pair: pred_fid, truth_fid, error_m).
 """
 
 METRIC_FIELDS = (

@@ -24,18 +24,13 @@ from ..core.progress import Cancelled
 from .base import GeotaggerAlgorithm, progress_bridge, style_on_load
 from .layers import PointTable, add_in_batches, is_null, to_float
 
-HELP = """Collects the image evidence of geotagged assets: for each asset, small JPEG crops of the detections that support it, so that an analyst sees at once whether it is real and where.
+HELP = """Collects the image evidence of geotagged assets: for each asset, small JPEG crops of the detections that support it, so that an analyst sees at once whether it is real and in the right place.
 
-Inputs
-- ASSETS: the assets (asset_id; e.g. Geotag objects from detections' or Refine assets' output).
-- SITES: the sites of the same run (Geotag objects from detections' SITES: cluster_id = the asset, ray = the detection's feature id, bearing).
-- DETECTIONS: the detections the run was made from (Import detections' output: image, x_min, y_min, x_max, y_max, pano_id, column, view, score).
-- IMAGES (optional): the layer Import detections joined the boxes to (Split panoramas' views, or the cameras), whose image field gives the path of each image the detections name.
-- CAMERAS (optional): the cameras (pano_id, image, width): the panoramas, for a crop around the detection's column when there is no box, and for the evidence page.
+Give the ASSETS with the SITES and DETECTIONS of the same run, and the CAMERAS for detections without a box.
 
-For each asset at most MAX_CROPS crops (the detections whose rays pass closest to it first): the box grown by its own size on each side, or a window around the ray's column of the panorama; CROP_SIZE pixels on the longer side, the box marked. They are written to FOLDER as a&lt;asset_id&gt;_&lt;k&gt;.jpg with one page per asset (asset_&lt;asset_id&gt;.html: its values, the crops, and each panorama shown at the detection) and an index, evidence.json (per crop: detection, panorama, view, score, bearing, residual_m = distance of the asset from the ray).
+Outputs: FOLDER with each asset's crops (a<asset_id>_<k>.jpg, the box marked, the rays passing closest first), a page asset_<asset_id>.html and evidence.json; OUTPUT, the assets with evidence (the crops' paths), evidence_page and n_evidence.
 
-Output OUTPUT: the assets with every field they had and evidence (the crops' paths separated by ';', relative to the output layer's folder when the folder is beside it), evidence_page (the asset's page) and n_evidence. Loaded in QGIS, its map tip shows the crops and the action 'Open evidence' opens the page. Cancel stops after the asset being written; the output is then not written.
+Loaded in QGIS, the map tip of OUTPUT shows the crops and the layer action 'Open evidence' opens the asset's page.
 """
 
 #: The fields the evidence step adds to the assets.

@@ -20,15 +20,13 @@ from .triangulate import TriangulateAlgorithm
 #: CORRECTION i > 0 is correctcameras' MODE i − 1.
 CORRECTIONS = ("None (raw metadata)", *MODES)
 
-HELP = """Geotags objects from street-view panoramas in one step: the chain correctcameras → triangulate → mapprior → refineassets, run as child algorithms.
+HELP = """Geotags objects from street-view panoramas in one step: Correct camera positions and headings → Geotag objects from detections → Build a map prior → Refine assets, run as child algorithms.
 
-Inputs
-- CAMERAS: the panoramas' cameras (pano_id, image, heading), e.g. from Import panoramas.
-- DETECTIONS: a table of detections with pano_id, column (the pixel column x of the object in its W-wide equirectangular panorama; it looks at heading + ((x + 0.5)/W − 0.5)·360 degrees clockwise from north) and optionally depth (metres).
-- ROADS and BUILDINGS (optional): OpenStreetMap lines and polygons (an OSM file's lines and multipolygons layers are enough) for the map prior.
-- CORRECTION: none (the raw GPS and headings), position only (τ) or position and heading (R and τ), as in the paper's Table 1; GPS_SIGMA, HEADING_SIGMA, MAX_FEATURES and WORKSPACE as in Correct camera positions and headings; MAX_DISTANCE, SEED and METHOD (multiview, the default, or paper) as in Geotag objects from detections; METHOD also chooses how refineassets applies the prior. The noise triangulate is told follows from the correction: without one, CAMERA_SD = GPS_SIGMA and BEARING_SD = √(HEADING_SIGMA² + 1°²); with τ only, that BEARING_SD; with R and τ, triangulate's defaults (1°, 1 m).
+Use it when the CAMERAS (Import panoramas) and the DETECTIONS (pano_id, column, optional depth; e.g. Import detections) are ready; run the steps one by one to tune each.
 
-Outputs: CORRECTED_CAMERAS and CORRECTIONS (when a correction runs), NODES, SITES (one per ray with active nodes: what Refine assets, Image evidence of assets and the report's rays read), ASSETS, REFINED_ASSETS (when roads or buildings are given) and ELLIPSES (the 95 % error ellipses of the final assets: the refined ones when there is a prior). Assets carry their class (with a class field in the detections) and their uncertainty (sd_major_m, sd_minor_m, orientation_deg, confidence). With GEOPACKAGE, every output layer is written to that one GeoPackage (tables cameras, corrections, nodes, sites, assets, prior, refined_assets, ellipses). Cancel stops the running step; the outputs of the steps already finished are kept.
+CORRECTION: none, position only (τ) or position and heading (R and τ), as in the paper's Table 1; ROADS and BUILDINGS (optional; an OSM file's layers are enough) give the map prior.
+
+Outputs: CORRECTED_CAMERAS, CORRECTIONS, NODES, SITES, ASSETS, REFINED_ASSETS and ELLIPSES; the assets carry their class and uncertainty (sd_major_m, sd_minor_m, orientation_deg, confidence). With GEOPACKAGE every layer goes into that one file.
 """
 
 #: Each parameter's own help: what it is and why one would change it.
@@ -48,13 +46,15 @@ PARAMETER_HELP = {
     "SEED": "The random seed of every step: the same input and seed give the same output.",
     "METHOD": "multiview (tracks of all the rays of each asset, least squares) or paper (the MRF), for the "
               "triangulation and the refinement.",
-    "GEOPACKAGE": "Every output layer as a table of this one GeoPackage.",
-    "CORRECTED_CAMERAS": "The cameras after the correction.",
+    "GEOPACKAGE": "Every output layer as a table of this one GeoPackage (cameras, corrections, nodes, sites, "
+                  "assets, prior, refined_assets, ellipses).",
+    "CORRECTED_CAMERAS": "The cameras after the correction (written when a correction runs).",
     "CORRECTIONS": "A line from each raw to each corrected camera position.",
     "NODES": "paper: every admissible intersection and its label; multiview: one node per asset.",
     "SITES": "One point per ray of an asset: what evidence and the report read.",
     "ASSETS": "The geotagged objects, with their class and uncertainty.",
-    "REFINED_ASSETS": "The assets moved off roads and walls by the map prior.",
+    "REFINED_ASSETS": "The assets moved off roads and walls by the map prior (written when roads or buildings "
+                      "are given).",
     "ELLIPSES": "The 95 % error ellipse of each final asset (polygons).",
 }
 

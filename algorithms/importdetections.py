@@ -29,19 +29,11 @@ from .schemas import DETECTION_FIELDS
 
 HELP = """Turns the boxes an object detector found in the panoramas (or in their views from Split panoramas into views) into the detections layer that Geotag objects from detections (triangulate) takes.
 
-Inputs
-- DETECTIONS: a COCO JSON results file (a list of {image_id or file_name, category_id, bbox [x, y, width, height] in pixels, score}, or a dataset with images, annotations and categories) or a CSV of boxes (header: image, x_min, y_min, x_max, y_max, class, and optionally score, depth in metres); or YOLO_FOLDER: a folder of YOLO .txt files, one per image and named like it, lines 'class cx cy w h [score]' normalised to the image size. FORMAT: automatic (by extension) or as chosen.
-- IMAGES: the images the detector ran on — the Views layer of Split panoramas into views (pano_id, view_index, yaw, bearing, focal_px, width, height, image, pano_width), or a cameras layer of equirectangular panoramas from Import panoramas or Correct camera positions and headings (pano_id, image, heading, width, height). Boxes are joined to it by image file name (without folder and extension).
-- CLASS_MAP: detector label → asset class, as 'label=class' pairs separated by ';' (e.g. '9=traffic_light;stop sign=traffic_sign'); COCO's 'traffic light' and 'stop sign' are mapped by default; other labels become lower-case with '_' for spaces.
-- CLASS_HEIGHTS: real height (metres) of each asset class, for depth from box height (default: traffic_light 0.9, traffic_sign 0.75, pole 4).
-- MIN_SCORE: boxes with a lower score are dropped. MERGE_ANGLE: boxes of one class in two views of the same panorama whose bearings differ by at most this (degrees) are one object seen through the views' overlap: one detection is kept (the box nearer its view's centre, uncut by an edge if there is one).
-- DEPTH_FOLDER (optional): depth maps, one raster per image named like it (any GDAL format, same size as the image), values the distance from the camera in metres.
+Reads a COCO JSON file, a CSV of boxes (image, x_min, y_min, x_max, y_max, class[, score, depth]) or a folder of YOLO txt files; the boxes are joined to the IMAGES layer by image file name.
 
-Depth of each detection (depth_source): the CSV/COCO depth (file); else the median of the depth map over the middle of the box (raster), made horizontal; else from the box height and the class's real height (box_height): d = H / (tan p_top − tan p_bottom) with the pitches of the box's top and bottom edges through the view's focal length (or the panorama's rows) — prior knowledge of object size, as MonoLoco (Bertoni et al.) uses it; else NULL (triangulate then uses no depth term for it). A box cut by the top or bottom edge gets no depth from its height.
+OUTPUT: one point per detection at its camera: pano_id, view, image, column (pixel column of the box centre in the W-wide equirectangular panorama), bearing (compass degrees), class, label, score, depth (metres: from the file, a depth map, or the box height and CLASS_HEIGHTS), depth_source, the box, edge_cut, merged.
 
-Output: one point per detection at its camera's position, in the IMAGES layer's CRS: pano_id, view (view_index, NULL for a panorama), image, column (the pixel column of the box centre in the W-wide equirectangular panorama: bearing = heading + ((column + 0.5)/W − 0.5)·360), bearing (compass degrees), class, label (the detector's), score, depth (metres, horizontal), depth_source, x_min, y_min, x_max, y_max (the box in the image's pixels), edge_cut (the box touches an image edge: its centre may be biased), merged (boxes merged into it). Give it to triangulate as INPUT with CAMERAS (pano_id + column: corrected headings turn the rays) or alone (bearing mode).
-
-Boxes that cannot be used are counted (SKIPPED) and reported: an unknown image name, a box outside its image or empty, a score below MIN_SCORE.
+Boxes of an unknown image, outside their image or below MIN_SCORE are skipped and counted (SKIPPED).
 """
 
 
@@ -100,8 +92,9 @@ class ImportDetectionsAlgorithm(GeotaggerAlgorithm):
         "CLASS_HEIGHTS": "Each class's real height (m): a box's height then gives its depth.",
         "MIN_SCORE": "Boxes scored lower are dropped.",
         "MERGE_ANGLE": "Boxes of one class in two views of a panorama whose bearings differ by at most this are "
-                       "one object seen through the views' overlap.",
-        "DEPTH_FOLDER": "Depth maps, one raster per image named like it, in metres: a box's depth is their median.",
+                       "one object seen through the views' overlap (the box nearer its view's centre is kept).",
+        "DEPTH_FOLDER": "Depth maps, one raster per image named like it (any GDAL format, the image's size), in "
+                        "metres: a box's depth is their median over its middle.",
         "OUTPUT": "One detection per box: pano_id, column, bearing, class, score, depth.",
     }
 

@@ -48,21 +48,11 @@ MAP_FEATURE_FIELDS = (("feature_id", FieldType.String), ("object_value", FieldTy
                       ("n_images", FieldType.Int), ("images", FieldType.String))
 TOKEN_VARIABLE = "MAPILLARY_ACCESS_TOKEN"
 
-HELP = """Imports street-level imagery from Mapillary (API v4): the images with their original GPS position and compass angle and Mapillary's own SfM-computed ones, the detections Mapillary made in them, and Mapillary's map features.
+HELP = """Imports street-level imagery from Mapillary (API v4) as the layers the rest of the chain takes: the images as cameras, Mapillary's detections in them and its map features.
 
-Which images: EXTENT (a bounding box, any CRS; queried in tiles of 0.01°, a tile that hits the API's 2000-image cap is split in four) or SEQUENCE (one or more sequence ids, comma separated), not both; START_DATE / END_DATE (YYYY-MM-DD or an ISO 8601 date and time, UTC; an end date includes its day) keep the images captured between them.
+Choose the images by EXTENT or SEQUENCE (and START_DATE / END_DATE); thumbnails of IMAGE_SIZE go into FOLDER, and a rerun downloads nothing already there. A client token (MLY|…) is needed, best as the environment variable MAPILLARY_ACCESS_TOKEN or in AUTH_CONFIG: it is sent only in the Authorization header and never logged.
 
-Access token: ACCESS_TOKEN, else the QGIS authentication configuration AUTH_CONFIG (Basic: the token as password; or an Esri token / API header configuration holding it), else the environment variable MAPILLARY_ACCESS_TOKEN. A client token (MLY|…) from https://www.mapillary.com/dashboard/developers. It is sent only in the Authorization header of requests to API_URL (never in a URL, never to the image CDN) and never written to the log or an output; QGIS itself lists a token typed into ACCESS_TOKEN among the run's input parameters (history, qgis_process --json), so prefer AUTH_CONFIG or the environment variable. API_URL (advanced): the Graph API root, https://graph.mapillary.com by default.
-
-IMAGE_SIZE: the thumbnails downloaded (256, 1024, 2048 pixels wide, or the original), into FOLDER/<size>/<image id>.jpg. A rerun downloads nothing that is already there and complete; a download is written to a temporary name and renamed when complete, so that an interrupted run leaves no truncated image.
-
-Requests that get HTTP 429 or an error marked is_transient are retried with back-off (1, 2, 4, 8, 16 s, or the server's Retry-After), each wait in the log; an invalid token (error 190) stops at once with a clear message, as does an extent or sequence without images. Cancel takes effect between requests and aborts a running download.
-
-Output CAMERAS: the layer Import panoramas writes (EPSG:4326), so that every later step works unchanged — pano_id (the image id), image (the downloaded file), heading, altitude, captured_at (UTC), projection (perspective, fisheye or equirectangular), width, height (of the downloaded file), focal_px (camera_parameters' focal, normalised by the larger side as in OpenSfM, times the larger side; NULL for spherical images) — and Mapillary's: heading_raw (compass_angle), heading_computed (computed_compass_angle), position_source, lon_raw, lat_raw (geometry), lon_computed, lat_computed (computed_geometry), shift_m (metres between the two), heading_delta_deg (computed − original compass angle: with shift_m, what Report shows of a correction, here Mapillary's own SfM), computed_altitude, sequence, camera_type, k1, k2 (radial distortion), original_width, original_height, quality_score. POSITIONS: Mapillary's computed position and compass angle (default; an image not yet computed keeps its original ones, position_source says which), or the original GPS position and compass angle — the raw metadata, to correct with Correct camera positions and headings and to compare with Mapillary's own SfM.
-
-Output DETECTIONS (optional): each image's detections (value, geometry, created_at) whose value CLASS_MAP maps to a class — 'value=class' pairs separated by ';', * matching anything, tried before the defaults object--traffic-light--* = traffic_light, object--support--pole and object--support--utility-pole = pole, object--traffic-sign--*, regulatory--*, warning--*, information--*, complementary--* = traffic_sign; other values are skipped and counted. A detection's polygon (a vector tile in normalised image coordinates, y down) gives its box on the downloaded image; the box is undistorted through the camera model (OpenSfM's perspective or fisheye model with focal and k1, k2; or equirectangular), and the same layer as Import detections is written: pano_id, image, column (the column of the box centre in a virtual equirectangular panorama as wide as the image: Geotag objects from detections with CAMERAS gives back the bearing, turned by a corrected heading), bearing, class, label (Mapillary's value), depth from the box height and CLASS_HEIGHTS (as Import detections), x_min, y_min, x_max, y_max (pixels of the downloaded image), edge_cut.
-
-Output MAP_FEATURES (optional): Mapillary's map features in the extent (with SEQUENCE: in the bounding box of the images, widened by 0.0003°, about 30 m) as points: feature_id, object_value, object_type, class (by CLASS_MAP, NULL when unmapped), first_seen_at, last_seen_at, n_images and images (the ids of the images that saw it) — Mapillary gives no accuracy figure for them; score them against ground truth with Evaluate.
+Outputs: CAMERAS (the layer Import panoramas writes, plus Mapillary's original and computed positions and headings: heading_raw, heading_computed, shift_m, heading_delta_deg, …; POSITIONS picks the ones the cameras use), DETECTIONS (optional: the layer Import detections writes) and MAP_FEATURES (optional: Mapillary's map features as points).
 """
 
 
@@ -164,10 +154,14 @@ class ImportMapillaryAlgorithm(GeotaggerAlgorithm):
             self.SEQUENCE: "The images of these Mapillary sequences (ids, comma separated), or give EXTENT.",
             self.START_DATE: "Only the images captured on or after this date (UTC).",
             self.END_DATE: "Only the images captured on or before this date (UTC).",
-            self.ACCESS_TOKEN: "A Mapillary client token (MLY|…); sent only in the Authorization header, never logged.",
+            self.ACCESS_TOKEN: "A Mapillary client token (MLY|…); sent only in the Authorization header, never "
+                               "logged. QGIS lists a typed token among the run's inputs (history): prefer AUTH_CONFIG "
+                               "or $MAPILLARY_ACCESS_TOKEN.",
             self.AUTH_CONFIG: "A QGIS authentication configuration holding the token, instead of ACCESS_TOKEN.",
-            self.IMAGE_SIZE: "The width of the thumbnails downloaded (or the original).",
-            self.POSITIONS: "The cameras' positions and headings: as captured, or as Mapillary's own SfM computed them.",
+            self.IMAGE_SIZE: "The width of the thumbnails downloaded (or the original), into FOLDER/<size>/<image "
+                             "id>.jpg.",
+            self.POSITIONS: "The cameras' positions and headings: as Mapillary's own SfM computed them (the "
+                            "default), or as captured (the raw metadata, for Correct camera positions and headings).",
             self.FOLDER: "Where the images are downloaded; a rerun downloads nothing already there.",
             self.CLASS_MAP: "Mapillary value → asset class, 'value=class' pairs separated by ';' (* matches anything).",
             self.CLASS_HEIGHTS: "Each class's real height (m): a detection's box height then gives its depth.",

@@ -34,17 +34,13 @@ CAMERA_FIELDS = (("pano_id", FieldType.String), ("image", FieldType.String),
 #: Skip reasons quoted in the error when nothing could be imported.
 FIRST_REASONS = 5
 
-HELP = """Reads the cameras of a street-view survey, 360° panoramas or ordinary photos, into a point layer (EPSG:4326) that the other geotagger steps use.
+HELP = """Reads the cameras of a street-view survey, 360° panoramas or ordinary photos, into the point layer (EPSG:4326) that every later geotagger step takes.
 
-Give either FOLDER, a folder of JPEG images (every *.jpg / *.jpeg, any case; with "Include sub-folders" also those below it), or TABLE, a layer or table (a CSV loaded as a layer, a GeoPackage, ...) listing them, not both.
+Give FOLDER (JPEG images with an EXIF GPS position) or TABLE (a layer listing image paths, with point geometries or latitude and longitude fields), not both.
 
-From a folder, the position is the EXIF GPS position (WGS84 longitude, latitude, altitude) and an image without one is skipped. From a table, the image path comes from the image field (a path relative to the table's own folder is resolved against it), the position from the point geometry (in any CRS) or, for a table without geometry, from the latitude/longitude fields (WGS84 degrees); a missing or unreadable image is skipped.
+Output CAMERAS: pano_id, image, heading, altitude, captured_at, projection, width, height, focal_px. Images without a position, missing or unreadable are skipped, each named in the log with its reason (results IMPORTED, SKIPPED).
 
-Heading: the heading field of a table when it has a value, else the image's XMP GPano:PoseHeadingDegrees (as 360° cameras and Street View tools write it), else its EXIF GPSImgDirection. Convention: heading is the compass bearing of the panorama's centre column, in degrees clockwise from true north; column x (0 = left edge) of a W-pixel-wide equirectangular panorama looks at heading + ((x + 0.5)/W - 0.5)·360 degrees. A magnetic EXIF heading (GPSImgDirectionRef M) is used as it is and reported.
-
-Projection: equirectangular when the XMP GPano:ProjectionType says so or, without one, when the width is exactly twice the height; otherwise perspective.
-
-Output CAMERAS: pano_id (the file name without its extension; _2, _3, ... added to repeated names), image (absolute path), heading (NULL when unknown), altitude, captured_at (ISO 8601, from EXIF DateTimeOriginal or the GPS time), projection, width, height and focal_px (focal length in pixels of a perspective photo from its EXIF; NULL for panoramas). Features are ordered by capture time, then image path. Every skipped file is reported with its reason; the results count IMPORTED and SKIPPED.
+Convention: heading is the compass bearing of the panorama's centre column, in degrees clockwise from true north; column x of a W-pixel-wide equirectangular panorama looks at heading + ((x + 0.5)/W - 0.5)·360 degrees.
 """
 
 

@@ -42,16 +42,11 @@ MAX_HEATMAP_CELLS = 200_000_000
 
 HELP = """Builds the map prior of the paper's context-aware refinement: traffic lights, poles and signs stand beside the carriageway, not on its centre line nor on a building's wall.
 
-Inputs (at least one): ROADS, a line layer, and BUILDINGS, a polygon layer, in any CRS: an OSM file opened directly (dublin.osm.pbf|layername=lines, …|layername=multipolygons), a QuickOSM result, a GeoPackage. Filters are expressions; left empty they are the OSM defaults:
-- roads: highway is one of """ + ", ".join(ROAD_HIGHWAYS) + """ (so not footway, path, steps, cycleway, pedestrian, …);
-- buildings: building is set (and not 'no').
-A tag missing as a column is read from the OSM driver's other_tags (hstore) field.
+Give ROADS (lines) and/or BUILDINGS (polygons) in any CRS: an OSM file opened directly, a QuickOSM result, a GeoPackage; left empty, the filters pick OSM carriageways and buildings.
 
-The features are clipped to EXTENT when one is given, reprojected to a local metric frame (azimuthal equidistant, centred on the data: the spacing is in true metres, never in degrees), densified with native:densifygeometriesgivenaninterval to a node every NODE_SPACING metres (5 m) and turned into nodes with native:extractvertices. Coincident nodes (a polygon's closing vertex, ways meeting at a junction) are kept once.
+Outputs: PRIOR, nodes every NODE_SPACING metres along the roads and walls (kind = road or building, sigma_m), which triangulate and refineassets take; HEATMAP (optional), a GeoTIFF of the weight W(x) in [0, 1]: 0 on a road centre line or a wall, 1 away from them.
 
-Outputs
-- PRIOR: the nodes as points (kind = road or building, sigma_m = ROAD_SIGMA 2 m or BUILDING_SIGMA 1 m) in TARGET_CRS (empty: the CRS of the first input).
-- HEATMAP (optional): a GeoTIFF of the weight W(x) = 1 − min(1, Σ exp(−|x − μ|²/2σ²)) over the nodes μ within KERNEL_CUTOFF σ, in [0, 1]: 0 on a road centre line or a wall, 1 away from them. CELL_SIZE metres (0.25 m), over EXTENT or the nodes' extent widened by the kernels' reach, in TARGET_CRS when it is projected in metres, else in the UTM zone of the data; a .qml style beside it colours it from dark blue (0) to yellow (1).
+Spacings and σ are true metres whatever the layers' CRS (the work is done in a local metric frame).
 """
 
 

@@ -19,24 +19,15 @@ from ..core.refinement import Sites, refine_by_class
 from ..core.uncertainty import object_uncertainty
 from .base import ClassesAndNoise, GeotaggerAlgorithm, style_on_load
 from .layers import PointTable, from_wgs84, is_null, make_fields, read_prior, write_ellipses, write_points
-from .schemas import ASSET_FIELDS, ASSETS_HELP, ELLIPSE_FIELDS, asset_rows
+from .schemas import ASSET_FIELDS, ELLIPSE_FIELDS, asset_rows
 
 HELP = """Moves geotagged objects away from improbable places (a road's centre line, a building's wall) with a map prior, as in the paper's context-aware refinement.
 
-Inputs
-- SITES: the Sites output of "Geotag objects from detections" (geotagger:triangulate): one point per ray with active MRF nodes, with cluster_id (the asset it belongs to; sites with NULL are ignored) and camera.
-- PRIOR: the map-prior nodes of "Build a map prior" (geotagger:mapprior), each with its sigma_m.
-- KERNEL_CUTOFF (4): prior nodes farther than this many σ from a site are ignored.
+Give the SITES of a triangulate run and the PRIOR of Build a map prior. Triangulate with a PRIOR does the same in one step; this step applies another prior or method to a run.
 
-METHOD multiview (the default): each asset — where triangulate placed it, the point whose feet on its rays its sites are — is moved as far as the map prior moves its least-squares position over its sites' rays (each site gives its ray: the camera at range_m back along bearing, and its depth) when the prior is a term of the same objective, 2·ln(1 + K(p)), K(p) = Σ exp(−|p − μ|²/2σ²) over the nearby prior nodes μ: −2 ln of a prior density ∝ 1/(1 + K), in the χ² units of the rays' residuals under BEARING_SD, CAMERA_SD and DEPTH_SD (as in triangulate), minimised with its gradient. shift_m and prior_shift_m: that move. Needs the sites' bearing and range_m fields (triangulate writes them); without them, paper is used.
+METHOD multiview moves each asset as far as the prior moves the least-squares fit of its rays; paper places it at the prior-weighted mean of its sites. CLASS_PRIOR gives each class its own kinds of prior nodes.
 
-METHOD paper: each site x gets the weight W(x) = 1 − min(1, K(x)), and each asset is placed at the W-weighted mean of its sites. An asset whose sites all have W = 0 is neither lost nor moved: it keeps the plain mean and zero_weight is true.
-
-With a class field in the sites (triangulate writes one), each class is refined with its own prior: CLASS_PRIOR (a table of class and node kinds, as in triangulate, e.g. pole | building) chooses the kinds of prior nodes acting on a class; classes not in it use every node.
-
-Uncertainty: with the sites' bearing, range_m and depth fields (triangulate writes them), each refined asset gets its error ellipse at its new position from the geometry of its rays under the noise model BEARING_SD, CAMERA_SD, DEPTH_SD (as in triangulate); ELLIPSES (optional) draws the 95 % ellipses.
-
-Output ASSETS, in the sites' CRS: """ + ASSETS_HELP + """. The same as triangulate with a PRIOR gives in one step.
+Outputs: ASSETS (triangulate's fields, with shift_m, weight_sum, zero_weight and the uncertainty at the new place) and ELLIPSES (optional: the 95 % error ellipses).
 """
 
 #: Each parameter's own help: what it is and why one would change it.

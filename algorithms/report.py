@@ -26,13 +26,13 @@ from ..core.report import Assets, ReportData, heat_png, render_html
 from .base import GeotaggerAlgorithm
 from .layers import WGS84, PointTable, is_blank, is_null
 
-HELP = """Writes an interactive HTML report of a geotagging run: one file, readable offline in any browser, without QGIS.
+HELP = """Writes an interactive HTML report of a geotagging run: one self-contained file, readable offline in any browser, without QGIS.
 
-The map (Leaflet, inside the file; no tiles: ROADS and BUILDINGS are drawn as vectors) shows the raw and corrected cameras with their correction arrows, the assets with their 95 % ellipses and the ground truth with the one-to-one matches. A click on an asset shows its image evidence (the crops of Image evidence of assets, from its evidence field) and draws its rays (from SITES). Below: Table 1 (TABLE1, a JSON file of rows as the demo writes it) when given, the metrics against the ground truth within THRESHOLD metres, the share of assets within 1, 2 and 5 m, the error CDF, precision and recall against the matching threshold from 1 to 10 m, histograms of the camera corrections and a per-asset table that sorts by any column (confidence, error, …).
+A map of the raw and corrected cameras, the assets with their 95 % ellipses, evidence crops and rays, and the ground truth with its matches; below it Table 1, the metrics within THRESHOLD, the error CDF, precision and recall against the threshold, the correction histograms and a per-asset table.
 
-Every input but ASSETS is optional. Values from the inputs (classes, ids, file names) are shown as text, never run; the page loads nothing from elsewhere (a Content-Security-Policy forbids it).
+Every input but ASSETS is optional. Output: OUTPUT, the HTML file.
 
-Inputs: ASSETS (triangulate's, refineassets' or evidence's output), SITES (triangulate's SITES: the rays), RAW_CAMERAS (Import panoramas' output), CAMERAS (Correct camera positions and headings' output: shift_m and heading_delta_deg; raw and corrected cameras are paired by pano_id), GROUND_TRUTH, ROADS (lines), BUILDINGS (polygons), HEATMAP (Build a map prior's heat map, drawn as a layer that can be switched on).
+Values from the inputs are shown as text, never run; the page loads nothing from elsewhere (a Content-Security-Policy forbids it).
 """
 
 #: Asset fields beyond the standard ones shown when an asset layer has them (issue 12's and evidence's).

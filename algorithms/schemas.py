@@ -31,18 +31,6 @@ ELLIPSE_FIELDS = (("asset_id", FieldType.LongLong), ("class", FieldType.String),
                   ("orientation_deg", FieldType.Double), ("probability", FieldType.Double))
 PRIOR_FIELDS = (("kind", FieldType.String), ("sigma_m", FieldType.Double))
 
-ASSETS_HELP = ("one point per kept cluster: asset_id, n_views (distinct cameras), n_sites (rays), "
-               "spread_m (RMS distance of its sites from their mean); with a map prior also "
-               "shift_m (how far the prior moved it), weight_sum (Σ W of its sites) and "
-               "zero_weight (true when every site had W = 0: it keeps the plain mean), else NULL; "
-               "class (the detections' class; NULL without a class field); sd_major_m, sd_minor_m "
-               "(standard deviations along the axes of its error ellipse, from the geometry of its "
-               "rays under the noise model and the spread of its sites), orientation_deg (compass "
-               "bearing of the major axis, [0, 180)), confidence (a score in [0, 1]: "
-               "(1 − 2^−(n_views − 1)) / (1 + sd_major_m)); n_rays (the detections placing it); residual "
-               "(multiview: RMS of its rays' residuals in units of the noise model, about 1 when the model "
-               "holds; NULL for paper); prior_shift_m (how far the map prior moved it; NULL without a prior)")
-
 
 def asset_rows(asset_id, n_views, n_sites, spread_m, refinement=None, asset_class=None, uncertainty=None,
                orientation_deg=None, residual=None):

@@ -16,13 +16,13 @@ from ..core.synthetic import SimulationOptions, simulate_detections
 from .base import GeotaggerAlgorithm
 from .layers import from_wgs84, make_fields, write_points
 
-HELP = """Simulates what a detector and a depth network would report for known objects seen from known cameras, with a seed.
+HELP = """Simulates what a detector and a depth network would report for known objects seen from known cameras, with a seed: survey planning, and the method tried on known geometry.
 
-Each camera sees every object between the minimum and maximum range (no occlusion), misses a share of them, and reports a few false detections. The bearing gets Normal noise (degrees), the depth a relative log-normal noise and an overall scale (like a depth network's own units), and each camera's reported position a GPS error (Normal, per axis, metres) shared by all its detections.
+Each camera sees every object within MIN_RANGE to MAX_RANGE (no occlusion), misses a share of them and reports a few false detections, with bearing, depth and GPS noise; FALSE_RATE, GPS_CORRELATION and TWIN_RATE add what real surveys add.
 
-What real surveys add (all 0 by default): FALSE_RATE, a share of all detections that are false; GPS_CORRELATION, GPS errors correlated along the drive (a smooth random field of that correlation length, the same σ: neighbouring cameras are off alike, as a receiver's error drifts); TWIN_RATE, the share of objects that are two heads 0.3 m apart on one pole, both detected and both counted as the one object.
+OUTPUT: points at the reported camera positions, in the cameras' CRS, ready for Geotag objects from detections: camera_id, bearing (degrees clockwise from north), depth, object_id (NULL for a false detection), true_distance_m.
 
-Output: points at the reported camera positions, in the cameras' CRS, ready for "Geotag objects from detections": camera_id (feature id of the camera), bearing (degrees clockwise from north), depth, object_id (feature id of the true object; NULL for a false detection), true_distance_m.
+The same input and SEED give the same output.
 """
 
 

@@ -28,19 +28,13 @@ from ..dependencies import require
 from .base import CameraFields, GeotaggerAlgorithm, style_on_load
 from .layers import is_blank, make_fields, single_point, to_float
 
-HELP = """Cuts each 360° panorama of a cameras layer into rectilinear (pinhole) views, for detectors and Structure from Motion that expect ordinary photos.
+HELP = """Cuts each 360° panorama of a cameras layer into N_VIEWS rectilinear (pinhole) views, for detectors and Structure from Motion that expect ordinary photos.
 
-Input: a point layer of cameras (as written by "Import panoramas"), one feature per panorama at the camera position, with a panorama id, the path of its equirectangular image (absolute, or relative to the layer's folder) and its heading (compass degrees clockwise from true north of the panorama's centre column; NULL if unknown).
+Outputs: the views as <pano_id>_v<i>.jpg in OUTPUT_FOLDER, and VIEWS, one point per view (pano_id, view_index, yaw, bearing, fov_deg, focal_px, width, height, image, pano_width), which Import detections takes. A panorama whose image is missing, unreadable or not twice as wide as high is skipped and counted (SKIPPED).
 
-Conventions. Column x (its centre at x + 0.5) of a W-wide panorama looks at bearing heading + ((x + 0.5)/W − 0.5)·360, row y of an H-high one at pitch (0.5 − (y + 0.5)/H)·180 (up positive); an equirectangular panorama has W = 2·H. The panorama frame is the camera frame (COLMAP/OpenCV: x right, y down, z forward) of a virtual level camera looking at the centre column. View i of n looks at yaw i·360/n degrees right of the heading (view 0 along the heading), level, with the rotation cam_from_pano = R_y(−yaw) (pycolmap's virtual rotations with pitch 0). Each view is a pinhole camera without distortion, principal point at the image centre, focal length f = (w/2)/tan(fov/2) pixels (fov is horizontal); view pixel (u, v) has the ray ((u + 0.5 − w/2)/f, (v + 0.5 − h/2)/f, 1), COLMAP's convention with the top-left pixel centre at (0.5, 0.5). Views are sampled bilinearly, wrapping across the panorama's seam.
+Conventions: headings in degrees clockwise from true north of the centre column; column x of a W-wide panorama looks at heading + ((x + 0.5)/W − 0.5)·360. View i looks at yaw i·360/n right of the heading, level: cam_from_pano = R_y(−yaw), focal f = (w/2)/tan(fov/2), the top-left pixel centre at (0.5, 0.5) (COLMAP's).
 
-View size: 0 (the default) makes views of width panorama width × fov/360 (rounded to an even number), square; otherwise the views are that many pixels wide and high.
-
-Output files: <output folder>/<pano_id>_v<i>.jpg (characters other than letters, digits, '.', '-' and '_' in the id become '_'); each is written under a temporary name and renamed, so a cancel never leaves a half-written view.
-
-Output layer Views: one point per view at the camera position, in the input CRS: pano_id, view_index, yaw (degrees relative to the heading), bearing (heading + yaw, compass degrees; NULL when the heading is NULL), fov_deg, focal_px, width, height, image (absolute path of the view), pano_width (the panorama's width in pixels, for pixel columns).
-
-A panorama whose image is missing or unreadable, or not twice as wide as high (a perspective photo), or whose id is empty or repeated, is skipped with an error message naming it, and counted (SKIPPED). Needs OpenCV (opencv-python-headless) in the plugin's dependency folder.
+Needs OpenCV (opencv-python-headless).
 """
 
 VIEW_FIELDS = (

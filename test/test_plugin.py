@@ -93,6 +93,21 @@ def test_every_parameter_has_its_own_help_and_the_tuning_is_advanced(qgis_plugin
     assert not advanced & {"INPUT", "METHOD", "BEARING_SD", "CAMERA_SD", "DEPTH_SD", "NODES", "ASSETS"}
 
 
+def test_every_short_help_is_what_and_why_and_names_the_outputs(qgis_plugin):
+    """The toolbox's short help is a few sentences (what, why, the outputs, the one caveat); the
+    details live in each parameter's help and in README's section of the algorithm."""
+    from qgis.core import QgsApplication
+
+    # ~700 characters is a few sentences; 900 leaves room for splitpanoramas' conventions,
+    # while the long manuals these replaced were 1,200 to 8,500
+    longest = 900
+    for alg in QgsApplication.processingRegistry().providerById("geotagger").algorithms():
+        text = alg.shortHelpString()
+        assert 200 < len(text) <= longest, (alg.id(), len(text))
+        outputs = [p.name() for p in alg.destinationParameterDefinitions()]
+        assert outputs and [name for name in outputs if name not in text] == [], alg.id()
+
+
 def test_unload_removes_the_provider_and_init_restores_it(qgis_plugin):
     from qgis.core import QgsApplication
 
