@@ -258,7 +258,8 @@ class ClassesAndNoise:
     ELLIPSES = "ELLIPSES"
     #: The help of these parameters (describe_parameters).
     PARAMETER_HELP = {
-        CLASS_PRIOR: "Per class, the map-prior node kinds that act on it (e.g. pole: building); other classes get all.",
+        CLASS_PRIOR: "Per class, the map-prior node kinds that act on it (road, building; several separated by "
+                     "spaces; e.g. pole: building); other classes get all.",
         BEARING_SD: "Bearing noise of the detections (degrees): the rays' gates and the assets' uncertainty.",
         CAMERA_SD: "Camera position noise (m, per axis): the rays' gates and the assets' uncertainty.",
         DEPTH_SD: "Depth noise as a fraction of the depth: the rays' gates and the assets' uncertainty.",
