@@ -3,6 +3,8 @@ writes, their detections as the detections layer importdetections writes, and Ma
 features as points. The API work is core.mapillary's; requests go through QGIS's network
 access manager (its proxy settings apply)."""
 import os
+from dataclasses import dataclass, field
+from typing import Optional
 
 import numpy as np
 from qgis.core import (
@@ -50,9 +52,9 @@ TOKEN_VARIABLE = "MAPILLARY_ACCESS_TOKEN"
 
 HELP = """Imports street-level imagery from Mapillary (API v4) as the layers the rest of the chain takes: the images as cameras, Mapillary's detections in them and its map features.
 
-Choose the images by EXTENT or SEQUENCE (and START_DATE / END_DATE); thumbnails of IMAGE_SIZE go into FOLDER, and a rerun downloads nothing already there. A client token (MLY|…) is needed, best as the environment variable MAPILLARY_ACCESS_TOKEN or in AUTH_CONFIG: it is sent only in the Authorization header and never logged.
+Choose the images by EXTENT or SEQUENCE (and dates); thumbnails of IMAGE_SIZE go into FOLDER, and a rerun downloads nothing already there. The client token (MLY|…) is best given as the environment variable MAPILLARY_ACCESS_TOKEN or in AUTH_CONFIG; it is sent only in the Authorization header, never logged. HTTP 429 and errors marked is_transient are retried with back-off.
 
-Outputs: CAMERAS (the layer Import panoramas writes, plus Mapillary's original and computed positions and headings: heading_raw, heading_computed, shift_m, heading_delta_deg, …; POSITIONS picks the ones the cameras use), DETECTIONS (optional: the layer Import detections writes) and MAP_FEATURES (optional: Mapillary's map features as points).
+Outputs: CAMERAS (Import panoramas' layer plus Mapillary's original and computed positions and headings: heading_raw, heading_computed, shift_m, heading_delta_deg, …; POSITIONS picks which the cameras use), DETECTIONS (optional: Import detections' layer) and MAP_FEATURES (optional: Mapillary's map features as points).
 """
 
 
@@ -195,6 +197,26 @@ class ImportMapillaryAlgorithm(GeotaggerAlgorithm):
             raise QgsProcessingException(mly.redact(exc, token)) from None
 
     def _run(self, parameters, context, feedback, token):
+        query = self._query(parameters, context)
+        client = mly.Client(qgis_transport(feedback), token,
+                            self.parameterAsString(parameters, self.API_URL, context) or mly.API_URL,
+                            log=feedback.pushWarning, cancelled=feedback.isCanceled)
+        got = self._download(client, query, self._find_images(client, query, feedback), feedback)
+        results = self._write_cameras(parameters, context, feedback, got)
+        if query.want_detections:
+            dest_det, n_detections = self._write_detections(parameters, context, feedback, query, got)
+            results.update({self.DETECTIONS: dest_det, "DETECTION_COUNT": n_detections})
+        if query.want_features:
+            dest_f, n_features = self._write_map_features(parameters, context, feedback, client, query, got)
+            results.update({self.MAP_FEATURES: dest_f, "MAP_FEATURE_COUNT": n_features})
+        results["REQUESTS"] = client.requests
+        kept, downloaded = len(got.kept), got.downloaded
+        feedback.pushInfo(f"Imported {kept} image(s): {downloaded} downloaded, {kept - downloaded} already in "
+                          f"{query.folder}; {len(got.skipped)} skipped; {client.requests} request(s).")
+        return results
+
+    def _query(self, parameters, context):
+        """The Query the parameters ask for (its image folder made)."""
         sequences = [s.strip() for s in (self.parameterAsString(parameters, self.SEQUENCE, context) or "").split(",")
                      if s.strip()]
         extent = None
@@ -205,39 +227,43 @@ class ImportMapillaryAlgorithm(GeotaggerAlgorithm):
                 raise QgsProcessingException("EXTENT is empty.")
         if (extent is None) == (not sequences):
             raise QgsProcessingException("Give either an extent (EXTENT) or sequence ids (SEQUENCE), one of them.")
-        start = mly.parse_date(self.parameterAsString(parameters, self.START_DATE, context))
-        end = mly.parse_date(self.parameterAsString(parameters, self.END_DATE, context), end=True)
-        patterns = mly.parse_class_patterns(self.parameterAsString(parameters, self.CLASS_MAP, context))
-        heights = parse_class_heights(ImportDetectionsAlgorithm._matrix_rows(self, parameters, context))
         size = mly.IMAGE_SIZES[self.parameterAsEnum(parameters, self.IMAGE_SIZE, context)]
-        computed = self.parameterAsEnum(parameters, self.POSITIONS, context) == 0
-        folder = os.path.join(self.parameterAsFile(parameters, self.FOLDER, context), size)
-        os.makedirs(folder, exist_ok=True)
-        want_detections = self._given(parameters, self.DETECTIONS)
-        want_features = self._given(parameters, self.MAP_FEATURES)
+        query = Query(
+            extent=extent, sequences=sequences,
+            start=mly.parse_date(self.parameterAsString(parameters, self.START_DATE, context)),
+            end=mly.parse_date(self.parameterAsString(parameters, self.END_DATE, context), end=True),
+            patterns=mly.parse_class_patterns(self.parameterAsString(parameters, self.CLASS_MAP, context)),
+            heights=parse_class_heights(ImportDetectionsAlgorithm._matrix_rows(self, parameters, context)),
+            size=size, computed=self.parameterAsEnum(parameters, self.POSITIONS, context) == 0,
+            folder=os.path.join(self.parameterAsFile(parameters, self.FOLDER, context), size),
+            want_detections=self._given(parameters, self.DETECTIONS),
+            want_features=self._given(parameters, self.MAP_FEATURES))
+        os.makedirs(query.folder, exist_ok=True)
+        return query
 
-        client = mly.Client(qgis_transport(feedback), token,
-                            self.parameterAsString(parameters, self.API_URL, context) or mly.API_URL,
-                            log=feedback.pushWarning, cancelled=feedback.isCanceled)
-        fields = mly.IMAGE_FIELDS + (mly.thumb_field(size),)
+    @staticmethod
+    def _find_images(client, query, feedback):
+        """The usable images of the query's extent or sequences, and the records skipped (id, reason)."""
+        fields = mly.IMAGE_FIELDS + (mly.thumb_field(query.size),)
         step = lambda lo, hi: (lambda f: feedback.setProgress(lo + (hi - lo) * f))  # noqa: E731
-        if extent is not None:
-            what = f"the extent {mly.bbox_text(extent)}"
-            records = mly.images_in_bbox(client, extent, fields, start, end, progress=step(0, 10))
+        if query.extent is not None:
+            records = mly.images_in_bbox(client, query.extent, fields, query.start, query.end, progress=step(0, 10))
         else:
-            what = f"sequence(s) {', '.join(sequences)}"
-            records = mly.images_of_sequences(client, sequences, fields, progress=step(0, 10))
-        images, skipped = mly.usable_images(records, computed, size, start, end)
-        dates = "" if start is None and end is None else " captured between the dates given"
+            records = mly.images_of_sequences(client, query.sequences, fields, progress=step(0, 10))
+        images, skipped = mly.usable_images(records, query.computed, query.size, query.start, query.end)
         if not images:
-            raise QgsProcessingException(f"No Mapillary images in {what}{dates}"
+            raise QgsProcessingException(f"No Mapillary images in {query.what}{query.dates}"
                                          + (f" ({len(skipped)} record(s) unusable)" if skipped else "") + ".")
-        feedback.pushInfo(f"{len(images)} image(s) in {what}{dates}.")
+        feedback.pushInfo(f"{len(images)} image(s) in {query.what}{query.dates}.")
+        return images, skipped
 
-        rows, lon, lat, positions, boxes, originals, geometries = [], [], [], {}, [], [], {}
-        unmapped, downloaded, kept = {}, 0, []
+    @staticmethod
+    def _download(client, query, found, feedback):
+        """Each image downloaded (or found in the folder) and read: what Downloaded holds."""
+        images, skipped = found
+        got = Downloaded(skipped=skipped)
         for n, image in enumerate(images):
-            path = os.path.join(folder, f"{image.id}.jpg")
+            path = os.path.join(query.folder, f"{image.id}.jpg")
             try:
                 fetched = mly.download(client, image.thumb_url, path, f"the image {image.id}")
             except mly.InvalidToken:
@@ -245,81 +271,138 @@ class ImportMapillaryAlgorithm(GeotaggerAlgorithm):
             except mly.ApiError as exc:
                 skipped.append((image.id, str(exc)))
                 continue
-            downloaded += fetched
+            got.downloaded += fetched
             try:
                 meta = read_image_metadata(path)
             except MetadataError as exc:
                 skipped.append((image.id, f"downloaded image unreadable: {exc.reason}"))
                 continue
             feedback.pushDebugInfo(f"Image {n + 1}/{len(images)} {image.id}: {'downloaded' if fetched else 'cached'}.")
-            w, h = meta.width, meta.height
-            focal_px = None if image.focal is None else image.focal * max(w, h)
-            rows.append([image.id, os.path.abspath(path), image.heading, image.altitude, image.captured_at,
-                         image.projection, w, h, focal_px, image.heading_raw, image.heading_computed,
-                         image.position_source, image.lon_raw, image.lat_raw, image.lon_computed, image.lat_computed,
-                         mly.shift_m(image), mly.heading_delta_deg(image), image.computed_altitude, image.sequence, image.camera_type, image.k1,
-                         image.k2, image.width, image.height, image.quality_score])
-            lon.append(image.lon)
-            lat.append(image.lat)
-            positions[image.id] = (image.lon, image.lat)
-            kept.append(image)
-            if want_detections:
-                try:
-                    geometries[image.id] = mly.image_geometry(image, w, h)
-                except mly.MapillaryDataError as exc:
-                    feedback.reportError(f"No detections for image {image.id}: {exc}.")
-                else:
-                    found, original, rejected = mly.detection_boxes(mly.detections_of(client, image.id), image, w, h,
-                                                                    patterns)
-                    boxes += found
-                    originals += original
-                    for value, reason in rejected:
-                        unmapped.setdefault(reason, {}).setdefault(value, 0)
-                        unmapped[reason][value] += 1
+            got.add_camera(image, path, meta.width, meta.height)
+            if query.want_detections:
+                _add_detections(client, query, image, meta.width, meta.height, got, feedback)
             feedback.setProgress(10 + 80 * (n + 1) / len(images))
         for image_id, reason in skipped:
             feedback.reportError(f"Skipped image {image_id}: {reason}.")
-        if not kept:
-            raise QgsProcessingException(f"No usable Mapillary image in {what}: all {len(skipped)} were skipped.")
+        if not got.kept:
+            raise QgsProcessingException(f"No usable Mapillary image in {query.what}: all {len(skipped)} were skipped.")
+        return got
 
+    def _write_cameras(self, parameters, context, feedback, got):
+        """CAMERAS, and the results so far."""
         fields_out = make_fields(MAPILLARY_CAMERA_FIELDS)
         sink, dest = self.sink_or_raise(parameters, self.CAMERAS, context, fields_out, QgsWkbTypes.Point, WGS84)
-        write_points(sink, fields_out, np.array(lon), np.array(lat), rows, from_wgs84(WGS84, context), feedback,
-                     (90.0, 94.0))
-        no_heading = sum(image.heading is None for image in kept)
+        write_points(sink, fields_out, np.array(got.lon), np.array(got.lat), got.rows, from_wgs84(WGS84, context),
+                     feedback, (90.0, 94.0))
+        no_heading = sum(image.heading is None for image in got.kept)
         if no_heading:
             feedback.pushWarning(f"{no_heading} camera(s) have no compass angle (heading NULL).")
         style_on_load(context, dest, "cameras_raw")
-        results = {self.CAMERAS: dest, "IMAGES": len(kept), "DOWNLOADED": downloaded,
-                   "CACHED": len(kept) - downloaded, "SKIPPED": len(skipped), "DETECTION_COUNT": 0,
-                   "MAP_FEATURE_COUNT": 0}
+        return {self.CAMERAS: dest, "IMAGES": len(got.kept), "DOWNLOADED": got.downloaded,
+                "CACHED": len(got.kept) - got.downloaded, "SKIPPED": len(got.skipped), "DETECTION_COUNT": 0,
+                "MAP_FEATURE_COUNT": 0}
 
-        if want_detections:
-            for reason, values in unmapped.items():
-                listed = ", ".join(f"{v} ×{c}" for v, c in sorted(values.items())[:8])
-                more = " …" if len(values) > 8 else ""
-                feedback.pushInfo(f"Skipped {sum(values.values())} detection(s): {reason} ({listed}{more}).")
-            class_map = {b.label: mly.class_of(b.label, patterns) for b in boxes}
-            dets, rejected = import_boxes(boxes, geometries, class_map, heights, 0.0, 0.0)
-            ImportDetectionsAlgorithm._report_skipped(rejected, feedback)
-            for d in dets:
-                d.box = originals[d.source_index[0]]
-            dest_det = write_detections(self, parameters, self.DETECTIONS, context, feedback, dets, positions, WGS84,
-                                        (94.0, 97.0))
-            results.update({self.DETECTIONS: dest_det, "DETECTION_COUNT": len(dets)})
-            feedback.pushInfo(f"{len(dets)} detection(s) of mapped classes written.")
-        if want_features:
-            bbox = extent or (min(lon) - 3e-4, min(lat) - 3e-4, max(lon) + 3e-4, max(lat) + 3e-4)
-            features = [r for r in (mly.feature_row(f, patterns) for f in mly.map_features_in_bbox(client, bbox)) if r]
-            fields_f = make_fields(MAP_FEATURE_FIELDS)
-            sink_f, dest_f = self.sink_or_raise(parameters, self.MAP_FEATURES, context, fields_f, QgsWkbTypes.Point,
-                                                WGS84)
-            write_points(sink_f, fields_f, np.array([f[0] for f in features], float),
-                         np.array([f[1] for f in features], float), [f[2] for f in features],
-                         from_wgs84(WGS84, context), feedback, (97.0, 100.0))
-            results.update({self.MAP_FEATURES: dest_f, "MAP_FEATURE_COUNT": len(features)})
-            feedback.pushInfo(f"{len(features)} Mapillary map feature(s) written.")
-        results["REQUESTS"] = client.requests
-        feedback.pushInfo(f"Imported {len(kept)} image(s): {downloaded} downloaded, {len(kept) - downloaded} already in "
-                          f"{folder}; {len(skipped)} skipped; {client.requests} request(s).")
-        return results
+    def _write_detections(self, parameters, context, feedback, query, got):
+        """DETECTIONS (the values skipped reported): its destination and count."""
+        for reason, values in got.unmapped.items():
+            listed = ", ".join(f"{v} ×{c}" for v, c in sorted(values.items())[:8])
+            more = " …" if len(values) > 8 else ""
+            feedback.pushInfo(f"Skipped {sum(values.values())} detection(s): {reason} ({listed}{more}).")
+        class_map = {b.label: mly.class_of(b.label, query.patterns) for b in got.boxes}
+        dets, rejected = import_boxes(got.boxes, got.geometries, class_map, query.heights, 0.0, 0.0)
+        ImportDetectionsAlgorithm._report_skipped(rejected, feedback)
+        for d in dets:
+            d.box = got.originals[d.source_index[0]]
+        dest_det = write_detections(self, parameters, self.DETECTIONS, context, feedback, dets, got.positions, WGS84,
+                                    (94.0, 97.0))
+        feedback.pushInfo(f"{len(dets)} detection(s) of mapped classes written.")
+        return dest_det, len(dets)
+
+    def _write_map_features(self, parameters, context, feedback, client, query, got):
+        """MAP_FEATURES, in the extent or around the images: its destination and count."""
+        lon, lat = got.lon, got.lat
+        bbox = query.extent or (min(lon) - 3e-4, min(lat) - 3e-4, max(lon) + 3e-4, max(lat) + 3e-4)
+        features = [r for r in (mly.feature_row(f, query.patterns) for f in mly.map_features_in_bbox(client, bbox))
+                    if r]
+        fields_f = make_fields(MAP_FEATURE_FIELDS)
+        sink_f, dest_f = self.sink_or_raise(parameters, self.MAP_FEATURES, context, fields_f, QgsWkbTypes.Point,
+                                            WGS84)
+        write_points(sink_f, fields_f, np.array([f[0] for f in features], float),
+                     np.array([f[1] for f in features], float), [f[2] for f in features],
+                     from_wgs84(WGS84, context), feedback, (97.0, 100.0))
+        feedback.pushInfo(f"{len(features)} Mapillary map feature(s) written.")
+        return dest_f, len(features)
+
+
+@dataclass
+class Query:
+    """What the parameters ask for: which images (an extent or sequences, dates), the thumbnails'
+    size and folder, which positions, the class map and heights, and which optional layers."""
+
+    extent: Optional[tuple]  # (west, south, east, north) in WGS84, or None with sequences
+    sequences: list
+    start: object
+    end: object
+    patterns: list
+    heights: dict
+    size: str
+    computed: bool  # Mapillary's computed positions and headings, else the original ones
+    folder: str
+    want_detections: bool
+    want_features: bool
+
+    @property
+    def what(self):
+        """The images asked for, in words."""
+        return f"the extent {mly.bbox_text(self.extent)}" if self.extent is not None \
+            else f"sequence(s) {', '.join(self.sequences)}"
+
+    @property
+    def dates(self):
+        return "" if self.start is None and self.end is None else " captured between the dates given"
+
+
+@dataclass
+class Downloaded:
+    """What the downloaded images give: the cameras' rows and positions, the images kept and those
+    skipped (id, reason), and with detections their boxes, geometries and the values not mapped."""
+
+    skipped: list
+    downloaded: int = 0
+    kept: list = field(default_factory=list)
+    rows: list = field(default_factory=list)
+    lon: list = field(default_factory=list)
+    lat: list = field(default_factory=list)
+    positions: dict = field(default_factory=dict)  # image id → (lon, lat)
+    boxes: list = field(default_factory=list)
+    originals: list = field(default_factory=list)  # each box on the image as Mapillary gave it
+    geometries: dict = field(default_factory=dict)  # image id → its core.detections image geometry
+    unmapped: dict = field(default_factory=dict)  # reason → {value: count}
+
+    def add_camera(self, image, path, w, h):
+        """The camera of a downloaded image (w × h pixels)."""
+        focal_px = None if image.focal is None else image.focal * max(w, h)
+        self.rows.append([image.id, os.path.abspath(path), image.heading, image.altitude, image.captured_at,
+                          image.projection, w, h, focal_px, image.heading_raw, image.heading_computed,
+                          image.position_source, image.lon_raw, image.lat_raw, image.lon_computed, image.lat_computed,
+                          mly.shift_m(image), mly.heading_delta_deg(image), image.computed_altitude, image.sequence,
+                          image.camera_type, image.k1, image.k2, image.width, image.height, image.quality_score])
+        self.lon.append(image.lon)
+        self.lat.append(image.lat)
+        self.positions[image.id] = (image.lon, image.lat)
+        self.kept.append(image)
+
+
+def _add_detections(client, query, image, w, h, got, feedback):
+    """The boxes of the image's detections of mapped classes into `got` (the others counted)."""
+    try:
+        got.geometries[image.id] = mly.image_geometry(image, w, h)
+    except mly.MapillaryDataError as exc:
+        feedback.reportError(f"No detections for image {image.id}: {exc}.")
+        return
+    found, original, rejected = mly.detection_boxes(mly.detections_of(client, image.id), image, w, h, query.patterns)
+    got.boxes += found
+    got.originals += original
+    for value, reason in rejected:
+        got.unmapped.setdefault(reason, {}).setdefault(value, 0)
+        got.unmapped[reason][value] += 1
