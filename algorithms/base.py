@@ -10,7 +10,8 @@ import html
 import os
 
 from qgis.core import (QgsCoordinateReferenceSystem, QgsCsException, QgsProcessingAlgorithm, QgsProcessingException,
-                       QgsProcessingLayerPostProcessorInterface, QgsProcessingParameterDefinition)
+                       QgsProcessingLayerPostProcessorInterface, QgsProcessingParameterDefinition,
+                       QgsProcessingParameterField)
 from qgis.PyQt.QtCore import QCoreApplication
 from qgis.PyQt.QtGui import QIcon
 
@@ -69,6 +70,13 @@ class GeotaggerAlgorithm(QgsProcessingAlgorithm):
 
     #: Field parameter name → the field name used when the parameter is left empty.
     DEFAULT_FIELDS = {}
+
+    def add_field_parameters(self, parent, fields):
+        """Optional field parameters of layer parameter `parent`, each (name, label, kind), with
+        DEFAULT_FIELDS[name] as default: the field field_index reads when one is left empty."""
+        for name, label, kind in fields:
+            self.addParameter(QgsProcessingParameterField(
+                name, self.tr(label), self.DEFAULT_FIELDS[name], parent, kind, optional=True))
 
     def field_index(self, parameters, context, source, name, label, required):
         """The index of the field chosen by field parameter `name` (see layers.resolve_field)."""
@@ -328,12 +336,8 @@ class CameraFields:
     }
 
     def add_camera_field_parameters(self):
-        from qgis.core import QgsProcessingParameterField
-
-        for name, text, kind in (
-                (self.PANO_ID_FIELD, "Camera (panorama) id field [empty: pano_id]", QgsProcessingParameterField.Any),
-                (self.IMAGE_FIELD, "Image path field [empty: image]", QgsProcessingParameterField.String),
-                (self.HEADING_FIELD, "Heading field (degrees clockwise from north) [empty: heading]",
-                 QgsProcessingParameterField.Numeric)):
-            self.addParameter(QgsProcessingParameterField(
-                name, self.tr(text), self.DEFAULT_FIELDS[name], self.INPUT, kind, optional=True))
+        self.add_field_parameters(self.INPUT, (
+            (self.PANO_ID_FIELD, "Camera (panorama) id field [empty: pano_id]", QgsProcessingParameterField.Any),
+            (self.IMAGE_FIELD, "Image path field [empty: image]", QgsProcessingParameterField.String),
+            (self.HEADING_FIELD, "Heading field (degrees clockwise from north) [empty: heading]",
+             QgsProcessingParameterField.Numeric)))

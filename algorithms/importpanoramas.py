@@ -71,17 +71,12 @@ class ImportPanoramasAlgorithm(GeotaggerAlgorithm):
         self.addParameter(QgsProcessingParameterFeatureSource(
             self.TABLE, self.tr("Table of images (or give a folder)"), [QgsProcessing.TypeVector],
             optional=True))
-        fields = (
-            (self.IMAGE_FIELD, "Image path field", QgsProcessingParameterField.Any),
-            (self.LAT_FIELD, "Latitude field (tables without geometry)", QgsProcessingParameterField.Any),
-            (self.LON_FIELD, "Longitude field (tables without geometry)", QgsProcessingParameterField.Any),
-            (self.HEADING_FIELD, "Heading field (degrees clockwise from true north)",
-             QgsProcessingParameterField.Any),
-        )
-        for name, text, kind in fields:
-            default = self.DEFAULT_FIELDS[name]
-            self.addParameter(QgsProcessingParameterField(
-                name, self.tr(f"{text} [empty: {default}]"), default, self.TABLE, kind, optional=True))
+        self.add_field_parameters(self.TABLE, [
+            (name, f"{text} [empty: {self.DEFAULT_FIELDS[name]}]", QgsProcessingParameterField.Any) for name, text in (
+                (self.IMAGE_FIELD, "Image path field"),
+                (self.LAT_FIELD, "Latitude field (tables without geometry)"),
+                (self.LON_FIELD, "Longitude field (tables without geometry)"),
+                (self.HEADING_FIELD, "Heading field (degrees clockwise from true north)"))])
         self.addParameter(QgsProcessingParameterFeatureSink(
             self.CAMERAS, self.tr("Cameras"), QgsProcessing.TypeVectorPoint))
         self.addOutput(QgsProcessingOutputNumber("IMPORTED", self.tr("Cameras imported")))

@@ -152,15 +152,11 @@ class TriangulateAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
         self.addParameter(QgsProcessingParameterFeatureSource(
             self.INPUT, self.tr("Detections (points at the camera positions, or a table with CAMERAS)"),
             [QgsProcessing.TypeVector]))
-        self.addParameter(QgsProcessingParameterField(
-            self.BEARING_FIELD, self.tr("Bearing field (degrees clockwise from north) [empty: bearing]"),
-            "bearing", self.INPUT, QgsProcessingParameterField.Numeric, optional=True))
-        self.addParameter(QgsProcessingParameterField(
-            self.DEPTH_FIELD, self.tr("Depth field (estimated distance to the object)"),
-            "depth", self.INPUT, QgsProcessingParameterField.Numeric, optional=True))
-        self.addParameter(QgsProcessingParameterField(
-            self.CAMERA_FIELD, self.tr("Camera id field"), "camera_id", self.INPUT,
-            QgsProcessingParameterField.Any, optional=True))
+        numeric, any_kind = QgsProcessingParameterField.Numeric, QgsProcessingParameterField.Any
+        self.add_field_parameters(self.INPUT, (
+            (self.BEARING_FIELD, "Bearing field (degrees clockwise from north) [empty: bearing]", numeric),
+            (self.DEPTH_FIELD, "Depth field (estimated distance to the object)", numeric),
+            (self.CAMERA_FIELD, "Camera id field", any_kind)))
         self.add_method_parameter()
         double = QgsProcessingParameterNumber.Double
         integer = QgsProcessingParameterNumber.Integer
@@ -192,21 +188,17 @@ class TriangulateAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
         self.addParameter(QgsProcessingParameterFeatureSource(
             self.CAMERAS, self.tr("Cameras (pano_id, heading, width): detections then give pano_id and column"),
             [QgsProcessing.TypeVectorPoint], optional=True))
-        self.addParameter(QgsProcessingParameterField(
-            self.PANO_ID_FIELD, self.tr("Panorama id field of the detections [empty: pano_id]"), "pano_id",
-            self.INPUT, QgsProcessingParameterField.Any, optional=True))
-        self.addParameter(QgsProcessingParameterField(
-            self.COLUMN_FIELD, self.tr("Pixel column field of the detections [empty: column]"), "column",
-            self.INPUT, QgsProcessingParameterField.Numeric, optional=True))
+        self.add_field_parameters(self.INPUT, (
+            (self.PANO_ID_FIELD, "Panorama id field of the detections [empty: pano_id]", any_kind),
+            (self.COLUMN_FIELD, "Pixel column field of the detections [empty: column]", numeric)))
         self.addParameter(QgsProcessingParameterFeatureSource(
             self.PRIOR, self.tr("Map prior (from Build a map prior)"), [QgsProcessing.TypeVectorPoint],
             optional=True))
         self.addParameter(QgsProcessingParameterNumber(
             self.KERNEL_CUTOFF, self.tr("Map-prior kernel cut-off (σ)"), double, DEFAULT_CUTOFF,
             minValue=0.5))
-        self.addParameter(QgsProcessingParameterField(
-            self.CLASS_FIELD, self.tr("Class field [empty: class, when there is one]"), "class", self.INPUT,
-            QgsProcessingParameterField.Any, optional=True))
+        self.add_field_parameters(self.INPUT, (
+            (self.CLASS_FIELD, "Class field [empty: class, when there is one]", any_kind),))
         self.add_class_prior_and_noise_parameters()
         self.addParameter(QgsProcessingParameterNumber(
             self.TILE_SIZE, self.tr("Cell size of a tiled run (m) [0: one job]"), double, 0.0, minValue=0.0))
