@@ -86,7 +86,8 @@ PARAMETER_HELP = {
     "TARGET_CRS": "The CRS of the prior layer; empty: the first input's.",
     "CELL_SIZE": "The heat map's cell size: smaller cells, larger files.",
     "PRIOR": "The prior's nodes (kind, sigma_m): what triangulate and refineassets take.",
-    "HEATMAP": "W(x), 0 on roads and walls and 1 away from them, as a raster to look at.",
+    "HEATMAP": "W(x) = 1 − min(1, Σ exp(−|x − μ|²/2σ²)) over the nodes μ, 0 on roads and walls and 1 away from "
+               "them, as a GeoTIFF to look at (with a .qml style beside it).",
 }
 
 
