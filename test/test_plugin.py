@@ -87,6 +87,10 @@ def test_every_parameter_has_its_own_help_and_the_tuning_is_advanced(qgis_plugin
     assert len(algorithms) == 14
     for alg in algorithms:
         assert [p.name() for p in alg.parameterDefinitions() if not p.help().strip()] == [], alg.id()
+        for p in alg.parameterDefinitions():
+            text = p.help().strip()
+            # a tooltip is a sentence or two, more than the label: the longest (TILE_SIZE's) is 270 characters
+            assert text.endswith(".") and text != p.description() and len(text) <= 300, (alg.id(), p.name(), text)
     advanced = {p.name() for p in registry.algorithmById("geotagger:triangulate").parameterDefinitions()
                 if p.flags() & QgsProcessingParameterDefinition.FlagAdvanced}
     assert {"DEPTH_WEIGHT", "MULTIVIEW_WEIGHT", "ICM_ITERATIONS"} <= advanced
