@@ -44,7 +44,7 @@ MODES = ("Position only (τ)", "Position and heading (R and τ)")
 
 HELP = """Corrects the noisy GPS positions and headings of street-view cameras with Structure from Motion (pycolmap), the camera correction of the paper "Context Aware Object Geotagging".
 
-Use it before triangulate, on Import panoramas' cameras or any point layer with an image field. MODE: position only (τ) or position and heading (R and τ), the two corrections of the paper's Table 1.
+Use it before triangulate. MODE: position only (τ) or position and heading (R and τ), the two corrections of the paper's Table 1.
 
 Outputs: CAMERAS (pano_id, image, heading, heading_raw, heading_delta_deg, shift_m, registered, n_observations, reprojection_error_px; a camera SfM cannot register keeps its raw metadata) and CORRECTIONS (a line from each raw to each corrected position).
 

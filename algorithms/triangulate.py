@@ -31,7 +31,7 @@ from .base import ClassesAndNoise, GeotaggerAlgorithm, progress_bridge, style_on
 from .layers import PointTable, from_wgs84, is_null, make_fields, read_prior, write_ellipses, write_points
 from .schemas import ASSET_FIELDS, ELLIPSE_FIELDS, NODE_FIELDS, SITE_FIELDS, asset_rows
 
-HELP = """Finds where objects stand from detections seen by several cameras: rays from the cameras towards the detections are intersected, and where they agree an asset is placed.
+HELP = """Finds where objects stand from detections seen by several cameras: where the rays from the cameras towards the detections agree, an asset is placed.
 
 Input: points at the camera positions with a bearing (degrees clockwise from true north) and optionally a depth; or, with CAMERAS, a table of pano_id and pixel column, whose rays turn with the cameras' (corrected) headings.
 
