@@ -29,34 +29,15 @@ from ..core.triangulation_tiles import triangulate_by_class_in_cells
 from ..dependencies import python_executable, require
 from .base import ClassesAndNoise, GeotaggerAlgorithm, progress_bridge, style_on_load
 from .layers import PointTable, from_wgs84, is_null, make_fields, read_prior, write_ellipses, write_points
-from .schemas import ASSET_FIELDS, ASSETS_HELP, ELLIPSE_FIELDS, NODE_FIELDS, SITE_FIELDS, asset_rows
+from .schemas import ASSET_FIELDS, ELLIPSE_FIELDS, NODE_FIELDS, SITE_FIELDS, asset_rows
 
-HELP = """Finds where objects stand from detections seen by several cameras.
+HELP = """Finds where objects stand from detections seen by several cameras: where the rays from the cameras towards the detections agree, an asset is placed.
 
-Input: a point layer of detections in any CRS; each point is the position of the camera that saw the object.
-- Bearing field: compass bearing of the detection, degrees clockwise from true north (values outside [0, 360) are taken modulo 360; NULL or NaN bearings are skipped and counted in a warning).
-- Depth field (optional): estimated camera-to-object distance, multiplied by the depth scale to give metres; NULL or ≤ 0 means unknown, and the ray then has no depth term.
-- Camera id field (optional): detections with the same id come from the same camera. Without it, detections at the same position come from the same camera. Rays of one camera never intersect each other.
+Input: points at the camera positions with a bearing (degrees clockwise from true north) and optionally a depth; or, with CAMERAS, a table of pano_id and pixel column, whose rays turn with the cameras' (corrected) headings.
 
-Or, with a CAMERAS layer (pano_id, heading and width fields — or an image field to read the width from — as written by Import panoramas and by Correct camera positions and headings): the detections are a table whose panorama id field (pano_id) names a camera and whose pixel column field (column) gives the detection's column x in that W-pixel-wide equirectangular panorama. The ray then starts at the camera's (corrected) position and looks at bearing heading + ((x + 0.5)/W − 0.5)·360, so a corrected heading turns the rays. Detections naming an unknown panorama, or without a column, are skipped and counted.
+METHOD multiview (the default) forms one asset per object from all its rays, in units of BEARING_SD, CAMERA_SD and DEPTH_SD (its only tuning); paper is the MRF of Krylov et al. 2018. A PRIOR (Build a map prior) keeps the assets off roads and walls.
 
-METHOD multiview (the default): assets from all their rays by greedy multi-view track formation. Candidates are the admissible intersections of two rays of different cameras (cameras between the minimum and maximum separation, in front of both within the maximum distance). A ray from camera o (unit direction u, normal n) is consistent with a point p when z² = ((p − o)·n)² / ((t·σb)² + σc²) + ln(t/d)² / (σd² + (σc/t)²) lies within the gate, χ² at 99 % (9.21 with a depth, 6.63 without), where t = (p − o)·u is the range, d the ray's depth, σb = BEARING_SD in radians (a bearing error moves the ray sideways by t·σb), σc = CAMERA_SD (a GPS error moves it by σc) and σd = DEPTH_SD (a relative depth error is an error of ln d): every gate and score is in units of the noise, whatever the unit of the depths. A candidate's support is the consistent rays, at most one per camera; its score Σ (1 − z²/gate). The best candidate is taken, its position fitted by weighted least squares over its support (Gauss–Newton on the same z²), rays failing the gate dropped worst first, and it becomes an asset when at least MIN_VIEWS cameras remain; its rays are used up and the other candidates rescored (scores only fall). Tracks closer than CLUSTER_DISTANCE (two heads on one pole) are one asset, and so are tracks with no camera in common whose positions agree within the gate; each ray then goes to the asset it fits best and the assets are refitted. The noise is estimated from the data: a first pass with the noise given, then from the assets seen by ≥ 4 cameras the depth noise and scale (median and MAD of ln(range/depth)) and the bearing noise (the lateral residuals' variance against range, σc² + t²σb²), reported in the log and as BEARING_SD_ESTIMATED, CAMERA_SD_ESTIMATED, DEPTH_SD_ESTIMATED, DEPTH_SCALE_ESTIMATED; the second pass uses the estimated depth noise, the larger of the estimated and the given bearing noise and the given camera noise. Then the camera positions are adjusted jointly with the assets (least squares over all of them at once; each camera's GPS error, σc per axis its prior, is shared by all its rays: a camera seeing several assets moves to where its rays agree), the rays given again to the assets they fit from the moved cameras, and the assets refitted. Uncertainty: the inverse normal matrix of each asset's rays with the part of the GPS error that differs between cameras (the rays' scatter shows it), scaled up by the jackknife over its rays where that says more, plus the rest of CAMERA_SD, which the cameras share (GPS error correlated along a drive) and which moves an asset as a whole. Set BEARING_SD, CAMERA_SD and DEPTH_SD to what you know of your data: they are the only tuning. DEPTH_WEIGHT, MULTIVIEW_WEIGHT, ICM_ITERATIONS and SEED are not used.
-
-METHOD paper (Krylov et al. 2018, as in the paper): every admissible intersection gives an MRF node. Iterated conditional modes labels the nodes (1 = object) by minimising, over rays, α·Σ|distance − depth| + β·(spread of a ray's active distances), or 1 − α − β for a ray left unexplained. Each ray with active nodes gives a site (their mean); sites closer than the cluster distance are merged by single linkage, and clusters seen from at least the minimum number of cameras become assets, placed at the mean of their sites.
-
-Classes (optional CLASS_FIELD, default 'class' when the input has it, as Import detections writes it): rays of different classes never intersect; each class gets its own MRF, clusters and assets, and each asset carries its class. CLASS_PRIOR, a table of class and node kinds, chooses per class which kinds of map-prior nodes (road, building; several separated by spaces) act on it (e.g. pole | building lets poles stand on carriageway edges, traffic_light | road building); classes not in the table use every node. With qgis_process: CLASS_PRIOR="pole,building,traffic_light,road building".
-
-Uncertainty: every asset gets sd_major_m, sd_minor_m, orientation_deg and a confidence from the geometry of its rays under the noise model BEARING_SD (degrees), CAMERA_SD (metres, per axis) and DEPTH_SD (fraction of the depth), scaled up when its sites spread more than that model says; ELLIPSES (optional) draws the 95 % ellipses as polygons. Nearly parallel rays give long ellipses along them.
-
-All geometry is computed in a local metric frame (azimuthal equidistant, centred on the data); outputs are in the input CRS. The same input and seed give the same output.
-
-Outputs
-- Nodes: paper: every admissible intersection: node_id, ray_a and ray_b (feature ids of the two detections), dist_a and dist_b (metres along each ray), label (0/1), cluster_id (the asset_id it belongs to; NULL when the label is 0 or its cluster was not kept). multiview: one node per asset (label 1, cluster_id that asset), the intersection of the two of its rays that cross most squarely (its ray nearest to it and the ray of another camera most nearly perpendicular to that one): its best-conditioned pair; the Sites output holds every ray of every asset.
-- Sites (optional): paper: one point per ray with active nodes (the mean of them); multiview: one point per ray of an asset (the foot of the asset on the ray): site_id, ray (the detection's feature id), camera, n_nodes, cluster_id (NULL when its cluster was not kept), weight (W of the map prior, NULL without one), class, bearing (of the ray, compass degrees), range_m (distance from the camera along the ray), depth (the ray's, metres; NULL when unknown). Refine assets (geotagger:refineassets) takes this layer.
-- Ellipses (optional): the 95 % error ellipse of each asset (polygons): asset_id, class, sd_major_m, sd_minor_m, orientation_deg, probability (0.95).
-- Assets: """ + ASSETS_HELP + """.
-
-Map prior (optional): a PRIOR layer from "Build a map prior" (geotagger:mapprior), with K(x) = Σ exp(−|x − μ|²/2σ²) over the prior nodes μ within the kernel cut-off (4 σ), the density of roads and walls. multiview: the prior is a term of the least-squares objective, 2·ln(1 + K(p)) (−2 ln of a prior density ∝ 1/(1 + K), in the same χ² units as the rays' z²), minimised with its gradient; prior_shift_m says how far it moved each asset. paper: each asset is placed at the W-weighted mean of its sites, W(x) = 1 − min(1, K(x)). In one step what refineassets does on its own.
+Outputs, in the input CRS: ASSETS (asset_id, class, n_views, sd_major_m, sd_minor_m, orientation_deg, confidence, …), NODES, SITES (the rays of the assets, for refineassets, evidence and report) and ELLIPSES.
 """
 
 #: Each parameter's own help: what it is and why one would change it.
@@ -171,15 +152,11 @@ class TriangulateAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
         self.addParameter(QgsProcessingParameterFeatureSource(
             self.INPUT, self.tr("Detections (points at the camera positions, or a table with CAMERAS)"),
             [QgsProcessing.TypeVector]))
-        self.addParameter(QgsProcessingParameterField(
-            self.BEARING_FIELD, self.tr("Bearing field (degrees clockwise from north) [empty: bearing]"),
-            "bearing", self.INPUT, QgsProcessingParameterField.Numeric, optional=True))
-        self.addParameter(QgsProcessingParameterField(
-            self.DEPTH_FIELD, self.tr("Depth field (estimated distance to the object)"),
-            "depth", self.INPUT, QgsProcessingParameterField.Numeric, optional=True))
-        self.addParameter(QgsProcessingParameterField(
-            self.CAMERA_FIELD, self.tr("Camera id field"), "camera_id", self.INPUT,
-            QgsProcessingParameterField.Any, optional=True))
+        numeric, any_kind = QgsProcessingParameterField.Numeric, QgsProcessingParameterField.Any
+        self.add_field_parameters(self.INPUT, (
+            (self.BEARING_FIELD, "Bearing field (degrees clockwise from north) [empty: bearing]", numeric),
+            (self.DEPTH_FIELD, "Depth field (estimated distance to the object)", numeric),
+            (self.CAMERA_FIELD, "Camera id field", any_kind)))
         self.add_method_parameter()
         double = QgsProcessingParameterNumber.Double
         integer = QgsProcessingParameterNumber.Integer
@@ -211,21 +188,17 @@ class TriangulateAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
         self.addParameter(QgsProcessingParameterFeatureSource(
             self.CAMERAS, self.tr("Cameras (pano_id, heading, width): detections then give pano_id and column"),
             [QgsProcessing.TypeVectorPoint], optional=True))
-        self.addParameter(QgsProcessingParameterField(
-            self.PANO_ID_FIELD, self.tr("Panorama id field of the detections [empty: pano_id]"), "pano_id",
-            self.INPUT, QgsProcessingParameterField.Any, optional=True))
-        self.addParameter(QgsProcessingParameterField(
-            self.COLUMN_FIELD, self.tr("Pixel column field of the detections [empty: column]"), "column",
-            self.INPUT, QgsProcessingParameterField.Numeric, optional=True))
+        self.add_field_parameters(self.INPUT, (
+            (self.PANO_ID_FIELD, "Panorama id field of the detections [empty: pano_id]", any_kind),
+            (self.COLUMN_FIELD, "Pixel column field of the detections [empty: column]", numeric)))
         self.addParameter(QgsProcessingParameterFeatureSource(
             self.PRIOR, self.tr("Map prior (from Build a map prior)"), [QgsProcessing.TypeVectorPoint],
             optional=True))
         self.addParameter(QgsProcessingParameterNumber(
             self.KERNEL_CUTOFF, self.tr("Map-prior kernel cut-off (σ)"), double, DEFAULT_CUTOFF,
             minValue=0.5))
-        self.addParameter(QgsProcessingParameterField(
-            self.CLASS_FIELD, self.tr("Class field [empty: class, when there is one]"), "class", self.INPUT,
-            QgsProcessingParameterField.Any, optional=True))
+        self.add_field_parameters(self.INPUT, (
+            (self.CLASS_FIELD, "Class field [empty: class, when there is one]", any_kind),))
         self.add_class_prior_and_noise_parameters()
         self.addParameter(QgsProcessingParameterNumber(
             self.TILE_SIZE, self.tr("Cell size of a tiled run (m) [0: one job]"), double, 0.0, minValue=0.0))
