@@ -264,8 +264,14 @@ class ClassesAndNoise:
     CAMERA_SD = "CAMERA_SD"
     DEPTH_SD = "DEPTH_SD"
     ELLIPSES = "ELLIPSES"
+    TILE_SIZE = "TILE_SIZE"
+    SCHEDULER = "SCHEDULER"
     #: The help of these parameters (describe_parameters).
     PARAMETER_HELP = {
+        TILE_SIZE: "Large surveys: square cells of this many metres, each a job of its own on Dask, each asset kept "
+                   "by the cell it stands in: one job's result, at a fraction of the memory per worker. 0: one job.",
+        SCHEDULER: "Where the cells run: empty for a Dask cluster of this machine's cores, or the address of a "
+                   "running scheduler (tcp://host:8786) whose workers run the plugin's dask_worker.",
         CLASS_PRIOR: "Per class, the map-prior node kinds that act on it (road, building; several separated by "
                      "spaces; e.g. pole: building); other classes get all.",
         BEARING_SD: "Bearing noise of the detections (degrees): the rays' gates and the assets' uncertainty.",
@@ -285,6 +291,27 @@ class ClassesAndNoise:
                                     (self.DEPTH_SD, "Depth noise (fraction of the depth)", 0.2)):
             self.addParameter(QgsProcessingParameterNumber(
                 name, self.tr(text), QgsProcessingParameterNumber.Double, default, minValue=0.0))
+
+    def add_cell_parameters(self):
+        """TILE_SIZE and SCHEDULER: the job split into square cells of space on Dask."""
+        from qgis.core import QgsProcessingParameterNumber, QgsProcessingParameterString
+
+        self.addParameter(QgsProcessingParameterNumber(
+            self.TILE_SIZE, self.tr("Cell size of a tiled run (m) [0: one job]"), QgsProcessingParameterNumber.Double,
+            0.0, minValue=0.0))
+        self.addParameter(QgsProcessingParameterString(
+            self.SCHEDULER, self.tr("Dask scheduler of the cells [empty: this machine's cores]"), "", optional=True))
+
+    def cell_run(self, parameters, context, feedback):
+        """The keyword arguments of a core *_in_cells function, or None for one job (TILE_SIZE 0)."""
+        from ..dependencies import python_executable, require
+
+        size = self.parameterAsDouble(parameters, self.TILE_SIZE, context)
+        if size <= 0:
+            return None
+        require("distributed")
+        return dict(cell_size=size, python=python_executable(), log=feedback.pushInfo,
+                    scheduler=(self.parameterAsString(parameters, self.SCHEDULER, context) or "").strip())
 
     def add_method_parameter(self):
         """METHOD: 0 multiview (the default), 1 paper (core.triangulation.METHODS)."""

@@ -16,8 +16,9 @@ from ..core.clustering import cluster_summary
 from ..core.geodesy import LocalFrame, compass_from_grid
 from ..core.map_prior import DEFAULT_CUTOFF, class_priors
 from ..core.refinement import Sites, refine_by_class
+from ..core.refinement_tiles import refine_by_class_in_cells
 from ..core.uncertainty import object_uncertainty
-from .base import ClassesAndNoise, GeotaggerAlgorithm, style_on_load
+from .base import ClassesAndNoise, GeotaggerAlgorithm, progress_bridge, style_on_load
 from .layers import PointTable, from_wgs84, is_null, make_fields, read_prior, write_ellipses, write_points
 from .schemas import ASSET_FIELDS, ELLIPSE_FIELDS, asset_rows
 
@@ -83,10 +84,12 @@ class RefineAssetsAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
         self.addParameter(QgsProcessingParameterFeatureSink(
             self.ASSETS, self.tr("Refined assets"), QgsProcessing.TypeVectorPoint))
         self.add_ellipses_sink()
+        self.add_cell_parameters()
         for name, text in (("ASSET_COUNT", "Assets"), ("MEAN_SHIFT_M", "Mean shift (m)"),
                            ("ZERO_WEIGHT_COUNT", "Assets whose sites all had weight 0")):
             self.addOutput(QgsProcessingOutputNumber(name, self.tr(text)))
-        self.describe_parameters({**ClassesAndNoise.PARAMETER_HELP, **PARAMETER_HELP}, (self.KERNEL_CUTOFF,))
+        self.describe_parameters({**ClassesAndNoise.PARAMETER_HELP, **PARAMETER_HELP},
+                                 (self.KERNEL_CUTOFF, self.TILE_SIZE, self.SCHEDULER))
 
     def processAlgorithm(self, parameters, context, feedback):  # noqa: N802
         """Read the sites and the prior, refine each class's assets (core.refinement), write them."""
@@ -125,9 +128,15 @@ class RefineAssetsAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
             site_data.dx, site_data.dy = frame.bearing_to_direction(sites.bearing, sites.lon, sites.lat)
             site_data.range_m, site_data.depth = sites.range_m, sites.depth
         # every class has prior nodes here: the prior is required and class_priors rejects kinds it lacks
-        refinement, residual = refine_by_class(site_data, asset_class.tolist(), priors, mean_x, mean_y, frame,
-                                               method, noise, self.parameterAsDouble(parameters, self.KERNEL_CUTOFF,
-                                                                                     context))
+        cutoff = self.parameterAsDouble(parameters, self.KERNEL_CUTOFF, context)
+        cells = self.cell_run(parameters, context, feedback)
+        if cells is None:
+            refinement, residual = refine_by_class(site_data, asset_class.tolist(), priors, mean_x, mean_y, frame,
+                                                   method, noise, cutoff)
+        else:
+            refinement, residual = refine_by_class_in_cells(site_data, asset_class.tolist(), priors, mean_x, mean_y,
+                                                            frame, method, noise, cutoff,
+                                                            progress=progress_bridge(feedback, 30.0, 60.0), **cells)
         out_lon, out_lat = frame.to_lonlat(refinement.x, refinement.y)
         unc = orientation = None
         if sites.has_rays:

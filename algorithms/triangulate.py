@@ -14,7 +14,6 @@ from qgis.core import (
     QgsProcessingParameterFeatureSource,
     QgsProcessingParameterField,
     QgsProcessingParameterNumber,
-    QgsProcessingParameterString,
     QgsWkbTypes,
 )
 
@@ -26,7 +25,6 @@ from ..core.panorama import column_to_bearing
 from ..core.rays import camera_index
 from ..core.triangulation import triangulate_by_class
 from ..core.triangulation_tiles import triangulate_by_class_in_cells
-from ..dependencies import python_executable, require
 from .base import ClassesAndNoise, GeotaggerAlgorithm, progress_bridge, style_on_load
 from .layers import PointTable, from_wgs84, is_null, make_fields, read_prior, write_ellipses, write_points
 from .schemas import ASSET_FIELDS, ELLIPSE_FIELDS, NODE_FIELDS, SITE_FIELDS, asset_rows
@@ -71,9 +69,7 @@ PARAMETER_HELP = {
     "ASSETS": "The geotagged objects, with their class and uncertainty.",
     "TILE_SIZE": "Large surveys (multiview): square cells of this many metres, each a job of its own on Dask, seeing "
                  "the detections within a margin of 10 × MAX_DISTANCE and keeping the assets standing in it: the "
-                 "assets of one job, at a fraction of the memory per worker. 0: one job.",
-    "SCHEDULER": "Where the cells run: empty for a Dask cluster of this machine's cores, or the address of a running "
-                 "scheduler (tcp://host:8786) whose workers run the plugin's dask_worker.",
+                 "one job's assets exactly, at a fraction of the memory per worker. 0: one job.",
 }
 #: The MRF's tuning and the search's bounds: the toolbox shows them under Advanced parameters.
 ADVANCED = ("MIN_CAMERA_SEPARATION", "MAX_CAMERA_SEPARATION", "DEPTH_WEIGHT", "MULTIVIEW_WEIGHT", "ICM_ITERATIONS",
@@ -138,8 +134,6 @@ class TriangulateAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
     COLUMN_FIELD = "COLUMN_FIELD"
     PRIOR = "PRIOR"
     KERNEL_CUTOFF = "KERNEL_CUTOFF"
-    TILE_SIZE = "TILE_SIZE"
-    SCHEDULER = "SCHEDULER"
     CLASS_FIELD = "CLASS_FIELD"
     NODES = "NODES"
     SITES = "SITES"
@@ -200,10 +194,7 @@ class TriangulateAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
         self.add_field_parameters(self.INPUT, (
             (self.CLASS_FIELD, "Class field [empty: class, when there is one]", any_kind),))
         self.add_class_prior_and_noise_parameters()
-        self.addParameter(QgsProcessingParameterNumber(
-            self.TILE_SIZE, self.tr("Cell size of a tiled run (m) [0: one job]"), double, 0.0, minValue=0.0))
-        self.addParameter(QgsProcessingParameterString(
-            self.SCHEDULER, self.tr("Dask scheduler of the cells [empty: this machine's cores]"), "", optional=True))
+        self.add_cell_parameters()
         self.addParameter(QgsProcessingParameterFeatureSink(
             self.NODES, self.tr("MRF nodes"), QgsProcessing.TypeVectorPoint))
         self.addParameter(QgsProcessingParameterFeatureSink(
@@ -269,17 +260,14 @@ class TriangulateAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
 
     def _triangulator(self, parameters, context, method, feedback):
         """triangulate_by_class, or its tiled form (core.triangulation_tiles) when TILE_SIZE > 0."""
-        size = self.parameterAsDouble(parameters, self.TILE_SIZE, context)
-        if size <= 0:
+        cells = self.cell_run(parameters, context, feedback)
+        if cells is None:
             return triangulate_by_class
         if method != "multiview":
             raise QgsProcessingException("TILE_SIZE needs METHOD multiview: the paper's MRF couples its decisions "
                                          "along chains of shared rays of any length, so cells would not add up to "
                                          "one job's result.")
-        require("distributed")
-        return functools.partial(triangulate_by_class_in_cells, cell_size=size, python=python_executable(),
-                                 scheduler=(self.parameterAsString(parameters, self.SCHEDULER, context) or "").strip(),
-                                 log=feedback.pushInfo)
+        return functools.partial(triangulate_by_class_in_cells, **cells)
 
     def _mrf_options(self, parameters, context):
         """The MRF's options (core.mrf.MRFOptions), checked."""

@@ -53,6 +53,14 @@ class MapPrior:
         return self._trees.items()
 
 
+def _node_pairs(points, tree, radius):
+    """(point i, node j, distance v) within radius, sorted by (i, j): each point's sum then runs
+    over its nodes in their order whatever the trees, so a subset of the map (a cell of a tiled
+    run) gives a point the same sum to the last bit."""
+    pairs = points.sparse_distance_matrix(tree, radius, output_type="ndarray")
+    return pairs[np.lexsort((pairs["j"], pairs["i"]))] if len(pairs) else pairs
+
+
 def kernel_sum(prior: MapPrior, x, y, cutoff=DEFAULT_CUTOFF):
     """Σ exp(−d²/2σ²) over the map nodes within cutoff·σ of each point."""
     x = np.asarray(x, float)
@@ -63,7 +71,7 @@ def kernel_sum(prior: MapPrior, x, y, cutoff=DEFAULT_CUTOFF):
     points = cKDTree(np.column_stack([x.ravel(), y.ravel()]))
     flat = total.ravel()
     for sigma, tree in prior.groups():
-        pairs = points.sparse_distance_matrix(tree, cutoff * sigma, output_type="ndarray")
+        pairs = _node_pairs(points, tree, cutoff * sigma)
         if len(pairs):
             w = np.exp(-(pairs["v"] ** 2) / (2 * sigma * sigma))
             flat += np.bincount(pairs["i"], weights=w, minlength=flat.size)
@@ -81,7 +89,7 @@ def kernel_sum_and_gradient(prior: MapPrior, x, y, cutoff=DEFAULT_CUTOFF):
         return k, kx, ky
     points = cKDTree(np.column_stack([x, y]))
     for sigma, tree in prior.groups():
-        pairs = points.sparse_distance_matrix(tree, cutoff * sigma, output_type="ndarray")
+        pairs = _node_pairs(points, tree, cutoff * sigma)
         if len(pairs):
             i, j = pairs["i"], pairs["j"]
             w = np.exp(-(pairs["v"] ** 2) / (2 * sigma * sigma))

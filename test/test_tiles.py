@@ -369,3 +369,32 @@ def test_triangulate_in_cells_through_qgis_process_equals_one_job(city_detection
     assert len(a) == len(one[1]) and set(a) == set(b)
     differ = [p for p in a if a[p] != b[p]]
     assert not differ, f"{len(differ)} asset(s) differ, e.g. {a[differ[0]]} against {b[differ[0]]}"
+    # refineassets in cells: the one job's sites and a road prior at the cameras (they drive on the roads)
+    from qgis.core import QgsFeature, QgsGeometry, QgsPointXY, QgsVectorFileWriter
+
+    cameras = {(round(f.geometry().asPoint().x(), 7), round(f.geometry().asPoint().y(), 7))
+               for f in QgsVectorLayer(str(city_detections), "detections", "ogr").getFeatures()}
+    prior = QgsVectorLayer("Point?crs=EPSG:4326&field=kind:string&field=sigma_m:double", "prior", "memory")
+    features = []
+    for x, y in sorted(cameras):
+        feature = QgsFeature(prior.fields())
+        feature.setGeometry(QgsGeometry.fromPointXY(QgsPointXY(x, y)))
+        feature.setAttributes(["road", 2.0])
+        features.append(feature)
+    prior.dataProvider().addFeatures(features)
+    prior_path = tmp_path / "prior.gpkg"
+    QgsVectorFileWriter.writeAsVectorFormat(prior, str(prior_path), "UTF-8", prior.crs(), "GPKG")
+    refined = {}
+    for name, extra in (("one", {}), ("cells", {"TILE_SIZE": 1000})):
+        gpkg = tmp_path / f"refined_{name}.gpkg"
+        res = qp.run("geotagger:refineassets", SITES=one[0]["results"]["SITES"], PRIOR=prior_path,
+                     ASSETS=gpkg_layer(gpkg, "assets"), **extra)
+        lon, lat, attrs = layer_points_wgs84(QgsVectorLayer(res["results"]["ASSETS"], name, "ogr"))
+        refined[name] = {(x, y): {k: v for k, v in a.items() if k != "fid"}
+                         for x, y, a in zip(lon.tolist(), lat.tolist(), attrs)}
+        if name == "cells":
+            assert "cell(s) of 1000 m" in json.dumps(res["log"]), json.dumps(res["log"])[-2000:]
+    assert len(refined["one"]) == one[0]["results"]["ASSET_COUNT"]
+    assert refined["one"] == refined["cells"]
+    moved = [a["prior_shift_m"] for a in refined["one"].values()]
+    assert np.nanmax(moved) > 1e-3  # the prior acted (assets near the roads moved)
