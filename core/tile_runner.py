@@ -4,6 +4,9 @@ cluster whose scheduler address the user gives (issue 16).
 Tiles run core/ code only (never QGIS). A tile whose worker dies is rescheduled by Dask on
 another worker (the scheduler's allowed-failures); a tile that raises is reported and the others
 are kept; a cancel (progress returning False) cancels the pending tiles and raises Cancelled.
+run_tiles runs independent tiles once (the SfM tiles); TileSession runs rounds over the same
+tiles with a global step between them, each tile's state kept on its worker (the cells of
+triangulate).
 """
 import multiprocessing
 import os
