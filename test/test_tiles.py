@@ -362,7 +362,8 @@ def test_triangulate_in_cells_through_qgis_process_equals_one_job(city_detection
     # to the last bit, the same attributes but its ids (the cells number theirs cell by cell)
     def by_position(run):
         _, lon, lat, attrs, rays_of = run
-        return {(x, y): (frozenset(rays_of[a["asset_id"]]), {k: v for k, v in a.items() if k not in ("asset_id", "fid")})
+        ids = ("asset_id", "fid")
+        return {(x, y): (frozenset(rays_of[a["asset_id"]]), {k: v for k, v in a.items() if k not in ids})
                 for x, y, a in zip(lon.tolist(), lat.tolist(), attrs)}
 
     a, b = by_position(one), by_position(cells)
