@@ -180,6 +180,65 @@ def test_a_cancel_stops_the_pending_tiles(dask_cluster):
         assert not any(client.processing().values())
 
 
+@pytest.fixture(scope="module")
+def small_city():
+    """20k detections of bench_triangulate.py's city: 16 cells of 500 m."""
+    import sys
+
+    sys.path.insert(0, str(REPO / "bench"))
+    import bench_triangulate as city
+
+    pilot = city.simulate(4, 4, 0)[0]
+    return city.city_for(20_000, 0, len(pilot) / city._n_segments(4, 4))[0]
+
+
+def _cells(det, **kwargs):
+    from street_asset_geotagger.core.triangulation_tiles import triangulate_in_cells
+
+    return triangulate_in_cells(det.lon, det.lat, det.bearing, det.depth, det.camera, 500.0, method="multiview",
+                                **kwargs)
+
+
+def _assets(parts):
+    """(x, y) → the cell's detections of the asset, for every asset of every cell."""
+    out = {}
+    for _, members, result in parts:
+        mv = result.multiview
+        for k, (x, y) in enumerate(zip(mv.x.tolist(), mv.y.tolist())):
+            out[x, y] = frozenset(members[np.flatnonzero(mv.ray_asset == k)].tolist())
+    return out
+
+
+def test_cells_survive_a_worker_killed_between_rounds_and_give_the_same_assets(dask_cluster, small_city):
+    """A worker killed while the client adjusts the cameras takes the cells' state it held with it:
+    Dask recomputes those cells from their lineage on the other worker, and the assets are those of
+    the run in this process, exactly."""
+    address, workers = dask_cluster
+    killed = []
+
+    def progress(fraction):  # the first round (the greedy pass) ends at about half way
+        if fraction > 0.55 and not killed:
+            workers[0].send_signal(signal.SIGKILL)
+            killed.append(fraction)
+
+    here = _assets(_cells(small_city, scheduler=None))
+    there = _assets(_cells(small_city, scheduler=address, progress=progress))
+    assert killed, "the run ended before a worker could be killed"
+    assert len(here) > 2000 and there == here
+
+
+def test_cells_cancel_between_and_within_rounds(small_city):
+    calls = []
+
+    def progress(fraction):
+        calls.append(fraction)
+        return fraction < 0.3
+
+    with pytest.raises(Cancelled):
+        _cells(small_city, scheduler=None, progress=progress)
+    assert 0.3 <= calls[-1] < 0.6  # stopped in the first round, not at the end
+
+
 def test_an_unreachable_scheduler_is_a_clear_error():
     with pytest.raises(ValueError, match="No Dask scheduler answers at tcp://127.0.0.1:9"):
         run_tiles(slow_square, [1], scheduler="tcp://127.0.0.1:9", connect_timeout=2)
