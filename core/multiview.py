@@ -723,10 +723,13 @@ def adjust_cameras(rays: Rays, asset, ray, ax, ay, noise: Noise, n_assets, start
         return np.concatenate([(vx * nx + vy * ny) / sl, np.where(has, (np.log(t) - logd) / sa, 0.0),
                                theta[n_xy:] / sc])
 
-    rows = np.concatenate([np.repeat(np.arange(m), 4), np.repeat(m + np.arange(m), 4),
-                           2 * m + np.arange(2 * n_seen)])
+    # the Jacobian's pattern, fixed: the rows in order, 4 entries a ray row, 1 a prior row (CSR built directly,
+    # no COO conversion: at a million rays that halves the adjustment's memory)
     cols_ray = np.column_stack([2 * asset, 2 * asset + 1, n_xy + 2 * cam, n_xy + 2 * cam + 1]).ravel()
-    cols = np.concatenate([cols_ray, cols_ray, n_xy + np.arange(2 * n_seen)])
+    index_type = np.int32 if n_xy + 2 * n_seen < 2 ** 31 and 8 * m + 2 * n_seen < 2 ** 31 else np.int64
+    cols = np.concatenate([cols_ray, cols_ray, n_xy + np.arange(2 * n_seen)]).astype(index_type)
+    del cols_ray
+    indptr = np.concatenate([np.arange(0, 8 * m + 1, 4), 8 * m + np.arange(1, 2 * n_seen + 1)]).astype(index_type)
 
     def jacobian(theta):
         # d/d(asset) = n / σ (lateral), u / (t σ) (log-depth); d/d(offset) the same, negated
@@ -735,7 +738,7 @@ def adjust_cameras(rays: Rays, asset, ray, ax, ay, noise: Noise, n_assets, start
         lat = np.column_stack([nx / sl, ny / sl, -nx / sl, -ny / sl]).ravel()
         dep = np.column_stack([ux * wd, uy * wd, -ux * wd, -uy * wd]).ravel()
         vals = np.concatenate([lat, dep, np.full(2 * n_seen, 1.0 / sc)])
-        return csr_matrix((vals, (rows, cols)), shape=(2 * m + 2 * n_seen, n_xy + 2 * n_seen))
+        return csr_matrix((vals, cols, indptr), shape=(2 * m + 2 * n_seen, n_xy + 2 * n_seen))
 
     theta0 = np.zeros(n_xy + 2 * n_seen)
     theta0[0:n_xy:2], theta0[1:n_xy:2] = ax, ay
