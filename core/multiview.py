@@ -59,6 +59,8 @@ _SUPPORT_CHUNK = 1 << 21
 _ESTIMATE_MIN_VIEWS = 4
 #: Median of χ²(1): the median of a squared standard normal.
 _CHI2_1_MEDIAN = 0.45493642311957283
+#: Bytes of the joint adjustment's discarded Jacobians that trigger a garbage collection (adjust_cameras).
+_GARBAGE_BYTES = 128 << 20
 #: Rays the first pass (the noise estimate) runs on at most, about: a random set of tiles.
 _ESTIMATE_RAYS = 20000
 
@@ -690,6 +692,8 @@ def adjust_cameras(rays: Rays, asset, ray, ax, ay, noise: Noise, n_assets, start
     (per camera, 0 for unseen ones) and each camera's posterior
     position variance per axis (its 2×2 block of the normal matrix, the assets' own
     covariance projected on its rays; σc² for unseen cameras)."""
+    import gc
+
     from scipy.optimize import least_squares
     from scipy.sparse import csr_matrix
 
@@ -731,8 +735,19 @@ def adjust_cameras(rays: Rays, asset, ray, ax, ay, noise: Noise, n_assets, start
     del cols_ray
     indptr = np.concatenate([np.arange(0, 8 * m + 1, 4), 8 * m + np.arange(1, 2 * n_seen + 1)]).astype(index_type)
 
+    garbage = [0]
+    # what an iteration leaves: its Jacobian and the solver's scaled copies of it (measured: ~2.5 of them)
+    jacobian_bytes = int(2.5 * (8 * (8 * m + 2 * n_seen) + cols.nbytes))
+
     def jacobian(theta):
         # d/d(asset) = n / σ (lateral), u / (t σ) (log-depth); d/d(offset) the same, negated
+        # scipy wraps each Jacobian in a MatrixLinearOperator that forms a reference cycle with its adjoint, which
+        # only a full collection frees (measured at 100k detections: 183 MB of garbage after one adjustment); a
+        # full collection costs ~0.1 s in QGIS, so one runs whenever the Jacobians left behind reach _GARBAGE_BYTES
+        garbage[0] += jacobian_bytes
+        if garbage[0] > _GARBAGE_BYTES:
+            gc.collect()
+            garbage[0] = 0
         _, _, t, sl, sa = parts(theta)
         wd = np.where(has, 1.0 / (t * sa), 0.0)
         lat = np.column_stack([nx / sl, ny / sl, -nx / sl, -ny / sl]).ravel()
