@@ -770,16 +770,121 @@ def jackknife_inflation(rays: Rays, asset, ray, x, y, noise: Noise, n_assets):
     return np.where(m >= 3, np.maximum(1.0, tr_j / tr_model), 1.0)
 
 
-def independent_and_common_camera_sd(given: Noise, estimated: Optional[Noise]):
+def independent_and_common_camera_sd(given: Noise, estimated: Optional[Noise], if_independent=None):
     """Split the given GPS σ into the part that differs between the cameras that see one
     asset and the part they share. The rays' scatter about their assets shows only the first
     (a shift common to all the cameras moves the asset with them and leaves the residuals
-    alone): it is what estimate_noise measures as the camera σ. What the given σ says beyond
-    it, √(σ_given² − σ_scatter²), is common to the cameras — GPS error correlated along the
-    drive — and moves the asset as a whole. Returns (independent σ, common σ) per axis."""
-    if estimated is None or not estimated.camera_sd < given.camera_sd:
+    alone): it is what estimate_noise measures as the camera σ, read against what the same
+    estimate measures on a replicate with independent errors of the given σ (`if_independent`,
+    NoiseModel): their ratio times the given σ. (Read raw, the estimate is 5–18 % low with
+    independent errors, and the square root below turned that into a common σ of half the given
+    one.) What the given σ says beyond it, √(σ_given² − σ_scatter²), is common to the cameras —
+    GPS error correlated along the drive — and moves the asset as a whole. Returns (independent
+    σ, common σ) per axis."""
+    if estimated is None:
         return given.camera_sd, 0.0
-    return estimated.camera_sd, float(np.sqrt(given.camera_sd ** 2 - estimated.camera_sd ** 2))
+    sd = estimated.camera_sd * (given.camera_sd / if_independent if if_independent else 1.0)
+    if not sd < given.camera_sd:
+        return given.camera_sd, 0.0
+    return sd, float(np.sqrt(given.camera_sd ** 2 - sd ** 2))
+
+
+def null_replicate(rays: Rays, ax, ay, ray_asset, noise: Noise, camera_sd, camera_shift=None, seed=0):
+    """The rays as `noise` says they would be with GPS errors independent between cameras: the
+    assets (or tracks) at (ax, ay) and the cameras (moved by camera_shift = (ex, ey), when given)
+    taken as the truth, each ray of an asset drawn again towards it (bearing σb, depth σd about
+    the log-scale b), every camera moved by an independent error of `camera_sd` per axis, its
+    other rays (false detections, rays no asset holds) with it. Deterministic for a seed."""
+    rng = np.random.default_rng(seed)
+    nc = rays.n_cameras
+    ex, ey = camera_shift if camera_shift is not None else (np.zeros(nc), np.zeros(nc))
+    gx, gy = rng.normal(0.0, camera_sd, nc), rng.normal(0.0, camera_sd, nc)
+    ray = np.flatnonzero(ray_asset >= 0)
+    asset, cam = ray_asset[ray], rays.camera[ray]
+    vx, vy = ax[asset] - rays.x[ray] - ex[cam], ay[asset] - rays.y[ray] - ey[cam]
+    angle = np.arctan2(vx, vy) + rng.normal(0.0, noise.bearing_sd, len(ray))
+    dx, dy, depth = rays.dx.copy(), rays.dy.copy(), rays.depth.copy()
+    dx[ray], dy[ray] = np.sin(angle), np.cos(angle)
+    log_error = rng.normal(0.0, noise.depth_sd, len(ray))
+    depth[ray] = np.where(np.isfinite(depth[ray]), np.hypot(vx, vy) * np.exp(log_error - noise.depth_bias), np.nan)
+    return Rays(x=rays.x + (ex + gx)[rays.camera], y=rays.y + (ey + gy)[rays.camera], dx=dx, dy=dy, depth=depth,
+                camera=rays.camera)
+
+
+def _replicate_mahalanobis2(rays: Rays, ux, uy, ray_asset, ex, ey, noise: Noise, camera_sd,
+                            options: MultiviewOptions, gates: _Gates, seed):
+    """Squared Mahalanobis distances, to their truth, of the assets of a replicate drawn with
+    independent GPS errors of camera_sd (null_replicate from the assets and adjusted cameras), its
+    rays given to the assets and the cameras adjusted as the data's were (assign_and_adjust),
+    placed, and given covariances J⁻¹ × jackknife as the data's are; each true asset with its
+    nearest replicate asset, where each is the other's nearest."""
+    null_rays = null_replicate(rays, ux, uy, ray_asset, noise, camera_sd, (ex, ey), seed)
+    nx, ny, null_asset, nex, ney = assign_and_adjust(null_rays, ux, uy, ray_asset, noise, options, gates)
+    members = np.flatnonzero(null_asset >= 0)
+    a, n = null_asset[members], len(nx)
+    if n == 0:
+        return np.empty(0)
+    fit_rays, fit_noise = null_rays, noise
+    if options.adjust_cameras:
+        fit_rays, fit_noise = shifted(null_rays, nex, ney), replace(noise, camera_sd=0.05 * noise.camera_sd)
+    _, _, px, py, _ = place(fit_rays, a, members, nx, ny, fit_noise, n)
+    cov = asset_covariance(null_rays, a, members, px, py, replace(noise, camera_sd=camera_sd), n)
+    cov = cov * jackknife_inflation(null_rays, a, members, px, py, noise, n)[:, None, None]
+    _, near = cKDTree(np.column_stack([px, py])).query(np.column_stack([ux, uy]))
+    _, back = cKDTree(np.column_stack([ux, uy])).query(np.column_stack([px, py]))
+    truth = np.flatnonzero(back[near] == np.arange(len(ux)))
+    c, dx, dy = cov[near[truth]], ux[truth] - px[near[truth]], uy[truth] - py[near[truth]]
+    det = c[:, 0, 0] * c[:, 1, 1] - c[:, 0, 1] ** 2
+    with np.errstate(invalid="ignore", divide="ignore"):
+        d2 = (c[:, 1, 1] * dx * dx - 2 * c[:, 0, 1] * dx * dy + c[:, 0, 0] * dy * dy) / det
+    return d2[np.isfinite(d2) & (det > 0)]
+
+
+def replicate_calibration(rays: Rays, ux, uy, ray_asset, ex, ey, noise: Noise, independent_sd,
+                          options: MultiviewOptions, gates: _Gates, replicates=2):
+    """The factor on each asset's J⁻¹ × jackknife that replicates of the data with known truth
+    ask for (a parametric bootstrap): `replicates` replicates drawn from the assets and adjusted
+    cameras with independent GPS errors of independent_sd, their rays given to the assets and
+    the cameras adjusted as the data's were (_replicate_mahalanobis2); the 95th percentile of their
+    assets' squared Mahalanobis distances to the truth over χ²₂(95 %). The joint adjustment
+    lowers the errors by more than one asset's rays show (a camera that sees several assets is
+    placed by all of them), a neighbour's ray raises them: the replicates have both. 1 below 20
+    assets."""
+    if len(ux) < 20:
+        return 1.0
+    m2 = np.concatenate([_replicate_mahalanobis2(rays, ux, uy, ray_asset, ex, ey, noise, independent_sd, options,
+                                                 gates, seed) for seed in range(replicates)])
+    return float(np.quantile(m2, 0.95) / chi2.ppf(0.95, 2)) if len(m2) >= 20 else 1.0
+
+
+def assign_and_adjust(rays: Rays, ux, uy, ray_asset, noise: Noise, options: MultiviewOptions, gates: _Gates,
+                      stage: Callable = None):
+    """The rays given again to the assets (reassign) and, with options.adjust_cameras, the cameras
+    adjusted jointly with them, then each ray given again to the asset it fits best from the moved
+    cameras, each camera with its own posterior σ (a neighbour's ray that fitted within the GPS σ
+    no longer does), close assets merged, and adjusted again. `stage(lo, span)` makes a progress
+    callback (None: none). Returns ux, uy, ray_asset and the cameras' offsets ex, ey."""
+    if options.reassign_rounds:
+        ux, uy, ray_asset = reassign(rays, ux, uy, ray_asset, noise, gates, options.max_distance, options.min_views,
+                                     options.reassign_rounds)
+    ex = ey = np.zeros(rays.n_cameras)
+    if not options.adjust_cameras:
+        return ux, uy, ray_asset, ex, ey
+    members = np.flatnonzero(ray_asset >= 0)
+    steps = 1 + options.reassign_rounds
+    for _ in range(steps):
+        ux, uy, ex, ey, camera_var = adjust_cameras(rays, ray_asset[members], members, ux, uy, noise, len(ux),
+                                                    None if _ == 0 else (ex, ey),
+                                                    progress=None if stage is None else stage(0.9 + 0.1 * _ / steps,
+                                                                                              0.1 / steps))
+        if _ == options.reassign_rounds:
+            break
+        moved, moved_noise = shifted(rays, ex, ey), replace(noise, camera_var=camera_var)
+        ux, uy, ray_asset = reassign(moved, ux, uy, ray_asset, moved_noise, gates, options.max_distance,
+                                     options.min_views, 1)
+        ux, uy, ray_asset = merge_close(moved, ux, uy, ray_asset, moved_noise, gates, options.merge_distance)
+        members = np.flatnonzero(ray_asset >= 0)
+    return ux, uy, ray_asset, ex, ey
 
 
 def asset_covariance(rays: Rays, asset, ray, x, y, noise: Noise, n_assets):
@@ -868,6 +973,9 @@ class NoiseModel:
     noise: Noise
     estimated: Optional[Noise]
     log: tuple = ()
+    #: the camera σ the same estimate finds on a replicate of the first pass's tracks with independent GPS
+    #: errors of the given σ (null_replicate): what it reads when no part of the error is common to the cameras
+    camera_sd_if_independent: Optional[float] = None
 
 
 def noise_from_data(rays: Rays, options: MultiviewOptions, candidates=None, progress: Callable = None) -> NoiseModel:
@@ -911,6 +1019,15 @@ def noise_from_data(rays: Rays, options: MultiviewOptions, candidates=None, prog
     # share (the two trade off at street ranges, and the estimate from a few tracks is poor)
     noise = Noise(max(estimated.bearing_sd, given.bearing_sd), given.camera_sd,
                   max(estimated.depth_sd, 0.02), estimated.depth_bias)
+    # the camera σ estimate is biased low (σb and σc trade off at street ranges, the gates and the greedy keep
+    # the rays that fit): the same estimate on these tracks' rays drawn again with independent GPS errors of the
+    # given σ says what it reads when no part of the error is common to the cameras
+    if_independent = None
+    if given.camera_sd > 0:
+        null_rays = null_replicate(sub_rays, tx, ty, rt, noise, noise.camera_sd)
+        ntx, nty, nrt, _, _, _ = form_tracks(null_rays, options, given, None, None)
+        null = estimate_noise(null_rays, ntx, nty, nrt, given)
+        if_independent = None if null is None else null.camera_sd
     line = ("noise estimated from {} track(s) with ≥ {} cameras: bearing {:.2f}°, camera {:.2f} m, "
             "depth {:.0%}, depth scale {:.3f} (given: bearing {:.2f}°, camera {:.2f} m, "
             "depth {:.0%})".format(
@@ -918,7 +1035,7 @@ def noise_from_data(rays: Rays, options: MultiviewOptions, candidates=None, prog
                 np.degrees(estimated.bearing_sd), estimated.camera_sd, estimated.depth_sd,
                 np.exp(estimated.depth_bias), np.degrees(given.bearing_sd), given.camera_sd,
                 given.depth_sd))
-    return NoiseModel(given, noise, estimated, (line,))
+    return NoiseModel(given, noise, estimated, (line,), if_independent)
 
 
 def multiview(rays: Rays, options: MultiviewOptions = None, prior: MapPrior = None, cutoff=DEFAULT_CUTOFF,
@@ -950,31 +1067,12 @@ def multiview(rays: Rays, options: MultiviewOptions = None, prior: MapPrior = No
     x0 = np.bincount(asset, weights=tx, minlength=n_assets) / cnt
     y0 = np.bincount(asset, weights=ty, minlength=n_assets) / cnt
     ux, uy = fit(rays, a, members, x0, y0, noise, n_assets)
-    if options.reassign_rounds:
-        ux, uy, ray_asset = reassign(rays, ux, uy, ray_asset, noise, gates, options.max_distance, options.min_views,
-                                     options.reassign_rounds)
-        n_assets = len(ux)
-        members = np.flatnonzero(ray_asset >= 0)
-        a = ray_asset[members]
-    ex = ey = np.zeros(rays.n_cameras)
+    ux, uy, ray_asset, ex, ey = assign_and_adjust(rays, ux, uy, ray_asset, noise, options, gates, stage)
+    n_assets = len(ux)
+    members = np.flatnonzero(ray_asset >= 0)
+    a = ray_asset[members]
     fit_rays, fit_noise = rays, noise
     if options.adjust_cameras:
-        # adjust, then give each ray again to the asset it fits best from the moved cameras, each camera with its
-        # own posterior σ (a neighbour's ray that fitted within the GPS σ no longer does), and adjust again
-        steps = 1 + options.reassign_rounds
-        for _ in range(steps):
-            ux, uy, ex, ey, camera_var = adjust_cameras(rays, a, members, ux, uy, noise, n_assets,
-                                                        None if _ == 0 else (ex, ey),
-                                                        progress=stage(0.9 + 0.1 * _ / steps, 0.1 / steps))
-            if _ == options.reassign_rounds:
-                break
-            moved, moved_noise = shifted(rays, ex, ey), replace(noise, camera_var=camera_var)
-            ux, uy, ray_asset = reassign(moved, ux, uy, ray_asset, moved_noise, gates, options.max_distance,
-                                         options.min_views, 1)
-            ux, uy, ray_asset = merge_close(moved, ux, uy, ray_asset, moved_noise, gates, options.merge_distance)
-            n_assets = len(ux)
-            members = np.flatnonzero(ray_asset >= 0)
-            a = ray_asset[members]
         fit_rays, fit_noise = shifted(rays, ex, ey), replace(noise, camera_sd=0.05 * noise.camera_sd)
         seen = np.bincount(rays.camera[members], minlength=rays.n_cameras) > 0
         log.append("cameras adjusted jointly with the assets: RMS offset {:.2f} m over {} camera(s)".format(
@@ -991,13 +1089,14 @@ def multiview(rays: Rays, options: MultiviewOptions = None, prior: MapPrior = No
     inflation = jackknife_inflation(rays, a, members, px, py, noise, n_assets)
     # the covariance: the rays' own noise with the cameras' independent GPS error, and the GPS error the cameras
     # share on top (independent_and_common_camera_sd)
-    independent_sd, common_sd = independent_and_common_camera_sd(given, estimated)
-    ellipse_noise = replace(noise, camera_sd=independent_sd)
-    model_cov = asset_covariance(rays, a, members, px, py, ellipse_noise, n_assets)
-    if common_sd > 0:
-        log.append("GPS error common to the cameras of an asset (correlated along the drive): {:.2f} m of the "
-                   "given {:.2f} m; the rays scatter as if {:.2f} m were independent".format(
-                       common_sd, given.camera_sd, independent_sd))
+    independent_sd, common_sd = independent_and_common_camera_sd(given, estimated,
+                                                                 noise_model.camera_sd_if_independent)
+    calibration = replicate_calibration(rays, ux, uy, ray_asset, ex, ey, noise, independent_sd, options, gates)
+    model_cov = calibration * asset_covariance(rays, a, members, px, py, replace(noise, camera_sd=independent_sd),
+                                               n_assets)
+    log.append("ellipses: of the given camera σ {:.2f} m, {:.2f} m differs between the cameras of an asset and "
+               "{:.2f} m is common to them (GPS error correlated along the drive); the rays' covariance × {:.2f} "
+               "(replicates with known truth)".format(given.camera_sd, independent_sd, common_sd, calibration))
     return MultiviewResult(x=px, y=py, ray_asset=ray_asset, n_views=n_views, n_rays=n_rays, residual=residual,
                            inflation=inflation, model_cov=model_cov, common_camera_sd=common_sd,
                            camera_offset_x=ex, camera_offset_y=ey,
