@@ -850,6 +850,19 @@ def replicate_calibration(rays: Rays, ux, uy, ray_asset, ex, ey, noise: Noise, i
     lowers the errors by more than one asset's rays show (a camera that sees several assets is
     placed by all of them), a neighbour's ray raises them: the replicates have both. 1 below 20
     assets."""
+    sample = _estimation_rays(rays)
+    if sample is not None:  # a large input: the rays of random tiles, enough for one factor at a fraction of the work
+        rays, new_index, original_camera = sample
+        keep = new_index >= 0
+        sub_asset = np.full(len(rays), -1, np.int64)
+        sub_asset[new_index[keep]] = ray_asset[keep]
+        held, ray_asset = np.unique(sub_asset, return_inverse=True)
+        ray_asset = ray_asset.astype(np.int64) - int(held[0] < 0)
+        held = held[held >= 0]
+        ux, uy = ux[held], uy[held]
+        camera = np.zeros(rays.n_cameras, np.int64)
+        camera[rays.camera] = original_camera
+        ex, ey = ex[camera], ey[camera]
     if len(ux) < 20:
         return 1.0
     m2 = np.concatenate([_replicate_mahalanobis2(rays, ux, uy, ray_asset, ex, ey, noise, independent_sd, options,
@@ -942,7 +955,8 @@ def point_of_feet(foot_x, foot_y, dir_x, dir_y, asset, n_assets):
 def _estimation_rays(rays: Rays, target=_ESTIMATE_RAYS, tile=200.0):
     """For large inputs, the rays of a random set of square tiles holding about `target` rays:
     enough for the noise estimate at a fraction of the work; (sub rays, each ray's index among
-    them or −1). None when the input is small enough to use whole."""
+    them or −1, each sub ray's camera in `rays`). None when the input is small enough to use
+    whole."""
     n = len(rays)
     if n <= 1.5 * target:
         return None
@@ -960,7 +974,7 @@ def _estimation_rays(rays: Rays, target=_ESTIMATE_RAYS, tile=200.0):
     _, cam = np.unique(rays.camera[keep], return_inverse=True)
     sub = Rays(x=rays.x[keep], y=rays.y[keep], dx=rays.dx[keep], dy=rays.dy[keep], depth=rays.depth[keep],
                camera=cam.astype(np.int64))
-    return sub, new_index
+    return sub, new_index, rays.camera[keep]
 
 
 @dataclass(frozen=True)
@@ -990,7 +1004,7 @@ def noise_from_data(rays: Rays, options: MultiviewOptions, candidates=None, prog
         sub_rays = rays
         sub_candidates = candidates if candidates is not None else admissible_intersections(rays, options.mrf_options())
     else:
-        sub_rays, new_index = sample
+        sub_rays, new_index, _ = sample
         if candidates is None:  # the sample's own: the pairwise admissible intersections of its rays
             sub_candidates = admissible_intersections(sub_rays, options.mrf_options())
         else:
