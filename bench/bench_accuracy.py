@@ -15,6 +15,9 @@ through the real qgis_process (`--city`): wall time and peak RSS of geotagger:tr
 then P/R/F against the city's objects.
 
 Usage: /usr/bin/python3 bench/bench_accuracy.py [--seeds 3] [--quick] [--city] [--prior] [--adjust]
+       [--cell GPS,BEARING,DEPTH[,correlated]]
+  --cell: one cell of the grid, multiview only, per seed: the noise estimated, the camera σ split,
+  the replicates' calibration and the 95 % coverage by number of cameras and by neighbour rays
   --quick: the grid's corners only (GPS 0.5/2 m × bearing 1/4° × depth 10/30 %, no correlation) and 1 seed
   default grid: GPS 0.5/1/2 m × bearing 1/2/4° × depth 10/30 % × GPS independent/correlated
   (30 m) × seeds: 36 × seeds runs of each method, about 6 s per run pair here (2 cores), so
@@ -125,6 +128,43 @@ def dublin_grid(args):
         if args.verbose:
             print(json.dumps(out), flush=True)
     return rows, time.time() - started
+
+
+def cell_diagnostics(args):
+    """One cell of the grid (`--cell GPS,BEARING,DEPTH[,correlated]`), multiview, per seed: the
+    noise estimated, the camera σ split into its part that differs between an asset's cameras and
+    the part they share, the replicates' calibration of J⁻¹, and the 95 % coverage split by the
+    number of cameras of the matched asset and by whether it holds a ray of another light."""
+    from street_asset_geotagger.core.uncertainty import CHI2_95_2D, mahalanobis2
+    from street_asset_geotagger.core.metrics import evaluate
+
+    parts = args.cell.split(",")
+    gps, bearing, depth = (float(v) for v in parts[:3])
+    corr = len(parts) > 3 and parts[3].strip().lower() in ("1", "true", "correlated")
+    scene = dublin()
+    for seed in range(args.seeds):
+        det = simulate(scene, gps, bearing, depth, seed, corr)
+        res, secs = run_method(det, "multiview", gps, bearing, depth)
+        mv = res.multiview
+        ev = evaluate(*res.objects_lonlat(), *scene[0], THRESHOLD)
+        tx, ty = res.frame.to_local(np.asarray(scene[0][0])[ev.truth_index], np.asarray(scene[0][1])[ev.truth_index])
+        pi = ev.pred_index
+        m2 = mahalanobis2(res.uncertainty.cov[pi], tx - mv.x[pi], ty - mv.y[pi])
+        inside = np.nan_to_num(m2, nan=np.inf) <= CHI2_95_2D
+        members = np.flatnonzero(mv.ray_asset >= 0)
+        light = np.full(len(mv), -2)
+        light[pi] = ev.truth_index
+        foreign = np.bincount(mv.ray_asset[members], weights=det.object[members] != light[mv.ray_asset[members]],
+                              minlength=len(mv))[pi] > 0
+        est = mv.noise_estimated.as_dict() if mv.noise_estimated else {}
+        split = [f"{label} {inside[sel].mean():.0%} of {sel.sum()}" for label, sel in (
+            ("2–4 cameras", mv.n_views[pi] <= 4), ("5–8", (mv.n_views[pi] >= 5) & (mv.n_views[pi] <= 8)),
+            ("≥ 9", mv.n_views[pi] >= 9), ("holding another light's ray", foreign), ("not", ~foreign)) if sel.any()]
+        print(f"seed {seed}: F {ev.f_measure:.3f}, error {ev.mean_error_m:.3f} m, coverage {inside.mean():.1%}; "
+              f"estimated σb {est.get('bearing_sd_deg', float('nan')):.2f}°, camera σ "
+              f"{est.get('camera_sd_m', float('nan')):.2f} m; differing {mv.independent_camera_sd:.2f} m, common "
+              f"{mv.common_camera_sd:.2f} m, J⁻¹ × {mv.ellipse_calibration:.2f}; " + ", ".join(split)
+              + f" ({secs:.1f} s)", flush=True)
 
 
 def summarise(rows):
@@ -360,10 +400,15 @@ def main():
     parser.add_argument("--city-size", type=int, default=100000)
     parser.add_argument("--prior", action="store_true", help="the OSM prior's effect on the error (needs QGIS)")
     parser.add_argument("--adjust", action="store_true", help="multiview with the camera adjustment off and on")
+    parser.add_argument("--cell", help="one cell, GPS,BEARING,DEPTH[,correlated]: multiview's ellipse diagnostics "
+                                       "per seed")
     parser.add_argument("--verbose", action="store_true")
     args = parser.parse_args()
     import_package()
     print(machine_line(), flush=True)
+    if args.cell:
+        cell_diagnostics(args)
+        return
     if args.city or args.city_only:
         print("\nThe city through qgis_process (geotagger:triangulate, GeoPackage in and out):\n")
         print(city(args), flush=True)

@@ -31,8 +31,11 @@ are formed directly over the rays:
    same objective, −2 ln of a density ∝ 1 / (1 + K(p)), K the kernel sum of the road and
    wall nodes; prior_shift_m says how far it moved each asset.
 6. The covariance (MultiviewResult.covariance): J⁻¹ of the asset's rays with the part of the
-   GPS σ that differs between cameras, inflated where the jackknife over its rays says more,
-   plus the part the cameras share (independent_and_common_camera_sd).
+   GPS σ that differs between cameras (the first pass's estimate read against the same on a
+   replicate with independent errors), times the factor that replicates with known truth ask
+   for (replicate_calibration: the joint adjustment's gain, neighbours' rays), inflated where
+   the jackknife over its rays says more, plus the part the cameras share
+   (independent_and_common_camera_sd).
 
 Noise from the data: run once with the noise given, estimate σ_d and b from the log-depth
 residuals and σ_b, σ_c from the lateral residuals against range of tracks with ≥ 4 cameras
@@ -140,7 +143,7 @@ class MultiviewResult:
     n_rays: np.ndarray
     residual: np.ndarray  # RMS normalised residual of the asset's rays (√(χ²/terms))
     inflation: np.ndarray  # jackknife / noise-model covariance (trace ratio, ≥ 1)
-    model_cov: np.ndarray  # (n, 2, 2) J⁻¹ of the asset's rays under the rays' own noise (asset_covariance)
+    model_cov: np.ndarray  # (n, 2, 2) J⁻¹ of the asset's rays under the rays' own noise × ellipse_calibration
     common_camera_sd: float  # σ per axis of the GPS error all the cameras of an asset share (asset_covariance)
     camera_offset_x: np.ndarray  # per camera, the joint adjustment's offset (0 when off)
     camera_offset_y: np.ndarray
@@ -154,6 +157,8 @@ class MultiviewResult:
     noise_estimated: Optional[Noise] = None
     rounds: int = 0
     log: list = field(default_factory=list)
+    independent_camera_sd: float = float("nan")  # the camera σ that differs between an asset's cameras (in model_cov)
+    ellipse_calibration: float = 1.0  # the factor in model_cov from replicates with known truth
 
     def __len__(self):
         return len(self.x)
@@ -1115,4 +1120,5 @@ def multiview(rays: Rays, options: MultiviewOptions = None, prior: MapPrior = No
                            inflation=inflation, model_cov=model_cov, common_camera_sd=common_sd,
                            camera_offset_x=ex, camera_offset_y=ey,
                            prior_shift_m=shift, unrefined_x=ux, unrefined_y=uy, candidate_a=ca, candidate_b=cb,
-                           noise_given=given, noise_used=noise, noise_estimated=estimated, rounds=rounds, log=log)
+                           noise_given=given, noise_used=noise, noise_estimated=estimated, rounds=rounds, log=log,
+                           independent_camera_sd=independent_sd, ellipse_calibration=calibration)

@@ -252,6 +252,10 @@ def test_the_gps_error_the_cameras_share_enters_the_covariance():
     assert M.independent_and_common_camera_sd(given, M.Noise(np.radians(1.0), 1.2, 0.2)) == (1.0, 0.0)
     independent, common = M.independent_and_common_camera_sd(given, M.Noise(np.radians(1.0), 0.6, 0.2))
     assert independent == 0.6 and common == pytest.approx(0.8)
+    # read against the same estimate on a replicate with independent errors: a shortfall it shares is no common part
+    assert M.independent_and_common_camera_sd(given, M.Noise(np.radians(1.0), 0.82, 0.2), 0.82) == (1.0, 0.0)
+    independent, common = M.independent_and_common_camera_sd(given, M.Noise(np.radians(1.0), 0.6, 0.2), 0.8)
+    assert independent == pytest.approx(0.75) and common == pytest.approx(np.sqrt(1 - 0.75 ** 2))
     # a drive's cameras off alike: the rays scatter less than the given σ says, and the rest moves assets whole
     drive = np.zeros(len(CAMERAS), np.int64)
     det = _scene(seed=5, gps_sd_m=1.0, gps_correlation_m=60.0, bearing_sd_deg=0.5, drive=drive)

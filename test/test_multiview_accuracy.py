@@ -101,8 +101,9 @@ GRID_CORNERS = [(gps, bearing, depth, correlated) for gps in (0.5, 2.0) for bear
 
 
 def test_ellipses_are_calibrated_at_every_corner_of_the_noise_grid(dublin):
-    # the covariance must hold what the rays cannot see: the GPS error the cameras of a drive share moves an
-    # asset as a whole (before the common part was added: 66–88 % with correlated GPS, 83–87 % at GPS 2 m)
+    # the covariance must hold what the rays cannot see — the GPS error the cameras of a drive share moves an
+    # asset as a whole (before the common part was added: 66–88 % with correlated GPS, 83–87 % at GPS 2 m) — and
+    # no more: read raw, the camera σ the rays show is 5–18 % low, and the common part it left was 99–100 %
     coverage, common = {}, {}
     for gps, bearing, depth, correlated in GRID_CORNERS:
         det = _simulate(dublin, gps, bearing, depth, 0, false_rate=0.05, twin_rate=0.1,
@@ -112,12 +113,15 @@ def test_ellipses_are_calibrated_at_every_corner_of_the_noise_grid(dublin):
         coverage[gps, bearing, depth, correlated] = inside
         common[gps, bearing, depth, correlated] = res.multiview.common_camera_sd / gps
         print(f"GPS {gps} m {'correlated' if correlated else 'independent'}, {bearing}°, {depth:.0%}: coverage "
-              f"{inside.mean():.3f} (common camera σ {res.multiview.common_camera_sd:.2f} m)")
+              f"{inside.mean():.3f} of {len(inside)} (common camera σ {res.multiview.common_camera_sd:.2f} m, "
+              f"J⁻¹ × {res.multiview.ellipse_calibration:.2f})")
     pooled = np.mean(np.concatenate(list(coverage.values())))
     assert 0.90 <= pooled <= 0.98  # the band, over ~3,000 matched lights
-    # per corner ~190 lights: a calibrated 95 % ellipse covers 95 % ± 1.6 % (binomial sd); the 90 % floor less
-    # 3 sd of that
-    assert min(v.mean() for v in coverage.values()) >= 0.85
+    for key, inside in coverage.items():
+        # a calibrated 95 % ellipse covers each of its n matched lights with probability 0.95: the share inside
+        # is binomial, 0.95 ± 3 √(0.95 × 0.05 / n) (n ≈ 190: 0.902–0.998) but for 1 cell in 370
+        sd = np.sqrt(0.95 * 0.05 / len(inside))
+        assert 0.95 - 3 * sd <= inside.mean() <= 0.95 + 3 * sd, key
     # where the GPS σ dominates the rays' lateral noise (2 m against t σb ≤ 1 m at 15 m and 4°) the rays' scatter
     # tells the two apart: with GPS correlated along the drive more of the σ is common than with independent GPS
     for gps, bearing, depth, _ in GRID_CORNERS[::2]:
