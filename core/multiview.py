@@ -788,7 +788,7 @@ def independent_and_common_camera_sd(given: Noise, estimated: Optional[Noise], i
     σ, common σ) per axis."""
     if estimated is None:
         return given.camera_sd, 0.0
-    sd = estimated.camera_sd * (given.camera_sd / if_independent if if_independent else 1.0)
+    sd = given.camera_sd * estimated.camera_sd / if_independent if if_independent else estimated.camera_sd
     if not sd < given.camera_sd:
         return given.camera_sd, 0.0
     return sd, float(np.sqrt(given.camera_sd ** 2 - sd ** 2))
