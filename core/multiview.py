@@ -31,11 +31,11 @@ are formed directly over the rays:
    same objective, −2 ln of a density ∝ 1 / (1 + K(p)), K the kernel sum of the road and
    wall nodes; prior_shift_m says how far it moved each asset.
 6. The covariance (MultiviewResult.covariance): J⁻¹ of the asset's rays with the part of the
-   GPS σ that differs between cameras (the first pass's estimate read against the same on a
-   replicate with independent errors), times the factor that replicates with known truth ask
+   GPS σ that differs between cameras, times the factor that replicates with known truth ask
    for (replicate_calibration: the joint adjustment's gain, neighbours' rays), inflated where
-   the jackknife over its rays says more, plus the part the cameras share
-   (independent_and_common_camera_sd).
+   the jackknife over its rays says more, plus the part its cameras share: the given σ² times
+   the mean over its camera pairs of ρ(d), the correlation of the adjusted camera offsets at
+   distance d read against replicates with independent errors (camera_error_correlation).
 
 Noise from the data: run once with the noise given, estimate σ_d and b from the log-depth
 residuals and σ_b, σ_c from the lateral residuals against range of tracks with ≥ 4 cameras
@@ -144,7 +144,7 @@ class MultiviewResult:
     residual: np.ndarray  # RMS normalised residual of the asset's rays (√(χ²/terms))
     inflation: np.ndarray  # jackknife / noise-model covariance (trace ratio, ≥ 1)
     model_cov: np.ndarray  # (n, 2, 2) J⁻¹ of the asset's rays under the rays' own noise × ellipse_calibration
-    common_camera_sd: float  # σ per axis of the GPS error all the cameras of an asset share (asset_covariance)
+    common_camera_sd: float  # RMS over the assets of common_var's σ (what the log reports)
     camera_offset_x: np.ndarray  # per camera, the joint adjustment's offset (0 when off)
     camera_offset_y: np.ndarray
     prior_shift_m: Optional[np.ndarray]  # how far the map prior moved each asset (None without one)
@@ -157,6 +157,8 @@ class MultiviewResult:
     noise_estimated: Optional[Noise] = None
     rounds: int = 0
     log: list = field(default_factory=list)
+    #: per asset, the variance per axis of the GPS error its cameras share (common_share); None: common_camera_sd²
+    common_var: Optional[np.ndarray] = None
     independent_camera_sd: float = float("nan")  # the camera σ that differs between an asset's cameras (in model_cov)
     ellipse_calibration: float = 1.0  # the factor in model_cov from replicates with known truth
 
@@ -164,10 +166,12 @@ class MultiviewResult:
         return len(self.x)
 
     def covariance(self, scale_by_residuals=True):
-        """(n, 2, 2) covariance of each asset: the rays' J⁻¹, inflated by the jackknife (unless
-        told not to trust the residuals), plus the common camera error's σ² on both axes."""
+        """(n, 2, 2) covariance of each asset: the rays' J⁻¹ (calibrated), inflated by the jackknife
+        (unless told not to trust the residuals), plus its cameras' common error variance on both
+        axes."""
         cov = self.model_cov * (self.inflation[:, None, None] if scale_by_residuals else 1.0)
-        return cov + self.common_camera_sd ** 2 * np.eye(2)[None]
+        common = self.common_camera_sd ** 2 if self.common_var is None else self.common_var[:, None, None]
+        return cov + common * np.eye(2)[None]
 
 
 def _ray_frame(rays: Rays):
@@ -775,23 +779,87 @@ def jackknife_inflation(rays: Rays, asset, ray, x, y, noise: Noise, n_assets):
     return np.where(m >= 3, np.maximum(1.0, tr_j / tr_model), 1.0)
 
 
-def independent_and_common_camera_sd(given: Noise, estimated: Optional[Noise], if_independent=None):
-    """Split the given GPS σ into the part that differs between the cameras that see one
-    asset and the part they share. The rays' scatter about their assets shows only the first
-    (a shift common to all the cameras moves the asset with them and leaves the residuals
-    alone): it is what estimate_noise measures as the camera σ, read against what the same
-    estimate measures on a replicate with independent errors of the given σ (`if_independent`,
-    NoiseModel): their ratio times the given σ. (Read raw, the estimate is 5–18 % low with
-    independent errors, and the square root below turned that into a common σ of half the given
-    one.) What the given σ says beyond it, √(σ_given² − σ_scatter²), is common to the cameras —
-    GPS error correlated along the drive — and moves the asset as a whole. Returns (independent
-    σ, common σ) per axis."""
-    if estimated is None:
-        return given.camera_sd, 0.0
-    sd = given.camera_sd * estimated.camera_sd / if_independent if if_independent else estimated.camera_sd
-    if not sd < given.camera_sd:
-        return given.camera_sd, 0.0
-    return sd, float(np.sqrt(given.camera_sd ** 2 - sd ** 2))
+def _offset_semivariance(positions, ex, ey, pairs, edges):
+    """Per distance bin (edges, m) the semivariance per axis of the camera offsets (ex, ey) over
+    the camera pairs given (indices into positions)."""
+    i, j = pairs[:, 0], pairs[:, 1]
+    d = np.hypot(positions[i, 0] - positions[j, 0], positions[i, 1] - positions[j, 1])
+    b = np.clip(np.searchsorted(edges, d, side="right") - 1, 0, len(edges) - 2)
+    g = ((ex[i] - ex[j]) ** 2 + (ey[i] - ey[j]) ** 2) / 4.0
+    return np.bincount(b, g, len(edges) - 1) / np.maximum(np.bincount(b, minlength=len(edges) - 1), 1)
+
+
+def camera_error_correlation(rays: Rays, ux, uy, ray_asset, ex, ey, noise: Noise, options: MultiviewOptions,
+                             gates: _Gates, replicates=2):
+    """The correlation ρ(d) of the GPS errors of two cameras d apart, from the joint adjustment's
+    camera offsets: 1 − their semivariance at d over the same on `replicates` replicates with
+    independent errors of the given σ (null_replicate, given to the assets and adjusted as the
+    data's were, assign_and_adjust), in [0, 1]. What a replicate with independent errors shows at
+    a distance and the data do not is shared by cameras that far apart (GPS error correlated along
+    the drive); the replicate also carries what the adjustment itself does to the offsets (the
+    prior's pull, the coupling of cameras that see one asset). Bins of 0.2–0.6 max_distance up to
+    2.4 max_distance (the cameras of one asset lie within 2 max_distance). Returns (edges, ρ)."""
+    edges = options.max_distance * np.array([0.0, 0.2, 0.4, 0.8, 1.2, 1.8, 2.4])
+    members = np.flatnonzero(ray_asset >= 0)
+    seen = np.flatnonzero(np.bincount(rays.camera[members], minlength=rays.n_cameras) > 0)
+    cx, cy = rays.camera_positions()
+    positions = np.column_stack([cx + ex, cy + ey])
+    pairs = seen[cKDTree(positions[seen]).query_pairs(edges[-1], output_type="ndarray")] if len(seen) > 1 else \
+        np.empty((0, 2), np.int64)
+    rho = np.zeros(len(edges) - 1)
+    if len(pairs) == 0 or noise.camera_sd <= 0:
+        return edges, rho
+    measured = _offset_semivariance(positions, ex, ey, pairs, edges)
+    expected = np.zeros(len(edges) - 1)
+    for seed in range(replicates):
+        null_rays = null_replicate(rays, ux, uy, ray_asset, noise, noise.camera_sd, (ex, ey), seed)
+        _, _, _, nex, ney = assign_and_adjust(null_rays, ux, uy, ray_asset, noise, options, gates)
+        expected += _offset_semivariance(positions, nex, ney, pairs, edges) / replicates
+    rho = np.clip(1.0 - measured / np.where(expected > 0, expected, np.inf), 0.0, 1.0)
+    return edges, rho
+
+
+def common_share(rays: Rays, ray_asset, ex, ey, n_assets, edges, rho):
+    """Per asset, the mean of ρ(d) (camera_error_correlation) over the pairs of its cameras: the
+    share of the GPS variance its cameras have in common, which moves it as a whole (for cameras
+    whose errors correlate alike, ρ̄: Σ = σ² ((1 − ρ̄) I + ρ̄ 11ᵀ))."""
+    members = np.flatnonzero(ray_asset >= 0)
+    asset, cam = ray_asset[members], rays.camera[members]
+    order = np.argsort(asset, kind="stable")
+    asset, cam = asset[order], cam[order]
+    cx, cy = rays.camera_positions()
+    px, py = cx + ex, cy + ey
+    start = np.searchsorted(asset, np.arange(n_assets))
+    size = np.bincount(asset, minlength=n_assets)
+    total, count = np.zeros(n_assets), np.zeros(n_assets)
+    for k in np.unique(size[size >= 2]):
+        which = np.flatnonzero(size == k)
+        i, j = np.triu_indices(int(k), 1)
+        ci, cj = cam[start[which][:, None] + i[None]], cam[start[which][:, None] + j[None]]
+        d = np.hypot(px[ci] - px[cj], py[ci] - py[cj])
+        b = np.clip(np.searchsorted(edges, d, side="right") - 1, 0, len(edges) - 2)
+        total[which] = rho[b].sum(axis=1)
+        count[which] = len(i)
+    return np.where(count > 0, total / np.maximum(count, 1), 0.0)
+
+
+def _replicate_sample(rays: Rays, ux, uy, ray_asset, ex, ey):
+    """What the replicates run on: for a large input the rays of random tiles (_estimation_rays),
+    their assets and cameras' offsets re-indexed, enough for the factors they measure at a
+    fraction of the work; else the input as it is."""
+    sample = _estimation_rays(rays)
+    if sample is None:
+        return rays, ux, uy, ray_asset, ex, ey
+    sub, new_index, original_camera = sample
+    keep = new_index >= 0
+    sub_asset = np.full(len(sub), -1, np.int64)
+    sub_asset[new_index[keep]] = ray_asset[keep]
+    held, sub_asset = np.unique(sub_asset, return_inverse=True)
+    sub_asset = sub_asset.astype(np.int64) - int(held[0] < 0)
+    held = held[held >= 0]
+    camera = np.zeros(sub.n_cameras, np.int64)
+    camera[sub.camera] = original_camera
+    return sub, ux[held], uy[held], sub_asset, ex[camera], ey[camera]
 
 
 def null_replicate(rays: Rays, ax, ay, ray_asset, noise: Noise, camera_sd, camera_shift=None, seed=0):
@@ -854,20 +922,7 @@ def replicate_calibration(rays: Rays, ux, uy, ray_asset, ex, ey, noise: Noise, i
     assets' squared Mahalanobis distances to the truth over χ²₂(95 %). The joint adjustment
     lowers the errors by more than one asset's rays show (a camera that sees several assets is
     placed by all of them), a neighbour's ray raises them: the replicates have both. 1 below 20
-    assets."""
-    sample = _estimation_rays(rays)
-    if sample is not None:  # a large input: the rays of random tiles, enough for one factor at a fraction of the work
-        rays, new_index, original_camera = sample
-        keep = new_index >= 0
-        sub_asset = np.full(len(rays), -1, np.int64)
-        sub_asset[new_index[keep]] = ray_asset[keep]
-        held, ray_asset = np.unique(sub_asset, return_inverse=True)
-        ray_asset = ray_asset.astype(np.int64) - int(held[0] < 0)
-        held = held[held >= 0]
-        ux, uy = ux[held], uy[held]
-        camera = np.zeros(rays.n_cameras, np.int64)
-        camera[rays.camera] = original_camera
-        ex, ey = ex[camera], ey[camera]
+    assets. (For a large input the caller passes _replicate_sample's.)"""
     if len(ux) < 20:
         return 1.0
     m2 = np.concatenate([_replicate_mahalanobis2(rays, ux, uy, ray_asset, ex, ey, noise, independent_sd, options,
@@ -992,9 +1047,6 @@ class NoiseModel:
     noise: Noise
     estimated: Optional[Noise]
     log: tuple = ()
-    #: the camera σ the same estimate finds on a replicate of the first pass's tracks with independent GPS
-    #: errors of the given σ (null_replicate): what it reads when no part of the error is common to the cameras
-    camera_sd_if_independent: Optional[float] = None
 
 
 def noise_from_data(rays: Rays, options: MultiviewOptions, candidates=None, progress: Callable = None) -> NoiseModel:
@@ -1038,15 +1090,6 @@ def noise_from_data(rays: Rays, options: MultiviewOptions, candidates=None, prog
     # share (the two trade off at street ranges, and the estimate from a few tracks is poor)
     noise = Noise(max(estimated.bearing_sd, given.bearing_sd), given.camera_sd,
                   max(estimated.depth_sd, 0.02), estimated.depth_bias)
-    # the camera σ estimate is biased low (σb and σc trade off at street ranges, the gates and the greedy keep
-    # the rays that fit): the same estimate on these tracks' rays drawn again with independent GPS errors of the
-    # given σ says what it reads when no part of the error is common to the cameras
-    if_independent = None
-    if given.camera_sd > 0:
-        null_rays = null_replicate(sub_rays, tx, ty, rt, noise, noise.camera_sd)
-        ntx, nty, nrt, _, _, _ = form_tracks(null_rays, options, given, None, None)
-        null = estimate_noise(null_rays, ntx, nty, nrt, given)
-        if_independent = None if null is None else null.camera_sd
     line = ("noise estimated from {} track(s) with ≥ {} cameras: bearing {:.2f}°, camera {:.2f} m, "
             "depth {:.0%}, depth scale {:.3f} (given: bearing {:.2f}°, camera {:.2f} m, "
             "depth {:.0%})".format(
@@ -1054,7 +1097,7 @@ def noise_from_data(rays: Rays, options: MultiviewOptions, candidates=None, prog
                 np.degrees(estimated.bearing_sd), estimated.camera_sd, estimated.depth_sd,
                 np.exp(estimated.depth_bias), np.degrees(given.bearing_sd), given.camera_sd,
                 given.depth_sd))
-    return NoiseModel(given, noise, estimated, (line,), if_independent)
+    return NoiseModel(given, noise, estimated, (line,))
 
 
 def multiview(rays: Rays, options: MultiviewOptions = None, prior: MapPrior = None, cutoff=DEFAULT_CUTOFF,
@@ -1106,11 +1149,15 @@ def multiview(rays: Rays, options: MultiviewOptions = None, prior: MapPrior = No
     n_views = np.bincount(views[:, 0], minlength=n_assets) if len(views) else np.zeros(n_assets, np.int64)
     report(progress, 1.0)
     inflation = jackknife_inflation(rays, a, members, px, py, noise, n_assets)
-    # the covariance: the rays' own noise with the cameras' independent GPS error, and the GPS error the cameras
-    # share on top (independent_and_common_camera_sd)
-    independent_sd, common_sd = independent_and_common_camera_sd(given, estimated,
-                                                                 noise_model.camera_sd_if_independent)
-    calibration = replicate_calibration(rays, ux, uy, ray_asset, ex, ey, noise, independent_sd, options, gates)
+    # the covariance: the rays' own noise with the part of the cameras' GPS error that differs between them,
+    # calibrated on replicates with known truth, and the part they share on top (camera_error_correlation)
+    sample = _replicate_sample(rays, ux, uy, ray_asset, ex, ey)
+    edges, rho = camera_error_correlation(*sample, noise, options, gates)
+    share = common_share(rays, ray_asset, ex, ey, n_assets, edges, rho)
+    common_var = given.camera_sd ** 2 * share
+    common_sd = float(np.sqrt(np.mean(common_var))) if n_assets else 0.0
+    independent_sd = given.camera_sd * float(np.sqrt(1.0 - np.mean(share))) if n_assets else given.camera_sd
+    calibration = replicate_calibration(*sample, noise, independent_sd, options, gates)
     model_cov = calibration * asset_covariance(rays, a, members, px, py, replace(noise, camera_sd=independent_sd),
                                                n_assets)
     log.append("ellipses: of the given camera σ {:.2f} m, {:.2f} m differs between the cameras of an asset and "
@@ -1118,6 +1165,7 @@ def multiview(rays: Rays, options: MultiviewOptions = None, prior: MapPrior = No
                "(replicates with known truth)".format(given.camera_sd, independent_sd, common_sd, calibration))
     return MultiviewResult(x=px, y=py, ray_asset=ray_asset, n_views=n_views, n_rays=n_rays, residual=residual,
                            inflation=inflation, model_cov=model_cov, common_camera_sd=common_sd,
+                           common_var=common_var,
                            camera_offset_x=ex, camera_offset_y=ey,
                            prior_shift_m=shift, unrefined_x=ux, unrefined_y=uy, candidate_a=ca, candidate_b=cb,
                            noise_given=given, noise_used=noise, noise_estimated=estimated, rounds=rounds, log=log,

@@ -247,20 +247,19 @@ def test_a_ray_refused_by_one_asset_goes_to_its_next_best():
 
 
 def test_the_gps_error_the_cameras_share_enters_the_covariance():
-    given = M.Noise(np.radians(1.0), 1.0, 0.2)
-    assert M.independent_and_common_camera_sd(given, None) == (1.0, 0.0)
-    assert M.independent_and_common_camera_sd(given, M.Noise(np.radians(1.0), 1.2, 0.2)) == (1.0, 0.0)
-    independent, common = M.independent_and_common_camera_sd(given, M.Noise(np.radians(1.0), 0.6, 0.2))
-    assert independent == 0.6 and common == pytest.approx(0.8)
-    # read against the same estimate on a replicate with independent errors: a shortfall it shares is no common part
-    assert M.independent_and_common_camera_sd(given, M.Noise(np.radians(1.0), 0.82, 0.2), 0.82) == (1.0, 0.0)
-    independent, common = M.independent_and_common_camera_sd(given, M.Noise(np.radians(1.0), 0.6, 0.2), 0.8)
-    assert independent == pytest.approx(0.75) and common == pytest.approx(np.sqrt(1 - 0.75 ** 2))
-    # a drive's cameras off alike: the rays scatter less than the given σ says, and the rest moves assets whole
+    # ρ(d) by distance bin: an asset whose cameras all lie in the first bin shares ρ₀ of the GPS variance, one
+    # whose cameras lie 0 and 100 m apart shares ρ of the 100 m bin
+    rays = Rays(x=np.array([0.0, 1.0, 2.0, 0.0, 100.0]), y=np.zeros(5), dx=np.zeros(5), dy=np.ones(5),
+                depth=np.full(5, 10.0), camera=np.arange(5))
+    edges, rho = np.array([0.0, 5.0, 1000.0]), np.array([0.8, 0.1])
+    share = M.common_share(rays, np.array([0, 0, 0, 1, 1]), np.zeros(5), np.zeros(5), 2, edges, rho)
+    assert share == pytest.approx([0.8, 0.1])
+    # a drive's cameras off alike (60 m correlation): their adjusted offsets differ less than independent ones would,
+    # and the rest of the given σ moves assets whole
     drive = np.zeros(len(CAMERAS), np.int64)
     det = _scene(seed=5, gps_sd_m=1.0, gps_correlation_m=60.0, bearing_sd_deg=0.5, drive=drive)
     mv = _run(det, bearing=0.5, camera=1.0).multiview
     assert mv.common_camera_sd > 0.5
     added = mv.covariance() - mv.model_cov * mv.inflation[:, None, None]
-    assert np.allclose(added, mv.common_camera_sd ** 2 * np.eye(2)[None])
+    assert np.allclose(added, mv.common_var[:, None, None] * np.eye(2)[None])
     assert np.allclose(mv.covariance(scale_by_residuals=False) - mv.model_cov, added)

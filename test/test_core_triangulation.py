@@ -158,7 +158,7 @@ def test_multiview_ellipses_are_its_covariance_with_or_without_the_residuals():
         mv = result.multiview
         # the rays' J⁻¹ (× the jackknife inflation when the residuals are trusted) + the cameras' common error
         expected = (mv.model_cov * (mv.inflation[:, None, None] if scale else 1.0)
-                    + mv.common_camera_sd ** 2 * np.eye(2))
+                    + mv.common_var[:, None, None] * np.eye(2))
         np.testing.assert_allclose(result.uncertainty.cov, expected, rtol=1e-12)
         np.testing.assert_allclose(result.uncertainty.sd_major_m,
                                    summarise(expected, result.objects.n_views).sd_major_m)
