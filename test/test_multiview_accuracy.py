@@ -103,7 +103,7 @@ GRID_CORNERS = [(gps, bearing, depth, correlated) for gps in (0.5, 2.0) for bear
 def test_ellipses_are_calibrated_at_every_corner_of_the_noise_grid(dublin):
     # the covariance must hold what the rays cannot see — the GPS error the cameras of a drive share moves an
     # asset as a whole (before the common part was added: 66–88 % with correlated GPS, 83–87 % at GPS 2 m) — and
-    # no more: read raw, the camera σ the rays show is 5–18 % low, and the common part it left was 99–100 %
+    # no more (the common part as σc² less the first pass's camera σ², which is 5–18 % low: 99–100 %)
     coverage, common = {}, {}
     for gps, bearing, depth, correlated in GRID_CORNERS:
         det = _simulate(dublin, gps, bearing, depth, 0, false_rate=0.05, twin_rate=0.1,
