@@ -790,7 +790,7 @@ def _offset_semivariance(positions, ex, ey, pairs, edges):
 
 
 def camera_error_correlation(rays: Rays, ux, uy, ray_asset, ex, ey, noise: Noise, options: MultiviewOptions,
-                             gates: _Gates, replicates=2):
+                             gates: _Gates, replicates=2, progress: Callable = None):
     """The correlation ρ(d) of the GPS errors of two cameras d apart, from the joint adjustment's
     camera offsets: 1 − their semivariance at d over the same on `replicates` replicates with
     independent errors of the given σ (null_replicate, given to the assets and adjusted as the
@@ -798,7 +798,8 @@ def camera_error_correlation(rays: Rays, ux, uy, ray_asset, ex, ey, noise: Noise
     a distance and the data do not is shared by cameras that far apart (GPS error correlated along
     the drive); the replicate also carries what the adjustment itself does to the offsets (the
     prior's pull, the coupling of cameras that see one asset). Bins of 0.2–0.6 max_distance up to
-    2.4 max_distance (the cameras of one asset lie within 2 max_distance). Returns (edges, ρ)."""
+    2.4 max_distance (the cameras of one asset lie within 2 max_distance). `progress` is told 1 before
+    each replicate (a cancel point). Returns (edges, ρ)."""
     edges = options.max_distance * np.array([0.0, 0.2, 0.4, 0.8, 1.2, 1.8, 2.4])
     members = np.flatnonzero(ray_asset >= 0)
     seen = np.flatnonzero(np.bincount(rays.camera[members], minlength=rays.n_cameras) > 0)
@@ -812,6 +813,7 @@ def camera_error_correlation(rays: Rays, ux, uy, ray_asset, ex, ey, noise: Noise
     measured = _offset_semivariance(positions, ex, ey, pairs, edges)
     expected = np.zeros(len(edges) - 1)
     for seed in range(replicates):
+        report(progress, 1.0)  # a cancel point
         null_rays = null_replicate(rays, ux, uy, ray_asset, noise, noise.camera_sd, (ex, ey), seed)
         _, _, _, nex, ney = assign_and_adjust(null_rays, ux, uy, ray_asset, noise, options, gates)
         expected += _offset_semivariance(positions, nex, ney, pairs, edges) / replicates
@@ -914,7 +916,7 @@ def _replicate_mahalanobis2(rays: Rays, ux, uy, ray_asset, ex, ey, noise: Noise,
 
 
 def replicate_calibration(rays: Rays, ux, uy, ray_asset, ex, ey, noise: Noise, independent_sd,
-                          options: MultiviewOptions, gates: _Gates, replicates=2):
+                          options: MultiviewOptions, gates: _Gates, replicates=2, progress: Callable = None):
     """The factor on each asset's J⁻¹ × jackknife that replicates of the data with known truth
     ask for (a parametric bootstrap): `replicates` replicates drawn from the assets and adjusted
     cameras with independent GPS errors of independent_sd, their rays given to the assets and
@@ -922,11 +924,16 @@ def replicate_calibration(rays: Rays, ux, uy, ray_asset, ex, ey, noise: Noise, i
     assets' squared Mahalanobis distances to the truth over χ²₂(95 %). The joint adjustment
     lowers the errors by more than one asset's rays show (a camera that sees several assets is
     placed by all of them), a neighbour's ray raises them: the replicates have both. 1 below 20
-    assets. (For a large input the caller passes _replicate_sample's.)"""
+    assets. (For a large input the caller passes _replicate_sample's.) `progress` is told 1 before each
+    replicate (a cancel point)."""
     if len(ux) < 20:
         return 1.0
-    m2 = np.concatenate([_replicate_mahalanobis2(rays, ux, uy, ray_asset, ex, ey, noise, independent_sd, options,
-                                                 gates, seed) for seed in range(replicates)])
+    m2 = []
+    for seed in range(replicates):
+        report(progress, 1.0)  # a cancel point
+        m2.append(_replicate_mahalanobis2(rays, ux, uy, ray_asset, ex, ey, noise, independent_sd, options, gates,
+                                          seed))
+    m2 = np.concatenate(m2)
     return float(np.quantile(m2, 0.95) / chi2.ppf(0.95, 2)) if len(m2) >= 20 else 1.0
 
 
@@ -1152,12 +1159,12 @@ def multiview(rays: Rays, options: MultiviewOptions = None, prior: MapPrior = No
     # the covariance: the rays' own noise with the part of the cameras' GPS error that differs between them,
     # calibrated on replicates with known truth, and the part they share on top (camera_error_correlation)
     sample = _replicate_sample(rays, ux, uy, ray_asset, ex, ey)
-    edges, rho = camera_error_correlation(*sample, noise, options, gates)
+    edges, rho = camera_error_correlation(*sample, noise, options, gates, progress=progress)
     share = common_share(rays, ray_asset, ex, ey, n_assets, edges, rho)
     common_var = given.camera_sd ** 2 * share
     common_sd = float(np.sqrt(np.mean(common_var))) if n_assets else 0.0
     independent_sd = given.camera_sd * float(np.sqrt(1.0 - np.mean(share))) if n_assets else given.camera_sd
-    calibration = replicate_calibration(*sample, noise, independent_sd, options, gates)
+    calibration = replicate_calibration(*sample, noise, independent_sd, options, gates, progress=progress)
     model_cov = calibration * asset_covariance(rays, a, members, px, py, replace(noise, camera_sd=independent_sd),
                                                n_assets)
     log.append("ellipses: of the given camera σ {:.2f} m, {:.2f} m differs between the cameras of an asset and "
