@@ -31,8 +31,11 @@ are formed directly over the rays:
    same objective, −2 ln of a density ∝ 1 / (1 + K(p)), K the kernel sum of the road and
    wall nodes; prior_shift_m says how far it moved each asset.
 6. The covariance (MultiviewResult.covariance): J⁻¹ of the asset's rays with the part of the
-   GPS σ that differs between cameras, inflated where the jackknife over its rays says more,
-   plus the part the cameras share (independent_and_common_camera_sd).
+   GPS σ that differs between cameras, times the factor that replicates with known truth ask
+   for (replicate_calibration: the joint adjustment's gain, neighbours' rays), inflated where
+   the jackknife over its rays says more, plus the part its cameras share: the given σ² times
+   the mean over its camera pairs of ρ(d), the correlation of the adjusted camera offsets at
+   distance d read against replicates with independent errors (camera_error_correlation).
 
 Noise from the data: run once with the noise given, estimate σ_d and b from the log-depth
 residuals and σ_b, σ_c from the lateral residuals against range of tracks with ≥ 4 cameras
@@ -142,8 +145,8 @@ class MultiviewResult:
     n_rays: np.ndarray
     residual: np.ndarray  # RMS normalised residual of the asset's rays (√(χ²/terms))
     inflation: np.ndarray  # jackknife / noise-model covariance (trace ratio, ≥ 1)
-    model_cov: np.ndarray  # (n, 2, 2) J⁻¹ of the asset's rays under the rays' own noise (asset_covariance)
-    common_camera_sd: float  # σ per axis of the GPS error all the cameras of an asset share (asset_covariance)
+    model_cov: np.ndarray  # (n, 2, 2) J⁻¹ of the asset's rays under the rays' own noise × ellipse_calibration
+    common_camera_sd: float  # RMS over the assets of common_var's σ (what the log reports)
     camera_offset_x: np.ndarray  # per camera, the joint adjustment's offset (0 when off)
     camera_offset_y: np.ndarray
     prior_shift_m: Optional[np.ndarray]  # how far the map prior moved each asset (None without one)
@@ -156,15 +159,21 @@ class MultiviewResult:
     noise_estimated: Optional[Noise] = None
     rounds: int = 0
     log: list = field(default_factory=list)
+    #: per asset, the variance per axis of the GPS error its cameras share (common_share); None: common_camera_sd²
+    common_var: Optional[np.ndarray] = None
+    independent_camera_sd: float = float("nan")  # the camera σ that differs between an asset's cameras (in model_cov)
+    ellipse_calibration: float = 1.0  # the factor in model_cov from replicates with known truth
 
     def __len__(self):
         return len(self.x)
 
     def covariance(self, scale_by_residuals=True):
-        """(n, 2, 2) covariance of each asset: the rays' J⁻¹, inflated by the jackknife (unless
-        told not to trust the residuals), plus the common camera error's σ² on both axes."""
+        """(n, 2, 2) covariance of each asset: the rays' J⁻¹ (calibrated), inflated by the jackknife
+        (unless told not to trust the residuals), plus its cameras' common error variance on both
+        axes."""
         cov = self.model_cov * (self.inflation[:, None, None] if scale_by_residuals else 1.0)
-        return cov + self.common_camera_sd ** 2 * np.eye(2)[None]
+        common = self.common_camera_sd ** 2 if self.common_var is None else self.common_var[:, None, None]
+        return cov + common * np.eye(2)[None]
 
 
 def _ray_frame(rays: Rays):
@@ -804,16 +813,177 @@ def jackknife_inflation(rays: Rays, asset, ray, x, y, noise: Noise, n_assets):
     return np.where(m >= 3, np.maximum(1.0, tr_j / tr_model), 1.0)
 
 
-def independent_and_common_camera_sd(given: Noise, estimated: Optional[Noise]):
-    """Split the given GPS σ into the part that differs between the cameras that see one
-    asset and the part they share. The rays' scatter about their assets shows only the first
-    (a shift common to all the cameras moves the asset with them and leaves the residuals
-    alone): it is what estimate_noise measures as the camera σ. What the given σ says beyond
-    it, √(σ_given² − σ_scatter²), is common to the cameras — GPS error correlated along the
-    drive — and moves the asset as a whole. Returns (independent σ, common σ) per axis."""
-    if estimated is None or not estimated.camera_sd < given.camera_sd:
-        return given.camera_sd, 0.0
-    return estimated.camera_sd, float(np.sqrt(given.camera_sd ** 2 - estimated.camera_sd ** 2))
+def _offset_semivariance(positions, ex, ey, pairs, edges):
+    """Per distance bin (edges, m) the semivariance per axis of the camera offsets (ex, ey) over
+    the camera pairs given (indices into positions)."""
+    i, j = pairs[:, 0], pairs[:, 1]
+    d = np.hypot(positions[i, 0] - positions[j, 0], positions[i, 1] - positions[j, 1])
+    b = np.clip(np.searchsorted(edges, d, side="right") - 1, 0, len(edges) - 2)
+    g = ((ex[i] - ex[j]) ** 2 + (ey[i] - ey[j]) ** 2) / 4.0
+    return np.bincount(b, g, len(edges) - 1) / np.maximum(np.bincount(b, minlength=len(edges) - 1), 1)
+
+
+def camera_error_correlation(rays: Rays, ux, uy, ray_asset, ex, ey, noise: Noise, options: MultiviewOptions,
+                             gates: _Gates, replicates=2, progress: Callable = None):
+    """The correlation ρ(d) of the GPS errors of two cameras d apart, from the joint adjustment's
+    camera offsets: 1 − their semivariance at d over the same on `replicates` replicates with
+    independent errors of the given σ (null_replicate, given to the assets and adjusted as the
+    data's were, assign_and_adjust), in [0, 1]. What a replicate with independent errors shows at
+    a distance and the data do not is shared by cameras that far apart (GPS error correlated along
+    the drive); the replicate also carries what the adjustment itself does to the offsets (the
+    prior's pull, the coupling of cameras that see one asset). Bins of 0.2–0.6 max_distance up to
+    2.4 max_distance (the cameras of one asset lie within 2 max_distance). `progress` is told 1 before
+    each replicate (a cancel point). Returns (edges, ρ)."""
+    edges = options.max_distance * np.array([0.0, 0.2, 0.4, 0.8, 1.2, 1.8, 2.4])
+    members = np.flatnonzero(ray_asset >= 0)
+    seen = np.flatnonzero(np.bincount(rays.camera[members], minlength=rays.n_cameras) > 0)
+    cx, cy = rays.camera_positions()
+    positions = np.column_stack([cx + ex, cy + ey])
+    pairs = seen[cKDTree(positions[seen]).query_pairs(edges[-1], output_type="ndarray")] if len(seen) > 1 else \
+        np.empty((0, 2), np.int64)
+    rho = np.zeros(len(edges) - 1)
+    if len(pairs) == 0 or noise.camera_sd <= 0:
+        return edges, rho
+    measured = _offset_semivariance(positions, ex, ey, pairs, edges)
+    expected = np.zeros(len(edges) - 1)
+    for seed in range(replicates):
+        report(progress, 1.0)  # a cancel point
+        null_rays = null_replicate(rays, ux, uy, ray_asset, noise, noise.camera_sd, (ex, ey), seed)
+        _, _, _, nex, ney = assign_and_adjust(null_rays, ux, uy, ray_asset, noise, options, gates)
+        expected += _offset_semivariance(positions, nex, ney, pairs, edges) / replicates
+    rho = np.clip(1.0 - measured / np.where(expected > 0, expected, np.inf), 0.0, 1.0)
+    return edges, rho
+
+
+def common_share(rays: Rays, ray_asset, ex, ey, n_assets, edges, rho):
+    """Per asset, the mean of ρ(d) (camera_error_correlation) over the pairs of its cameras: the
+    share of the GPS variance its cameras have in common, which moves it as a whole (for cameras
+    whose errors correlate alike, ρ̄: Σ = σ² ((1 − ρ̄) I + ρ̄ 11ᵀ))."""
+    members = np.flatnonzero(ray_asset >= 0)
+    asset, cam = ray_asset[members], rays.camera[members]
+    order = np.argsort(asset, kind="stable")
+    asset, cam = asset[order], cam[order]
+    cx, cy = rays.camera_positions()
+    px, py = cx + ex, cy + ey
+    start = np.searchsorted(asset, np.arange(n_assets))
+    size = np.bincount(asset, minlength=n_assets)
+    total, count = np.zeros(n_assets), np.zeros(n_assets)
+    for k in np.unique(size[size >= 2]):
+        which = np.flatnonzero(size == k)
+        i, j = np.triu_indices(int(k), 1)
+        ci, cj = cam[start[which][:, None] + i[None]], cam[start[which][:, None] + j[None]]
+        d = np.hypot(px[ci] - px[cj], py[ci] - py[cj])
+        b = np.clip(np.searchsorted(edges, d, side="right") - 1, 0, len(edges) - 2)
+        total[which] = rho[b].sum(axis=1)
+        count[which] = len(i)
+    return np.where(count > 0, total / np.maximum(count, 1), 0.0)
+
+
+def _replicate_sample(rays: Rays, ux, uy, ray_asset, ex, ey):
+    """What the replicates run on: for a large input the rays of random tiles (_estimation_rays),
+    their assets and cameras' offsets re-indexed, enough for the factors they measure at a
+    fraction of the work; else the input as it is."""
+    sample = _estimation_rays(rays)
+    if sample is None:
+        return rays, ux, uy, ray_asset, ex, ey
+    sub, new_index, original_camera = sample
+    keep = new_index >= 0
+    sub_asset = np.full(len(sub), -1, np.int64)
+    sub_asset[new_index[keep]] = ray_asset[keep]
+    held, sub_asset = np.unique(sub_asset, return_inverse=True)
+    sub_asset = sub_asset.astype(np.int64) - int(held[0] < 0)
+    held = held[held >= 0]
+    camera = np.zeros(sub.n_cameras, np.int64)
+    camera[sub.camera] = original_camera
+    return sub, ux[held], uy[held], sub_asset, ex[camera], ey[camera]
+
+
+def null_replicate(rays: Rays, ax, ay, ray_asset, noise: Noise, camera_sd, camera_shift=None, seed=0):
+    """The rays as `noise` says they would be with GPS errors independent between cameras: the
+    assets (or tracks) at (ax, ay) and the cameras (moved by camera_shift = (ex, ey), when given)
+    taken as the truth, each ray of an asset drawn again towards it (bearing σb, depth σd about
+    the log-scale b), every camera moved by an independent error of `camera_sd` per axis, its
+    other rays (false detections, rays no asset holds) with it. Deterministic for a seed."""
+    rng = np.random.default_rng(seed)
+    nc = rays.n_cameras
+    ex, ey = camera_shift if camera_shift is not None else (np.zeros(nc), np.zeros(nc))
+    gx, gy = rng.normal(0.0, camera_sd, nc), rng.normal(0.0, camera_sd, nc)
+    ray = np.flatnonzero(ray_asset >= 0)
+    asset, cam = ray_asset[ray], rays.camera[ray]
+    vx, vy = ax[asset] - rays.x[ray] - ex[cam], ay[asset] - rays.y[ray] - ey[cam]
+    angle = np.arctan2(vx, vy) + rng.normal(0.0, noise.bearing_sd, len(ray))
+    dx, dy, depth = rays.dx.copy(), rays.dy.copy(), rays.depth.copy()
+    dx[ray], dy[ray] = np.sin(angle), np.cos(angle)
+    log_error = rng.normal(0.0, noise.depth_sd, len(ray))
+    depth[ray] = np.where(np.isfinite(depth[ray]), np.hypot(vx, vy) * np.exp(log_error - noise.depth_bias), np.nan)
+    return Rays(x=rays.x + (ex + gx)[rays.camera], y=rays.y + (ey + gy)[rays.camera], dx=dx, dy=dy, depth=depth,
+                camera=rays.camera)
+
+
+def _replicate_mahalanobis2(rays: Rays, ux, uy, ray_asset, ex, ey, noise: Noise, camera_sd,
+                            options: MultiviewOptions, gates: _Gates, seed):
+    """Squared Mahalanobis distances, to their truth, of the assets of a replicate drawn with
+    independent GPS errors of camera_sd (null_replicate from the assets and adjusted cameras), its
+    rays given to the assets and the cameras adjusted as the data's were (assign_and_adjust),
+    placed, and given covariances J⁻¹ × jackknife as the data's are; each true asset with its
+    nearest replicate asset, where each is the other's nearest."""
+    null_rays = null_replicate(rays, ux, uy, ray_asset, noise, camera_sd, (ex, ey), seed)
+    nx, ny, null_asset, nex, ney = assign_and_adjust(null_rays, ux, uy, ray_asset, noise, options, gates)
+    members = np.flatnonzero(null_asset >= 0)
+    a, n = null_asset[members], len(nx)
+    if n == 0:
+        return np.empty(0)
+    fit_rays, fit_noise = null_rays, noise
+    if options.adjust_cameras:
+        fit_rays, fit_noise = shifted(null_rays, nex, ney), replace(noise, camera_sd=0.05 * noise.camera_sd)
+    _, _, px, py, _ = place(fit_rays, a, members, nx, ny, fit_noise, n)
+    cov = asset_covariance(null_rays, a, members, px, py, replace(noise, camera_sd=camera_sd), n)
+    cov = cov * jackknife_inflation(null_rays, a, members, px, py, noise, n)[:, None, None]
+    _, near = cKDTree(np.column_stack([px, py])).query(np.column_stack([ux, uy]))
+    _, back = cKDTree(np.column_stack([ux, uy])).query(np.column_stack([px, py]))
+    truth = np.flatnonzero(back[near] == np.arange(len(ux)))
+    c, dx, dy = cov[near[truth]], ux[truth] - px[near[truth]], uy[truth] - py[near[truth]]
+    det = c[:, 0, 0] * c[:, 1, 1] - c[:, 0, 1] ** 2
+    with np.errstate(invalid="ignore", divide="ignore"):
+        d2 = (c[:, 1, 1] * dx * dx - 2 * c[:, 0, 1] * dx * dy + c[:, 0, 0] * dy * dy) / det
+    return d2[np.isfinite(d2) & (det > 0)]
+
+
+def replicate_calibration(rays: Rays, ux, uy, ray_asset, ex, ey, noise: Noise, independent_sd,
+                          options: MultiviewOptions, gates: _Gates, replicates=2, progress: Callable = None):
+    """The factor on each asset's J⁻¹ × jackknife that replicates of the data with known truth
+    ask for (a parametric bootstrap): `replicates` replicates drawn from the assets and adjusted
+    cameras with independent GPS errors of independent_sd, their rays given to the assets and
+    the cameras adjusted as the data's were (_replicate_mahalanobis2); the 95th percentile of their
+    assets' squared Mahalanobis distances to the truth over χ²₂(95 %). The joint adjustment
+    lowers the errors by more than one asset's rays show (a camera that sees several assets is
+    placed by all of them), a neighbour's ray raises them: the replicates have both. 1 below 20
+    assets. (For a large input the caller passes _replicate_sample's.) `progress` is told 1 before each
+    replicate (a cancel point)."""
+    if len(ux) < 20:
+        return 1.0
+    m2 = []
+    for seed in range(replicates):
+        report(progress, 1.0)  # a cancel point
+        m2.append(_replicate_mahalanobis2(rays, ux, uy, ray_asset, ex, ey, noise, independent_sd, options, gates,
+                                          seed))
+    m2 = np.concatenate(m2)
+    return float(np.quantile(m2, 0.95) / chi2.ppf(0.95, 2)) if len(m2) >= 20 else 1.0
+
+
+def assign_and_adjust(rays: Rays, ux, uy, ray_asset, noise: Noise, options: MultiviewOptions, gates: _Gates,
+                      stage: Callable = None):
+    """The rays given again to the assets (reassign), then, with options.adjust_cameras, the
+    cameras adjusted jointly with them and the rays regrouped in turn (adjust_and_regroup): what
+    the data's assets go through after the greedy pass, for a replicate. `stage(lo, span)` makes a
+    progress callback (None: none). Returns ux, uy, ray_asset and the cameras' offsets ex, ey."""
+    if options.reassign_rounds:
+        ux, uy, ray_asset = reassign(rays, ux, uy, ray_asset, noise, gates, options.max_distance, options.min_views,
+                                     options.reassign_rounds)
+    assets, adjusted = adjust_and_regroup(rays, canonical(ux, uy, ray_asset), noise, options, stage)
+    if adjusted is None:
+        return assets.x, assets.y, assets.ray_asset, np.zeros(rays.n_cameras), np.zeros(rays.n_cameras)
+    return assets.x, assets.y, assets.ray_asset, adjusted.offset_x, adjusted.offset_y
 
 
 def asset_covariance(rays: Rays, asset, ray, x, y, noise: Noise, n_assets):
@@ -871,7 +1041,8 @@ def point_of_feet(foot_x, foot_y, dir_x, dir_y, asset, n_assets):
 def _estimation_rays(rays: Rays, target=_ESTIMATE_RAYS, tile=200.0):
     """For large inputs, the rays of a random set of square tiles holding about `target` rays:
     enough for the noise estimate at a fraction of the work; (sub rays, each ray's index among
-    them or −1). None when the input is small enough to use whole."""
+    them or −1, each sub ray's camera in `rays`). None when the input is small enough to use
+    whole."""
     n = len(rays)
     if n <= 1.5 * target:
         return None
@@ -889,7 +1060,7 @@ def _estimation_rays(rays: Rays, target=_ESTIMATE_RAYS, tile=200.0):
     _, cam = np.unique(rays.camera[keep], return_inverse=True)
     sub = Rays(x=rays.x[keep], y=rays.y[keep], dx=rays.dx[keep], dy=rays.dy[keep], depth=rays.depth[keep],
                camera=cam.astype(np.int64))
-    return sub, new_index
+    return sub, new_index, rays.camera[keep]
 
 
 @dataclass(frozen=True)
@@ -916,7 +1087,7 @@ def noise_from_data(rays: Rays, options: MultiviewOptions, candidates=None, prog
         sub_rays = rays
         sub_candidates = candidates if candidates is not None else admissible_intersections(rays, options.mrf_options())
     else:
-        sub_rays, new_index = sample
+        sub_rays, new_index, _ = sample
         if candidates is None:  # the sample's own: the pairwise admissible intersections of its rays
             sub_candidates = admissible_intersections(sub_rays, options.mrf_options())
         else:
@@ -1049,8 +1220,8 @@ def regroup(rays: Rays, adjusted: Adjusted, noise: Noise, options: MultiviewOpti
     return canonical(ux, uy, ray_asset)
 
 
-def finish(rays: Rays, assets: Assets, noise_model: NoiseModel, formed: Formed, adjusted: Optional[Adjusted] = None,
-           prior: MapPrior = None, cutoff=DEFAULT_CUTOFF) -> MultiviewResult:
+def finish(rays: Rays, assets: Assets, noise_model: NoiseModel, formed: Formed, adjusted: Optional[Adjusted],
+           ellipses: "EllipseModel", prior: MapPrior = None, cutoff=DEFAULT_CUTOFF) -> MultiviewResult:
     """The final fit of every asset (from the adjusted cameras, with the map prior's term) and
     what is reported of it: residuals, views, covariance. Per asset."""
     given, noise, estimated, log = noise_model.given, noise_model.noise, noise_model.estimated, list(noise_model.log)
@@ -1073,29 +1244,82 @@ def finish(rays: Rays, assets: Assets, noise_model: NoiseModel, formed: Formed, 
     views = np.unique(np.column_stack([a, rays.camera[members]]), axis=0) if len(a) else np.empty((0, 2), np.int64)
     n_views = np.bincount(views[:, 0], minlength=n_assets) if len(views) else np.zeros(n_assets, np.int64)
     inflation = jackknife_inflation(rays, a, members, px, py, noise, n_assets)
-    # the covariance: the rays' own noise with the cameras' independent GPS error, and the GPS error the cameras
-    # share on top (independent_and_common_camera_sd)
-    independent_sd, common_sd = independent_and_common_camera_sd(given, estimated)
-    ellipse_noise = replace(noise, camera_sd=independent_sd)
-    model_cov = asset_covariance(rays, a, members, px, py, ellipse_noise, n_assets)
-    if common_sd > 0:
-        log.append("GPS error common to the cameras of an asset (correlated along the drive): {:.2f} m of the "
-                   "given {:.2f} m; the rays scatter as if {:.2f} m were independent".format(
-                       common_sd, given.camera_sd, independent_sd))
+    # the covariance: the rays' own noise with the part of the cameras' GPS error that differs between them,
+    # calibrated on replicates with known truth, and the part they share on top (EllipseModel)
+    share = common_share(rays, assets.ray_asset, ex, ey, n_assets, ellipses.edges, ellipses.rho)
+    common_var = given.camera_sd ** 2 * share
+    model_cov = ellipses.calibration * asset_covariance(rays, a, members, px, py,
+                                                        replace(noise, camera_sd=ellipses.independent_sd), n_assets)
+    log.append(ellipses.log_line(given))
     return MultiviewResult(x=px, y=py, ray_asset=assets.ray_asset, n_views=n_views, n_rays=n_rays, residual=residual,
-                           inflation=inflation, model_cov=model_cov, common_camera_sd=common_sd,
+                           inflation=inflation, model_cov=model_cov, common_camera_sd=ellipses.common_sd,
+                           common_var=common_var,
                            camera_offset_x=ex, camera_offset_y=ey,
                            prior_shift_m=shift, unrefined_x=ux, unrefined_y=uy, candidate_a=formed.candidate_a,
                            candidate_b=formed.candidate_b, noise_given=given, noise_used=noise,
-                           noise_estimated=estimated, rounds=formed.rounds, log=log)
+                           noise_estimated=estimated, rounds=formed.rounds, log=log,
+                           independent_camera_sd=ellipses.independent_sd, ellipse_calibration=ellipses.calibration)
+
+
+def adjust_and_regroup(rays: Rays, assets: Assets, noise: Noise, options: MultiviewOptions,
+                       stage: Callable = None):
+    """With options.adjust_cameras, adjust and regroup in turn, 1 + reassign_rounds adjustments
+    (the last not regrouped). `stage(lo, span)` makes a progress callback (None: none). Returns
+    the assets and the last Adjusted (None without an adjustment)."""
+    adjusted = None
+    if options.adjust_cameras:
+        steps = 1 + options.reassign_rounds
+        for step in range(steps):
+            adjusted = adjust(rays, assets, noise, adjusted,
+                              None if stage is None else stage(0.9 + 0.1 * step / steps, 0.1 / steps))
+            assets = adjusted.assets
+            if step < options.reassign_rounds:
+                assets = regroup(rays, adjusted, noise, options)
+    return assets, adjusted
+
+
+@dataclass(frozen=True)
+class EllipseModel:
+    """What the ellipses take from the whole survey, once (the cells of one survey share it): the
+    correlation ρ(d) of the cameras' GPS errors over distance bins (camera_error_correlation), the
+    camera σ that differs between the cameras of an asset and the σ they share (over all the
+    assets), and the replicates' factor on J⁻¹ (replicate_calibration)."""
+
+    edges: np.ndarray
+    rho: np.ndarray
+    independent_sd: float
+    common_sd: float
+    calibration: float
+
+    def log_line(self, given: Noise):
+        return ("ellipses: of the given camera σ {:.2f} m, {:.2f} m differs between the cameras of an asset and "
+                "{:.2f} m is common to them (GPS error correlated along the drive); the rays' covariance × {:.2f} "
+                "(replicates with known truth)".format(given.camera_sd, self.independent_sd, self.common_sd,
+                                                        self.calibration))
+
+
+def ellipse_model(rays: Rays, assets: Assets, adjusted: Optional[Adjusted], noise_model: NoiseModel,
+                  options: MultiviewOptions, progress: Callable = None) -> EllipseModel:
+    """The EllipseModel of the assets (as the last adjustment placed them) and the adjusted cameras."""
+    given, noise, gates = noise_model.given, noise_model.noise, _Gates(options.gate_probability)
+    n_assets = len(assets)
+    ex, ey = (adjusted.offset_x, adjusted.offset_y) if adjusted is not None else (np.zeros(rays.n_cameras),) * 2
+    sample = _replicate_sample(rays, assets.x, assets.y, assets.ray_asset, ex, ey)
+    edges, rho = camera_error_correlation(*sample, noise, options, gates, progress=progress)
+    share = common_share(rays, assets.ray_asset, ex, ey, n_assets, edges, rho)
+    common_sd = float(np.sqrt(np.mean(given.camera_sd ** 2 * share))) if n_assets else 0.0
+    independent_sd = given.camera_sd * float(np.sqrt(1.0 - np.mean(share))) if n_assets else given.camera_sd
+    calibration = replicate_calibration(*sample, noise, independent_sd, options, gates, progress=progress)
+    return EllipseModel(edges, rho, independent_sd, common_sd, calibration)
 
 
 def multiview(rays: Rays, options: MultiviewOptions = None, prior: MapPrior = None, cutoff=DEFAULT_CUTOFF,
               progress: Callable = None, noise_model: NoiseModel = None) -> MultiviewResult:
     """Assets from rays by greedy multi-view track formation (see the module's text).
     `noise_model`: the first pass's decision when the caller made it (tiles of one survey).
-    The steps are form_assets, then adjust and regroup in turn (1 + reassign_rounds
-    adjustments), then finish: core.triangulation_tiles runs the local ones in cells."""
+    The steps are form_assets, then adjust and regroup in turn (adjust_and_regroup), the
+    ellipses' survey-wide model (ellipse_model), then finish: core.triangulation_tiles runs the
+    local ones in cells."""
     options = options or MultiviewOptions()
     options.validate()
     candidates = admissible_intersections(rays, options.mrf_options(),
@@ -1109,14 +1333,8 @@ def multiview(rays: Rays, options: MultiviewOptions = None, prior: MapPrior = No
         noise_model = noise_from_data(rays, options, candidates, stage(0.0, 0.45))
     noise = noise_model.noise
     formed = form_assets(rays, options, noise, candidates, stage(0.45, 0.45) if first_pass else stage(0.0, 0.9))
-    assets, adjusted = formed.assets, None
-    if options.adjust_cameras:
-        steps = 1 + options.reassign_rounds
-        for step in range(steps):
-            adjusted = adjust(rays, assets, noise, adjusted, stage(0.9 + 0.1 * step / steps, 0.1 / steps))
-            assets = adjusted.assets
-            if step < options.reassign_rounds:
-                assets = regroup(rays, adjusted, noise, options)
-    result = finish(rays, assets, noise_model, formed, adjusted, prior, cutoff)
+    assets, adjusted = adjust_and_regroup(rays, formed.assets, noise, options, stage)
+    ellipses = ellipse_model(rays, assets, adjusted, noise_model, options, progress)
+    result = finish(rays, assets, noise_model, formed, adjusted, ellipses, prior, cutoff)
     report(progress, 1.0)
     return result

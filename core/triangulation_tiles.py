@@ -18,8 +18,8 @@ from .clustering import Objects, Sites
 from .geodesy import LocalFrame
 from .map_prior import DEFAULT_CUTOFF, MapPrior
 from .mrf import Nodes, admissible_intersections
-from .multiview import (Adjusted, Assets, Formed, MultiviewOptions, NoiseModel, adjust, canonical, finish,
-                        form_assets, noise_from_data, regroup)
+from .multiview import (Adjusted, Assets, EllipseModel, Formed, MultiviewOptions, NoiseModel, adjust, canonical,
+                        ellipse_model, finish, form_assets, noise_from_data, regroup)
 from .rays import Rays, camera_index, rays_from_detections
 from .tile_runner import TileSession
 from .tiles import SpaceCell, space_cells
@@ -130,10 +130,11 @@ def _cell_regroup(state: _CellState, region: Adjusted) -> _CellState:
     return replace(state, assets=regroup(state.rays, region, state.noise_model.noise, state.options))
 
 
-def _cell_finish(state: _CellState, region: Optional[Adjusted], frame, prior, cutoff, uncertainty):
+def _cell_finish(state: _CellState, region: Optional[Adjusted], ellipses: EllipseModel, frame, prior, cutoff,
+                 uncertainty):
     """multiview.finish and the triangulation result of the cell, restricted to what it owns."""
     assets = state.assets if region is None else region.assets
-    mv_result = finish(state.rays, assets, state.noise_model, state.formed, region, prior, cutoff)
+    mv_result = finish(state.rays, assets, state.noise_model, state.formed, region, ellipses, prior, cutoff)
     return restrict(multiview_triangulation(frame, state.rays, mv_result, prior, cutoff, uncertainty), state.cell)
 
 
@@ -234,14 +235,16 @@ def triangulate_in_cells(lon, lat, bearing_deg, depth_m, camera_key, cell_size, 
                 owned = session.gather(session.submit(_cell_owned, [(h,) for h in handles]), stage(done, 0.2 * span))
                 done += 0.2 * span
                 assets = _union(owned, len(rays))
+        # the ellipses' survey-wide model, from the survey's assets as the one job computes it
+        ellipses = ellipse_model(rays, assets, adjusted, noise_model, options, stage(done, 0.05))
+        done += 0.05
         if adjusted is None:
             regions = [None] * len(cells)
         else:
-            adjusted = replace(adjusted, assets=assets)
             regions = [_region(adjusted, c, c.members, cam, grow) for c, cam in zip(cells, cameras)]
         results = session.gather(session.submit(
-            _cell_finish, [(h, region, frame, _restricted_prior(map_prior, c, margin), kernel_cutoff, uncertainty)
-                           for h, region, c in zip(handles, regions, cells)]), stage(done, 1.0 - done))
+            _cell_finish, [(h, region, ellipses, frame, _restricted_prior(map_prior, c, margin), kernel_cutoff,
+                            uncertainty) for h, region, c in zip(handles, regions, cells)]), stage(done, 1.0 - done))
     return [(cell, cell.members, result) for cell, result in zip(cells, results)]
 
 
