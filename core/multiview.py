@@ -736,13 +736,7 @@ def adjust_cameras(rays: Rays, asset, ray, ax, ay, noise: Noise, n_assets, start
         return np.concatenate([(vx * nx + vy * ny) / sl, np.where(has, (np.log(t) - logd) / sa, 0.0),
                                theta[n_xy:] / sc])
 
-    # the Jacobian's pattern, fixed: the rows in order, 4 entries a ray row, 1 a prior row (CSR built directly,
-    # no COO conversion: at a million rays that halves the adjustment's memory)
-    cols_ray = np.column_stack([2 * asset, 2 * asset + 1, n_xy + 2 * cam, n_xy + 2 * cam + 1]).ravel()
-    index_type = np.int32 if n_xy + 2 * n_seen < 2 ** 31 and 8 * m + 2 * n_seen < 2 ** 31 else np.int64
-    cols = np.concatenate([cols_ray, cols_ray, n_xy + np.arange(2 * n_seen)]).astype(index_type)
-    del cols_ray
-    indptr = np.concatenate([np.arange(0, 8 * m + 1, 4), 8 * m + np.arange(1, 2 * n_seen + 1)]).astype(index_type)
+    cols, indptr = _jacobian_pattern(asset, cam, n_assets, n_seen)
 
     garbage = [0]
     # what an iteration leaves: its Jacobian and the solver's scaled copies of it (measured: ~2.5 of them)
@@ -774,21 +768,43 @@ def adjust_cameras(rays: Rays, asset, ray, ax, ay, noise: Noise, n_assets, start
     theta = solution.x
     ax, ay = theta[0:n_xy:2].copy(), theta[1:n_xy:2].copy()
     ex[seen], ey[seen] = theta[n_xy::2], theta[n_xy + 1::2]
-    # each camera's posterior: its prior plus the information of its rays, each ray's variance raised by its
-    # asset's own covariance along the ray's normal (or direction) — the asset is estimated, not known
-    moved = shifted(rays, ex, ey)
+    _, _, t, _, _ = parts(theta)
+    camera_var[seen] = _camera_posterior_var(shifted(rays, ex, ey), asset, ray, ax, ay, t, noise, inner, n_assets,
+                                             cam, n_seen)
+    return ax, ay, ex, ey, camera_var
+
+
+def _jacobian_pattern(asset, cam, n_assets, n_seen):
+    """The joint adjustment's Jacobian pattern as CSR (column indices, row pointers), fixed:
+    per ray a lateral then (after all of them) a log-depth row of 4 entries (its asset's x, y,
+    its camera's ex, ey), then one row per offset (its prior). Built directly, not from COO: at
+    a million rays that halves the adjustment's memory."""
+    m, n_xy = len(asset), 2 * n_assets
+    cols_ray = np.column_stack([2 * asset, 2 * asset + 1, n_xy + 2 * cam, n_xy + 2 * cam + 1]).ravel()
+    index_type = np.int32 if n_xy + 2 * n_seen < 2 ** 31 and 8 * m + 2 * n_seen < 2 ** 31 else np.int64
+    cols = np.concatenate([cols_ray, cols_ray, n_xy + np.arange(2 * n_seen)]).astype(index_type)
+    indptr = np.concatenate([np.arange(0, 8 * m + 1, 4), 8 * m + np.arange(1, 2 * n_seen + 1)]).astype(index_type)
+    return cols, indptr
+
+
+def _camera_posterior_var(moved: Rays, asset, ray, ax, ay, t, noise: Noise, inner: Noise, n_assets, cam, n_seen):
+    """Each seeing camera's posterior position variance per axis (half the trace of its 2×2
+    inverse): its prior plus the information of its rays (ranges t), each ray's variance raised
+    by its asset's own covariance along the ray's normal (or direction): the asset is estimated,
+    not known."""
+    ux, uy = moved.dx[ray], moved.dy[ray]
+    nx, ny = uy, -ux
+    has = np.isfinite(moved.depth[ray])
     cov = asset_covariance(moved, asset, ray, ax, ay, noise, n_assets)
     cxx, cxy, cyy = (np.nan_to_num(cov[asset, i, j], nan=1e6) for i, j in ((0, 0), (0, 1), (1, 1)))
-    _, _, t, _, _ = parts(theta)
     wl = 1.0 / (inner.lateral_var(t) + nx * nx * cxx + 2 * nx * ny * cxy + ny * ny * cyy)
     wa = np.where(has, 1.0 / (inner.log_depth_var(t) * t * t + ux * ux * cxx + 2 * ux * uy * cxy + uy * uy * cyy),
                   0.0)
-    pxx = np.bincount(cam, wl * nx * nx + wa * ux * ux, n_seen) + 1.0 / sc ** 2
+    prior = 1.0 / noise.camera_sd ** 2
+    pxx = np.bincount(cam, wl * nx * nx + wa * ux * ux, n_seen) + prior
     pxy = np.bincount(cam, wl * nx * ny + wa * ux * uy, n_seen)
-    pyy = np.bincount(cam, wl * ny * ny + wa * uy * uy, n_seen) + 1.0 / sc ** 2
-    det = pxx * pyy - pxy ** 2
-    camera_var[seen] = 0.5 * (pxx + pyy) / det  # half the trace of the inverse
-    return ax, ay, ex, ey, camera_var
+    pyy = np.bincount(cam, wl * ny * ny + wa * uy * uy, n_seen) + prior
+    return 0.5 * (pxx + pyy) / (pxx * pyy - pxy ** 2)
 
 
 def jackknife_inflation(rays: Rays, asset, ray, x, y, noise: Noise, n_assets):
