@@ -55,18 +55,21 @@ class Pipeline:
         if len(set(self.names)) != len(self.names):
             raise ValueError("camera ids must be unique")
         self.timings = {stage: 0.0 for stage in self.TIMED}
+        self.cpu_timings = {stage: 0.0 for stage in self.TIMED}
         #: threads of every stage but incremental mapping (one thread, for a seed's own result)
         self.threads = job.options.num_threads or (
             len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1)
 
     @contextmanager
     def timed(self, stage):
-        """Add the wall time of the block to timings[stage]."""
-        start = time.perf_counter()
+        """Add the wall time of the block to timings[stage] and this process's CPU time (all its
+        threads) to cpu_timings[stage]: on a shared machine the CPU time says what the wall hides."""
+        start, cpu = time.perf_counter(), time.process_time()
         try:
             yield
         finally:
             self.timings[stage] += time.perf_counter() - start
+            self.cpu_timings[stage] += time.process_time() - cpu
 
     # -- images --------------------------------------------------------------------------
     #: The largest view SIFT gets (pixels, square) when view_size is 0, and the size from
@@ -138,11 +141,7 @@ class Pipeline:
         import pycolmap
 
         o = self.options
-        eo = pycolmap.FeatureExtractionOptions()
-        eo.num_threads = self.threads
-        eo.use_gpu = False
-        eo.sift.max_num_features = o.max_features
-        eo.sift.first_octave = self.first_octave()
+        eo = self.extraction_options()
         if o.kind == PANORAMA:
             view = self.view_list()[0]
             params = f"{view.focal_px},{view.width / 2},{view.height / 2}"
@@ -173,6 +172,16 @@ class Pipeline:
                 for cam in db.read_all_cameras():
                     cam.has_prior_focal_length = False
                     db.update_camera(cam)
+
+    def extraction_options(self):
+        import pycolmap
+
+        eo = pycolmap.FeatureExtractionOptions()
+        eo.num_threads = self.threads
+        eo.use_gpu = False
+        eo.sift.max_num_features = self.options.max_features
+        eo.sift.first_octave = self.first_octave()
+        return eo
 
     def first_octave(self):
         """SIFT's first octave: views smaller than SIFT_VIEW_PX are doubled (−1, COLMAP's
@@ -275,21 +284,7 @@ class Pipeline:
             self.write_priors(db)
         o = self.options
         pycolmap.set_random_seed(o.seed)
-        opts = pycolmap.IncrementalPipelineOptions()
-        # one thread: the incremental mapper's results then depend on the seed alone
-        opts.num_threads = 1
-        opts.random_seed = o.seed
-        opts.multiple_models = True  # a failed first model (bad initial pair) is not the end
-        if o.kind == PANORAMA:
-            opts.ba_refine_sensor_from_rig = False
-            opts.ba_refine_focal_length = False
-            opts.ba_refine_principal_point = False
-            opts.ba_refine_extra_params = False
-        else:
-            # forward-moving street photos: the next image often sees only 15–30 triangulated
-            # points; COLMAP's default 30 inliers / 0.25 left the Lund photos 22–29 unregistered
-            opts.mapper.abs_pose_min_num_inliers = 15
-            opts.mapper.abs_pose_min_inlier_ratio = 0.1
+        opts = self.incremental_options()
         total = len(self.job.cameras) * (o.n_views if o.kind == PANORAMA else 1)
         done = [0]
 
@@ -310,6 +305,44 @@ class Pipeline:
         if not recs:
             return None
         return max(recs.values(), key=lambda r: r.num_reg_images())
+
+    #: How much the model grows between two of the incremental mapper's global bundle
+    #: adjustments (COLMAP's default 1.1: frames and points 10 % more).
+    GLOBAL_BA_GROWTH = 2.0
+    #: Iterations of the bundle adjustment with GPS priors. 112 panoramas (bench/bench_sfm.py,
+    #: the same model): 5 iterations left position RMSE 0.416 m, 10 and 30 both 0.351 m (5.2
+    #: and 11.8 CPU s); 100 (Ceres' default) changed the cost by 0.1 % on 50 panoramas in 72 s.
+    PRIOR_BA_ITERATIONS = 10
+
+    def incremental_options(self):
+        """COLMAP's incremental mapper, set for a rig of exact views or for photos."""
+        import pycolmap
+
+        o = self.options
+        opts = pycolmap.IncrementalPipelineOptions()
+        # one thread: the incremental mapper's results then depend on the seed alone. Two
+        # threads on 112 panoramas: two runs 2.4 cm apart, and slower (mapping 86 CPU s, 1: 55)
+        opts.num_threads = 1
+        opts.random_seed = o.seed
+        opts.multiple_models = True  # a failed first model (bad initial pair) is not the end
+        opts.extract_colors = False  # nothing reads the points' colours; it decodes every image
+        if o.kind == PANORAMA:
+            # a global bundle adjustment each time the model doubles, not each 10 %: the bundle
+            # adjustment with the GPS priors ends the run. 112 panoramas 2048×1024
+            # (bench/bench_sfm.py, on the same matches): 7 global adjustments instead of 32,
+            # mapping 55 → 39 CPU s, the same accuracy (position RMSE 0.351 m, heading 0.091°)
+            opts.ba_global_frames_ratio = self.GLOBAL_BA_GROWTH
+            opts.ba_global_points_ratio = self.GLOBAL_BA_GROWTH
+            opts.ba_refine_sensor_from_rig = False
+            opts.ba_refine_focal_length = False
+            opts.ba_refine_principal_point = False
+            opts.ba_refine_extra_params = False
+        else:
+            # forward-moving street photos: the next image often sees only 15–30 triangulated
+            # points; COLMAP's default 30 inliers / 0.25 left the Lund photos 22–29 unregistered
+            opts.mapper.abs_pose_min_num_inliers = 15
+            opts.mapper.abs_pose_min_inlier_ratio = 0.1
+        return opts
 
     def mapper(self):
         """Incremental unless asked: on 34 panoramas 2048×1024 (bench/bench_sfm.py) the global
@@ -374,9 +407,7 @@ class Pipeline:
             ba.refine_extra_params = False
         solver = ba.ceres.solver_options
         solver.num_threads = self.threads
-        # the registered model is close to the optimum: 100 iterations (the default) changed
-        # the cost by 0.1 % on 50 panoramas and took 72 s
-        solver.max_num_iterations = 30
+        solver.max_num_iterations = self.PRIOR_BA_ITERATIONS  # the registered model is near the optimum
         prior_options = pycolmap.PosePriorBundleAdjustmentOptions()
         prior_options.alignment_ransac.max_error = 3.0 * self.options.gps_sigma_m
         prior_options.alignment_ransac.random_seed = self.options.seed  # -1 (the default) draws a new seed
