@@ -82,16 +82,17 @@ def run_ours(s, width, features, cache):
     job = sfm.SfmJob(str(ws), cams, sfm.SfmOptions(max_features=features, gps_sigma_m=2.0))
     pipeline = sfm.Pipeline(job)
     before = load()
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     results = pipeline.run()
-    total = time.perf_counter() - t0
+    total, cpu = time.perf_counter() - t0, time.process_time() - c0
     xy = np.array([[r.x, r.y] if r.registered else [np.nan, np.nan] for r in results])
     heading = np.array([r.heading if r.registered else np.nan for r in results], float)
     view = pipeline.view_list()[0]
     setup = (f"{job.options.n_views} views of {view.width} px, SIFT first octave {pipeline.first_octave()}, "
              f"at most {features} features a view, {pipeline.mapper()} mapping, "
              f"{'with' if job.options.prior_adjustment else 'no'} bundle adjustment with GPS priors")
-    return dict(times=dict(pipeline.timings), total=total, pairs=len(pipeline.pair_list()),
+    return dict(times=dict(pipeline.timings), cpu=dict(pipeline.cpu_timings), total=total, total_cpu=cpu,
+                pairs=len(pipeline.pair_list()),
                 score=scores(s, xy, heading), load=f"{before} → {load()}", setup=setup)
 
 
@@ -114,16 +115,17 @@ def run_stock(s, cache):
     options = pano.PanoramaReconstructionOptions(use_gpu=False, show_progress=False)
     pycolmap.set_random_seed(options.random_seed)
     db = out / "database.db"
-    times = dict.fromkeys(STAGES, 0.0)
+    times, cpu = dict.fromkeys(STAGES, 0.0), dict.fromkeys(STAGES, 0.0)
     before = load()
-    t0 = time.perf_counter()
-    t = t0
+    t0, c0 = time.perf_counter(), time.process_time()
+    t, c = t0, c0
 
     def lap(stage):
-        nonlocal t
-        now = time.perf_counter()
+        nonlocal t, c
+        now, now_cpu = time.perf_counter(), time.process_time()
         times[stage] += now - t
-        t = now
+        cpu[stage] += now_cpu - c
+        t, c = now, now_cpu
 
     image_dir, mask_dir = out / "images", out / "masks"
     processor = pano.render_perspective_images(sorted(names), src, image_dir, mask_dir,
@@ -175,7 +177,8 @@ def run_stock(s, cache):
         heading[idx] = model_heading
     lap("register")
     total = time.perf_counter() - t0
-    return dict(times=times, total=total, pairs=pairs, score=scores(s, xy, heading),
+    return dict(times=times, cpu=cpu, total=total, total_cpu=time.process_time() - c0, pairs=pairs,
+                score=scores(s, xy, heading),
                 load=f"{before} → {load()}")
 
 
@@ -198,14 +201,15 @@ def main():
         print(f"\n{n} panoramas {args.width}×{args.width // 2}, 5 m apart, GPS σ 2 m, heading σ 5° "
               f"(rendered in {render_s:.0f} s, not counted); ours: {runs[0][1]['setup']}; stock: 12 views "
               f"of {args.width // 4} px (masked), SIFT first octave -1, at most 8192 features a view\n")
+        print("Stages: wall / CPU seconds (CPU: this process's threads together)\n")
         print("| pipeline | " + " | ".join(LABELS) + " | total (s) | s / panorama | image pairs | registered "
               "| position RMSE / floor (m) | heading RMSE (°) | load (1, 5, 15 min) before → after |")
         print("|---|" + "---:|" * (len(LABELS) + 6) + "---|")
         for name, r in runs:
-            t = r["times"]
+            t, c = r["times"], r["cpu"]
             reg, rmse, floor, h = r["score"]
-            print(f"| {name} | " + " | ".join(f"{t[k]:.1f}" for k in STAGES)
-                  + f" | {r['total']:.0f} | {r['total'] / n:.2f} | {r['pairs']:,} | {reg}/{n} "
+            print(f"| {name} | " + " | ".join(f"{t[k]:.1f} / {c[k]:.1f}" for k in STAGES)
+                  + f" | {r['total']:.0f} / {r['total_cpu']:.0f} | {r['total'] / n:.2f} | {r['pairs']:,} | {reg}/{n} "
                     f"| {rmse:.2f} / {floor:.2f} | {h:.2f} | {r['load']} |")
         if len(runs) == 2:
             print(f"\nratio correctcameras / stock: {runs[0][1]['total'] / runs[1][1]['total']:.2f}")
