@@ -7,6 +7,7 @@ Usage: /usr/bin/python3 bench/bench_scale.py [--sfm-sizes 20,40] [--width 1024] 
 The issue's sizes are --sfm-sizes 100,300,1000 (hours on 2 cores: panoramas are rendered first).
 """
 import argparse
+import os
 import resource
 import shutil
 import sys
@@ -22,6 +23,10 @@ sys.path.insert(0, str(REPO / "test"))
 
 
 
+def _load():
+    return "{:.2f} {:.2f} {:.2f}".format(*os.getloadavg())
+
+
 def _worker_peak_mb():
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
@@ -33,10 +38,14 @@ def sfm_rows(sizes, width, tile_length, overlap, workers, cache):
     from street_asset_geotagger.core.sfm_tiles import correct_in_tiles
     from street_asset_geotagger.dependencies import python_executable
 
-    rows = ["| panoramas | one job (s) | s / panorama | registered | tiles | tiled (s) | s / panorama | registered |",
-            "|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    rows = ["| panoramas | one job (s) | s / panorama | registered | tiles | tiled (s) | s / panorama | registered "
+            "| load (1, 5, 15 min) before → after |",
+            "|---:|---:|---:|---:|---:|---:|---:|---:|---|"]
     for n in sizes:
+        t0 = time.perf_counter()
         s = render_survey(Path(cache) / f"pano_{n}_{width}", n=n, width=width)
+        print(f"{n} panoramas rendered (or found) in {time.perf_counter() - t0:.0f} s, not counted", flush=True)
+        before = _load()
         cams = [SfmCamera(pano_id=f"p{i:04d}", image=str(img), x=float(s.gps_xy[i, 0]), y=float(s.gps_xy[i, 1]),
                           z=2.5, heading=None, width=width, height=width // 2) for i, img in enumerate(s.images)]
         cells = []
@@ -55,7 +64,7 @@ def sfm_rows(sizes, width, tile_length, overlap, workers, cache):
             cells += [f"{wall:.0f}", f"{wall / n:.2f}", str(sum(r.registered for r in results.values()))]
             if mode == "tiles":
                 cells.insert(3, str(tiles))
-        rows.append(f"| {n} | " + " | ".join(cells) + " |")
+        rows.append(f"| {n} | " + " | ".join(cells) + f" | {before} → {_load()} |")
         print(rows[-1], flush=True)
     return rows
 
