@@ -2,8 +2,8 @@
 """Scale (issue 16): SfM time per panorama, one job against tiles on a Dask LocalCluster, and
 triangulate in cells on the LocalCluster at a city's size: wall time, peak memory per worker.
 
-Usage: /usr/bin/python3 bench/bench_scale.py [--sfm-sizes 20,40] [--width 1024] [--tile-length 60]
-       [--detections 1000000] [--cell-size 1000] [--workers 2] [--skip-sfm] [--skip-triangulate]
+Usage: /usr/bin/python3 bench/bench_scale.py [--sfm-sizes 20,40] [--sfm-modes one,tiles] [--width 1024]
+       [--tile-length 60] [--detections 1000000] [--cell-size 1000] [--workers 2] [--skip-sfm] [--skip-triangulate]
 The issue's sizes are --sfm-sizes 100,300,1000 (hours on 2 cores: panoramas are rendered first).
 """
 import argparse
@@ -31,7 +31,7 @@ def _worker_peak_mb():
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
-def sfm_rows(sizes, width, tile_length, overlap, workers, cache):
+def sfm_rows(sizes, width, tile_length, overlap, workers, cache, modes=("one", "tiles")):
     from sfm_scenes import render_survey
     from street_asset_geotagger.core.sfm import Pipeline
     from street_asset_geotagger.core.sfm_job import SfmCamera, SfmJob, SfmOptions
@@ -50,6 +50,9 @@ def sfm_rows(sizes, width, tile_length, overlap, workers, cache):
                           z=2.5, heading=None, width=width, height=width // 2) for i, img in enumerate(s.images)]
         cells = []
         for mode in ("one", "tiles"):
+            if mode not in modes:  # not run: its cells stay empty
+                cells += ["—"] * (4 if mode == "tiles" else 3)
+                continue
             ws = Path(cache) / f"ws_{mode}_{n}_{width}"
             shutil.rmtree(ws, ignore_errors=True)
             job = SfmJob(str(ws), cams, SfmOptions(max_features=2000, gps_sigma_m=2.0))
@@ -63,7 +66,7 @@ def sfm_rows(sizes, width, tile_length, overlap, workers, cache):
             wall = time.perf_counter() - t0
             cells += [f"{wall:.0f}", f"{wall / n:.2f}", str(sum(r.registered for r in results.values()))]
             if mode == "tiles":
-                cells.insert(3, str(tiles))
+                cells.insert(len(cells) - 3, str(tiles))
         rows.append(f"| {n} | " + " | ".join(cells) + f" | {before} → {_load()} |")
         print(rows[-1], flush=True)
     return rows
@@ -101,6 +104,7 @@ def triangulate_rows(target, cell_size, workers):
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sfm-sizes", default="20,40")
+    parser.add_argument("--sfm-modes", default="one,tiles", help="one job, tiles, or both (comma separated)")
     parser.add_argument("--width", type=int, default=1024)
     parser.add_argument("--tile-length", type=float, default=60.0)
     parser.add_argument("--tile-overlap", type=float, default=20.0)
@@ -117,7 +121,7 @@ def main():
                   f"{args.width}×{args.width // 2}, tiles of {args.tile_length:g} m sharing {args.tile_overlap:g} m "
                   f"on {args.workers} workers:", ""]
         lines += sfm_rows([int(s) for s in args.sfm_sizes.split(",")], args.width, args.tile_length,
-                          args.tile_overlap, args.workers, args.cache)
+                          args.tile_overlap, args.workers, args.cache, args.sfm_modes.split(","))
         lines.append("")
     if not args.skip_triangulate:
         lines += [f"triangulate (multiview) in cells on a LocalCluster of {args.workers} workers:", ""]
