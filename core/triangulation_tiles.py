@@ -1,13 +1,13 @@
 """Triangulation in square cells of space (issue 16), on Dask or in this process.
 
 A cell's job sees every detection whose camera lies within the margin of the cell and keeps
-only what stands in the cell: its assets (by position), their sites and nodes, and the nodes
-and sites of no asset that lie in it. With a margin wide enough that nothing outside it can
-change a decision inside the cell, the union over the cells is the one-job result: the rays'
-reach (the maximum distance) bounds one ray pair, and the joint camera adjustment couples an
-asset to the other assets of its cameras, one reach further per iteration, so the margin is
-CELL_MARGIN_REACHES reaches. All cells share one local frame and one noise model: the noise is
-estimated once from the whole survey (multiview's first pass), not per cell.
+only what stands in it: its assets (by position), their sites and nodes. multiview's local steps
+run in the cells (the greedy pass, the regrouping of rays after each camera adjustment, the final
+fit); its global step, the joint adjustment of cameras and assets, runs in the client over the
+cells' assets put together, numbered by position as in the one job, and so do the noise model
+and the ellipses' survey-wide model. So the union of what the cells own is the one job's result
+to the last bit, when the margin (CELL_MARGIN_REACHES reaches) holds everything a local decision
+inside the cell depends on.
 """
 from dataclasses import dataclass, fields, replace
 from typing import Callable, List, Optional
@@ -26,9 +26,11 @@ from .tiles import SpaceCell, space_cells
 from .triangulation import TriangulationResult, multiview_options_for, multiview_triangulation
 from .uncertainty import UncertaintyOptions
 
-#: The cells' margin in reaches (maximum distances): a ray pair spans one, the camera adjustment's
-#: four iterations one more each way and back. Measured: at 6 reaches the 100k city's assets agree
-#: with the one job within 0.02 mm, at 10 exactly.
+#: The cells' margin in reaches (maximum distances). What a cell decides locally (the greedy pass,
+#: the regrouping, the final fit) depends on rays a few reaches away: a ray pair spans one, and the
+#: greedy rounds and the rays' deferred acceptance chain through shared rays. Measured on the 100k
+#: city with the joint adjustment in the client: 4 and 6 reaches already give the one job's assets
+#: to the last bit; 10 leaves room for longer chains than that city has.
 CELL_MARGIN_REACHES = 10
 #: MultiviewResult fields that are not per asset.
 _NOT_PER_ASSET = {"ray_asset", "camera_offset_x", "camera_offset_y", "candidate_a", "candidate_b"}
