@@ -865,7 +865,7 @@ def camera_error_correlation(rays: Rays, ux, uy, ray_asset, ex, ey, noise: Noise
     for seed in range(replicates):
         report(progress, 1.0)  # a cancel point
         null_rays = null_replicate(rays, ux, uy, ray_asset, noise, noise.camera_sd, (ex, ey), seed)
-        _, _, _, nex, ney = assign_and_adjust(null_rays, ux, uy, ray_asset, noise, options, gates)
+        _, _, _, nex, ney = assign_and_adjust(null_rays, ux, uy, ray_asset, noise, options)
         expected += _offset_semivariance(positions, nex, ney, pairs, edges) / replicates
     rho = np.clip(1.0 - measured / np.where(expected > 0, expected, np.inf), 0.0, 1.0)
     return edges, rho
@@ -944,7 +944,7 @@ def _replicate_mahalanobis2(rays: Rays, ux, uy, ray_asset, ex, ey, noise: Noise,
     placed, and given covariances J⁻¹ × jackknife as the data's are; each true asset with its
     nearest replicate asset, where each is the other's nearest."""
     null_rays = null_replicate(rays, ux, uy, ray_asset, noise, camera_sd, (ex, ey), seed)
-    nx, ny, null_asset, nex, ney = assign_and_adjust(null_rays, ux, uy, ray_asset, noise, options, gates)
+    nx, ny, null_asset, nex, ney = assign_and_adjust(null_rays, ux, uy, ray_asset, noise, options)
     members = np.flatnonzero(null_asset >= 0)
     a, n = null_asset[members], len(nx)
     if n == 0:
@@ -987,19 +987,30 @@ def replicate_calibration(rays: Rays, ux, uy, ray_asset, ex, ey, noise: Noise, i
     return float(np.quantile(m2, 0.95) / chi2.ppf(0.95, 2)) if len(m2) >= 20 else 1.0
 
 
-def assign_and_adjust(rays: Rays, ux, uy, ray_asset, noise: Noise, options: MultiviewOptions, gates: _Gates,
+def assign_and_adjust(rays: Rays, ux, uy, ray_asset, noise: Noise, options: MultiviewOptions,
                       stage: Callable = None):
     """The rays given again to the assets (reassign), then, with options.adjust_cameras, the
     cameras adjusted jointly with them and the rays regrouped in turn (adjust_and_regroup): what
     the data's assets go through after the greedy pass, for a replicate. `stage(lo, span)` makes a
     progress callback (None: none). Returns ux, uy, ray_asset and the cameras' offsets ex, ey."""
+    assets, adjusted = adjust_and_regroup(rays, reassigned(rays, ux, uy, ray_asset, noise, options), noise, options,
+                                          stage)
+    return (assets.x, assets.y, assets.ray_asset) + camera_offsets(adjusted, rays.n_cameras)
+
+
+def reassigned(rays: Rays, ux, uy, ray_asset, noise: Noise, options: MultiviewOptions) -> "Assets":
+    """The assets after options.reassign_rounds of reassign, in canonical order."""
     if options.reassign_rounds:
-        ux, uy, ray_asset = reassign(rays, ux, uy, ray_asset, noise, gates, options.max_distance, options.min_views,
-                                     options.reassign_rounds)
-    assets, adjusted = adjust_and_regroup(rays, canonical(ux, uy, ray_asset), noise, options, stage)
+        ux, uy, ray_asset = reassign(rays, ux, uy, ray_asset, noise, _Gates(options.gate_probability),
+                                     options.max_distance, options.min_views, options.reassign_rounds)
+    return canonical(ux, uy, ray_asset)
+
+
+def camera_offsets(adjusted: Optional["Adjusted"], n_cameras):
+    """(ex, ey) per camera: the adjustment's, or 0 without one."""
     if adjusted is None:
-        return assets.x, assets.y, assets.ray_asset, np.zeros(rays.n_cameras), np.zeros(rays.n_cameras)
-    return assets.x, assets.y, assets.ray_asset, adjusted.offset_x, adjusted.offset_y
+        return np.zeros(n_cameras), np.zeros(n_cameras)
+    return adjusted.offset_x, adjusted.offset_y
 
 
 def asset_covariance(rays: Rays, asset, ray, x, y, noise: Noise, n_assets):
@@ -1073,9 +1084,7 @@ def _estimation_rays(rays: Rays, target=_ESTIMATE_RAYS, tile=200.0):
     keep = chosen[inverse]
     new_index = np.full(n, -1, np.int64)
     new_index[keep] = np.arange(int(keep.sum()))
-    _, cam = np.unique(rays.camera[keep], return_inverse=True)
-    sub = Rays(x=rays.x[keep], y=rays.y[keep], dx=rays.dx[keep], dy=rays.dy[keep], depth=rays.depth[keep],
-               camera=cam.astype(np.int64))
+    sub, _ = rays.take(np.flatnonzero(keep))
     return sub, new_index, rays.camera[keep]
 
 
@@ -1196,10 +1205,7 @@ def form_assets(rays: Rays, options: MultiviewOptions, noise: Noise, candidates,
     x0 = np.bincount(asset, weights=tx, minlength=n_assets) / cnt
     y0 = np.bincount(asset, weights=ty, minlength=n_assets) / cnt
     ux, uy = fit(rays, a, members, x0, y0, noise, n_assets)
-    if options.reassign_rounds:
-        ux, uy, ray_asset = reassign(rays, ux, uy, ray_asset, noise, gates, options.max_distance, options.min_views,
-                                     options.reassign_rounds)
-    return Formed(canonical(ux, uy, ray_asset), ca, cb, rounds)
+    return Formed(reassigned(rays, ux, uy, ray_asset, noise, options), ca, cb, rounds)
 
 
 @dataclass
@@ -1243,10 +1249,9 @@ def finish(rays: Rays, assets: Assets, noise_model: NoiseModel, formed: Formed, 
     given, noise, estimated, log = noise_model.given, noise_model.noise, noise_model.estimated, list(noise_model.log)
     n_assets = len(assets)
     members, a = assets.members()
-    ex = ey = np.zeros(rays.n_cameras)
+    ex, ey = camera_offsets(adjusted, rays.n_cameras)
     fit_rays, fit_noise = rays, noise
     if adjusted is not None:
-        ex, ey = adjusted.offset_x, adjusted.offset_y
         fit_rays, fit_noise = shifted(rays, ex, ey), replace(noise, camera_sd=0.05 * noise.camera_sd)
         seen = np.bincount(rays.camera[members], minlength=rays.n_cameras) > 0
         log.append("cameras adjusted jointly with the assets: RMS offset {:.2f} m over {} camera(s)".format(
@@ -1278,10 +1283,13 @@ def finish(rays: Rays, assets: Assets, noise_model: NoiseModel, formed: Formed, 
 
 
 def adjust_and_regroup(rays: Rays, assets: Assets, noise: Noise, options: MultiviewOptions,
-                       stage: Callable = None):
+                       stage: Callable = None, regroup_step: Callable = None):
     """With options.adjust_cameras, adjust and regroup in turn, 1 + reassign_rounds adjustments
-    (the last not regrouped). `stage(lo, span)` makes a progress callback (None: none). Returns
-    the assets and the last Adjusted (None without an adjustment)."""
+    (the last not regrouped). `stage(lo, span)` makes a progress callback (None: none);
+    `regroup_step(adjusted)` → Assets does the regrouping (default: regroup here; the cells of a
+    tiled run do it cell by cell, core.triangulation_tiles). Returns the assets and the last
+    Adjusted (None without an adjustment)."""
+    regroup_step = regroup_step or (lambda adjusted: regroup(rays, adjusted, noise, options))
     adjusted = None
     if options.adjust_cameras:
         steps = 1 + options.reassign_rounds
@@ -1290,7 +1298,7 @@ def adjust_and_regroup(rays: Rays, assets: Assets, noise: Noise, options: Multiv
                               None if stage is None else stage(0.9 + 0.1 * step / steps, 0.1 / steps))
             assets = adjusted.assets
             if step < options.reassign_rounds:
-                assets = regroup(rays, adjusted, noise, options)
+                assets = regroup_step(adjusted)
     return assets, adjusted
 
 
@@ -1319,7 +1327,7 @@ def ellipse_model(rays: Rays, assets: Assets, adjusted: Optional[Adjusted], nois
     """The EllipseModel of the assets (as the last adjustment placed them) and the adjusted cameras."""
     given, noise, gates = noise_model.given, noise_model.noise, _Gates(options.gate_probability)
     n_assets = len(assets)
-    ex, ey = (adjusted.offset_x, adjusted.offset_y) if adjusted is not None else (np.zeros(rays.n_cameras),) * 2
+    ex, ey = camera_offsets(adjusted, rays.n_cameras)
     sample = _replicate_sample(rays, assets.x, assets.y, assets.ray_asset, ex, ey)
     edges, rho = camera_error_correlation(*sample, noise, options, gates, progress=progress)
     share = common_share(rays, assets.ray_asset, ex, ey, n_assets, edges, rho)

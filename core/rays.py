@@ -35,6 +35,13 @@ class Rays:
         first[self.camera[idx]] = idx
         return self.x[first], self.y[first]
 
+    def take(self, index):
+        """The rays at `index` (in its order) with their cameras numbered among them (in the same
+        order as here), and each such camera's number here."""
+        camera_id, camera = np.unique(self.camera[index], return_inverse=True)
+        return Rays(self.x[index], self.y[index], self.dx[index], self.dy[index], self.depth[index],
+                    camera.astype(np.int64)), camera_id
+
     def point_at(self, ray, distance):
         return self.x[ray] + distance * self.dx[ray], self.y[ray] + distance * self.dy[ray]
 

@@ -6,7 +6,7 @@ margin: the kernel's reach (KERNEL_CUTOFF × the largest σ) beyond the farthest
 visit. The cells' results put together are the one job's, to the last bit (core.map_prior sums
 each point's nodes in their order).
 """
-from dataclasses import fields
+from dataclasses import fields, replace
 from typing import Callable, Optional
 
 import numpy as np
@@ -14,18 +14,11 @@ import numpy as np
 from .map_prior import DEFAULT_CUTOFF, Refinement
 from .refinement import Sites, refine_by_class
 from .tile_runner import TileSession
-from .tiles import space_cells
+from .tiles import space_cells, take_items
 
 #: Beyond its sites' extent, how far the fit of an asset may wander while the prior pulls it (m):
 #: the prior moves assets by millimetres to decimetres (README), so this is generous.
 _WANDER_M = 25.0
-
-
-def _take_sites(sites: Sites, keep, asset_index):
-    values = {f.name: (None if getattr(sites, f.name) is None else getattr(sites, f.name)[keep])
-              for f in fields(sites)}
-    values["asset"] = asset_index
-    return Sites(**values)
 
 
 def _refine_cell(payload):
@@ -56,11 +49,12 @@ def refine_by_class_in_cells(sites: Sites, asset_class, priors, mean_x, mean_y, 
         cell_priors = {}
         for name, (lon, lat, sigma) in priors.items():
             x, y = node_xy[name][:, 0], node_xy[name][:, 1]
-            near = (x >= cell.x0 - grow) & (x < cell.x1 + grow) & (y >= cell.y0 - grow) & (y < cell.y1 + grow)
+            near = cell.near(x, y, grow)
             sigma = np.broadcast_to(np.asarray(sigma, float), x.shape)
             cell_priors[name] = (np.asarray(lon)[near], np.asarray(lat)[near], sigma[near])
         # a class without a node near the cell still needs an entry (refine_by_class refines classes it has)
-        payloads.append((_take_sites(sites, keep, local[sites.asset[keep]]), [asset_class[i] for i in index],
+        cell_sites = replace(take_items(sites, keep, len(sites.x)), asset=local[sites.asset[keep]])
+        payloads.append((cell_sites, [asset_class[i] for i in index],
                          cell_priors, mean_x[index], mean_y[index], frame, method, noise, cutoff))
         owned.append((index, keep))
     if log:

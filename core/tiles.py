@@ -11,7 +11,7 @@ Two kinds of tile:
   so each asset has exactly one owner.
 All lengths are metres in a local metric frame (core.geodesy.LocalFrame); no degrees here.
 """
-from dataclasses import dataclass
+from dataclasses import dataclass, fields, replace
 from typing import List
 
 import numpy as np
@@ -92,6 +92,11 @@ class SpaceCell:
     y1: float
     members: np.ndarray  # indices of the points within `margin` of the cell
 
+    def near(self, px, py, grow):
+        """The points within `grow` of the cell (per axis), its own included."""
+        px, py = np.asarray(px, float), np.asarray(py, float)
+        return (px >= self.x0 - grow) & (px < self.x1 + grow) & (py >= self.y0 - grow) & (py < self.y1 + grow)
+
     def owns(self, px, py):
         """Half-open bounds: a point on a shared edge belongs to exactly one cell."""
         px, py = np.asarray(px, float), np.asarray(py, float)
@@ -128,3 +133,14 @@ def space_cells(x, y, size, margin):
         if len(inside):
             cells.append(SpaceCell((c, r), x0, y0, x0 + size, y0 + size, np.sort(inside)))
     return cells
+
+
+def take_items(value, keep, n, skip=()):
+    """A copy of a dataclass with every array field of length n (one entry per item) restricted
+    to `keep`; fields in `skip`, None and the rest as they are."""
+    changes = {}
+    for f in fields(value):
+        v = getattr(value, f.name)
+        if f.name not in skip and isinstance(v, np.ndarray) and v.ndim and v.shape[0] == n:
+            changes[f.name] = v[keep]
+    return replace(value, **changes)

@@ -14,15 +14,15 @@ from typing import Callable, List, Optional
 
 import numpy as np
 
-from .clustering import Objects, Sites
+from .clustering import Objects
 from .geodesy import LocalFrame
 from .map_prior import DEFAULT_CUTOFF, MapPrior
-from .mrf import Nodes, admissible_intersections
-from .multiview import (Adjusted, Assets, EllipseModel, Formed, MultiviewOptions, NoiseModel, adjust, canonical,
-                        ellipse_model, finish, form_assets, noise_from_data, regroup)
+from .mrf import admissible_intersections
+from .multiview import (Adjusted, Assets, EllipseModel, Formed, MultiviewOptions, NoiseModel, adjust_and_regroup,
+                        canonical, ellipse_model, finish, form_assets, noise_from_data, regroup)
 from .rays import Rays, camera_index, rays_from_detections
 from .tile_runner import TileSession
-from .tiles import SpaceCell, space_cells
+from .tiles import SpaceCell, space_cells, take_items
 from .triangulation import TriangulationResult, multiview_options_for, multiview_triangulation
 from .uncertainty import UncertaintyOptions
 
@@ -34,16 +34,6 @@ from .uncertainty import UncertaintyOptions
 CELL_MARGIN_REACHES = 10
 #: MultiviewResult fields that are not per asset.
 _NOT_PER_ASSET = {"ray_asset", "camera_offset_x", "camera_offset_y", "candidate_a", "candidate_b"}
-
-
-def _take(dataclass_value, keep, n, skip=()):
-    """A copy with every array field of length n (per item) restricted to `keep`."""
-    changes = {}
-    for f in fields(dataclass_value):
-        value = getattr(dataclass_value, f.name)
-        if f.name not in skip and isinstance(value, np.ndarray) and value.ndim and value.shape[0] == n:
-            changes[f.name] = value[keep]
-    return replace(dataclass_value, **changes)
 
 
 def _renumber(index, keep):
@@ -65,19 +55,18 @@ def restrict(result: TriangulationResult, cell: SpaceCell) -> TriangulationResul
     node_obj = result.node_object
     keep_node = np.where(node_obj >= 0, keep_obj[np.maximum(node_obj, 0)] if n_obj else False,
                          cell.owns(nodes.x, nodes.y))
-    new_objects = _take(objects, keep_obj, n_obj, skip={"site_object"})
+    new_objects = take_items(objects, keep_obj, n_obj, skip={"site_object"})
     new_objects = replace(new_objects, site_object=_renumber(site_obj[keep_site], keep_obj))
-    new_sites = Sites(**{f.name: (getattr(sites, f.name)[keep_site] if getattr(sites, f.name) is not None else None)
-                         for f in fields(sites)})
-    new_nodes = Nodes(**{f.name: getattr(nodes, f.name)[keep_node] for f in fields(nodes)})
+    new_sites = take_items(sites, keep_site, len(sites.x))
+    new_nodes = take_items(nodes, keep_node, len(nodes.x))
     refinement = result.refinement
     if refinement is not None:
-        refinement = _take(refinement, keep_obj, n_obj, skip={"site_weight"})
+        refinement = take_items(refinement, keep_obj, n_obj, skip={"site_weight"})
         refinement = replace(refinement, site_weight=refinement.site_weight[keep_site])
-    uncertainty = None if result.uncertainty is None else _take(result.uncertainty, keep_obj, n_obj)
+    uncertainty = None if result.uncertainty is None else take_items(result.uncertainty, keep_obj, n_obj)
     mv = result.multiview
     if mv is not None:
-        mv = _take(mv, keep_obj, n_obj, skip=_NOT_PER_ASSET)
+        mv = take_items(mv, keep_obj, n_obj, skip=_NOT_PER_ASSET)
         mv = replace(mv, ray_asset=_renumber(mv.ray_asset, keep_obj))
     return replace(result, nodes=new_nodes, labels=result.labels[keep_node], sites=new_sites, objects=new_objects,
                    node_object=_renumber(node_obj[keep_node], keep_obj), refinement=refinement,
@@ -95,20 +84,11 @@ class _CellState:
 
     cell: SpaceCell
     rays: Rays
-    ray_id: np.ndarray     # the survey's index of each of the cell's rays
     camera_id: np.ndarray  # the survey's index of each of the cell's cameras
     options: MultiviewOptions
     noise_model: NoiseModel
     formed: Formed = None
     assets: Assets = None
-
-
-def _cell_rays(rays: Rays, members):
-    """The rays of `members` with their cameras numbered within them, and the survey's number of
-    each such camera (the order kept: np.unique sorts, as camera_index does)."""
-    camera_id, camera = np.unique(rays.camera[members], return_inverse=True)
-    return Rays(rays.x[members], rays.y[members], rays.dx[members], rays.dy[members], rays.depth[members],
-                camera.astype(np.int64)), camera_id
 
 
 def _cell_start(state: _CellState) -> _CellState:
@@ -124,7 +104,7 @@ def _cell_owned(state: _CellState):
     keep = state.cell.owns(a.x, a.y)
     members, asset = a.members()
     take = keep[asset]
-    return a.x[keep], a.y[keep], state.ray_id[members[take]], _renumber(asset[take], keep)
+    return a.x[keep], a.y[keep], state.cell.members[members[take]], _renumber(asset[take], keep)
 
 
 def _cell_regroup(state: _CellState, region: Adjusted) -> _CellState:
@@ -151,13 +131,13 @@ def _union(owned, n_rays) -> Assets:
     return canonical(np.concatenate(xs) if xs else np.empty(0), np.concatenate(ys) if ys else np.empty(0), ray_asset)
 
 
-def _region(adjusted: Adjusted, cell: SpaceCell, ray_id, camera_id, grow) -> Adjusted:
+def _region(adjusted: Adjusted, state: _CellState, grow) -> Adjusted:
     """What a cell needs of the survey's adjusted assets: those within `grow` of it (every ray of
     such an asset starts within the cell's margin), over the cell's rays, and its cameras'
     offsets. The assets keep their canonical order."""
-    a = adjusted.assets
-    near = (a.x >= cell.x0 - grow) & (a.x < cell.x1 + grow) & (a.y >= cell.y0 - grow) & (a.y < cell.y1 + grow)
-    local = a.ray_asset[ray_id]
+    a, camera_id = adjusted.assets, state.camera_id
+    near = state.cell.near(a.x, a.y, grow)
+    local = a.ray_asset[state.cell.members]
     local = np.where((local >= 0) & near[np.maximum(local, 0)], local, -1)
     assets = Assets(a.x[near], a.y[near], _renumber(local, near))
     return Adjusted(assets, adjusted.offset_x[camera_id], adjusted.offset_y[camera_id],
@@ -165,10 +145,9 @@ def _region(adjusted: Adjusted, cell: SpaceCell, ray_id, camera_id, grow) -> Adj
 
 
 def _restricted_prior(prior: Optional[MapPrior], cell: SpaceCell, grow):
-    if prior is None or cell.x0 == -np.inf:
-        return prior
-    near = (prior.x >= cell.x0 - grow) & (prior.x < cell.x1 + grow) & (prior.y >= cell.y0 - grow) \
-        & (prior.y < cell.y1 + grow)
+    if prior is None:
+        return None
+    near = cell.near(prior.x, prior.y, grow)
     return MapPrior(prior.x[near], prior.y[near], prior.sigma[near])
 
 
@@ -215,38 +194,43 @@ def triangulate_in_cells(lon, lat, bearing_deg, depth_m, camera_key, cell_size, 
         sizes = [len(c.members) for c in cells]
         log(f"{len(cells)} cell(s) of {cell_size:g} m with a {margin:g} m margin, "
             f"{min(sizes)}–{max(sizes)} detections each ({sum(sizes) / len(lon):.2f}× the detections)")
-    cameras = []
-    states = []
-    for cell in cells:
-        cell_rays, camera_id = _cell_rays(rays, cell.members)
-        cameras.append(camera_id)
-        states.append(_CellState(cell, cell_rays, cell.members, camera_id, options, noise_model))
+    states = [_CellState(cell, *rays.take(cell.members), options, noise_model) for cell in cells]
     steps = 1 + options.reassign_rounds if options.adjust_cameras else 0
     span = 0.9 / (1.0 + 0.4 * steps)  # the greedy pass costs about as much as the rest together
+    loop = (0.1 + span, 0.4 * span * steps)  # where the adjustments and regroupings report
     with TileSession(scheduler, n_workers, python, log) as session:
         handles = session.submit(_cell_start, [(st,) for st in states])
         owned = session.gather(session.submit(_cell_owned, [(h,) for h in handles]), stage(0.1, span))
-        assets, adjusted, done = _union(owned, len(rays)), None, 0.1 + span
-        for step in range(steps):
-            adjusted = adjust(rays, assets, noise_model.noise, adjusted, stage(done, 0.2 * span))
-            done += 0.2 * span
-            assets = adjusted.assets
-            if step < options.reassign_rounds:
-                regions = [_region(adjusted, c, c.members, cam, grow) for c, cam in zip(cells, cameras)]
-                handles = session.submit(_cell_regroup, list(zip(handles, regions)))
-                owned = session.gather(session.submit(_cell_owned, [(h,) for h in handles]), stage(done, 0.2 * span))
-                done += 0.2 * span
-                assets = _union(owned, len(rays))
+
+        reached = [loop[0]]
+
+        def in_loop(lo, width):  # adjust_and_regroup's stages (0.9–1.0 of its range) onto the loop's
+            start, extent = loop[0] + loop[1] * (lo - 0.9) / 0.1, loop[1] * width / 0.1
+
+            def told(f):
+                reached[0] = start + extent * f
+                return None if progress is None else progress(reached[0])
+            return told
+
+        def regroup_in_cells(adjusted):
+            nonlocal handles
+            handles = session.submit(_cell_regroup, [(h, _region(adjusted, st, grow))
+                                                     for h, st in zip(handles, states)])
+            # a cancel point at the progress reached: the rounds are short
+            owned = session.gather(session.submit(_cell_owned, [(h,) for h in handles]),
+                                   None if progress is None else (lambda f: progress(reached[0])))
+            return _union(owned, len(rays))
+
+        assets, adjusted = adjust_and_regroup(rays, _union(owned, len(rays)), noise_model.noise, options, in_loop,
+                                              regroup_in_cells)
+        done = loop[0] + loop[1]
         # the ellipses' survey-wide model, from the survey's assets as the one job computes it
         ellipses = ellipse_model(rays, assets, adjusted, noise_model, options, stage(done, 0.05))
         done += 0.05
-        if adjusted is None:
-            regions = [None] * len(cells)
-        else:
-            regions = [_region(adjusted, c, c.members, cam, grow) for c, cam in zip(cells, cameras)]
+        regions = [None if adjusted is None else _region(adjusted, st, grow) for st in states]
         results = session.gather(session.submit(
-            _cell_finish, [(h, region, ellipses, frame, _restricted_prior(map_prior, c, margin), kernel_cutoff,
-                            uncertainty) for h, region, c in zip(handles, regions, cells)]), stage(done, 1.0 - done))
+            _cell_finish, [(h, region, ellipses, frame, _restricted_prior(map_prior, st.cell, margin), kernel_cutoff,
+                            uncertainty) for h, region, st in zip(handles, regions, states)]), stage(done, 1.0 - done))
     return [(cell, cell.members, result) for cell, result in zip(cells, results)]
 
 
