@@ -64,6 +64,8 @@ PARAMETER_HELP = {
     "PRIOR": "Map-prior nodes (Build a map prior): objects are kept off roads and walls.",
     "KERNEL_CUTOFF": "Prior nodes farther than this many σ from a point are ignored (speed, not accuracy).",
     "CLASS_FIELD": "Rays of different classes never intersect; each asset carries its class.",
+    "DRIVE_FIELD": "multiview: the drive (capture sequence) of each detection's camera, of the detections or with "
+                   "CAMERAS of the cameras; GPS errors correlate along a drive only, which the ellipses use.",
     "NODES": "paper: every admissible intersection and its label; multiview: one node per asset.",
     "SITES": "One point per ray of an asset: what refineassets, evidence and the report read.",
     "ASSETS": "The geotagged objects, with their class and uncertainty.",
@@ -92,6 +94,7 @@ class Detections:
     fid: np.ndarray
     total: int  # features read, usable or not
     crs: object  # the CRS the outputs are written in
+    drive: Optional[np.ndarray] = None  # per detection read, its camera's drive; None without a drive field
 
     def class_labels(self):
         """The class of each usable detection as text ('' for all without a class field)."""
@@ -135,12 +138,14 @@ class TriangulateAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
     PRIOR = "PRIOR"
     KERNEL_CUTOFF = "KERNEL_CUTOFF"
     CLASS_FIELD = "CLASS_FIELD"
+    DRIVE_FIELD = "DRIVE_FIELD"
     NODES = "NODES"
     SITES = "SITES"
     ASSETS = "ASSETS"
 
     DEFAULT_FIELDS = {BEARING_FIELD: "bearing", DEPTH_FIELD: "depth", CAMERA_FIELD: "camera_id",
-                      PANO_ID_FIELD: "pano_id", COLUMN_FIELD: "column", CLASS_FIELD: "class"}
+                      PANO_ID_FIELD: "pano_id", COLUMN_FIELD: "column", CLASS_FIELD: "class",
+                      DRIVE_FIELD: "sequence"}
 
     def initAlgorithm(self, config=None):  # noqa: N802
         self.addParameter(QgsProcessingParameterFeatureSource(
@@ -192,7 +197,8 @@ class TriangulateAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
             self.KERNEL_CUTOFF, self.tr("Map-prior kernel cut-off (σ)"), double, DEFAULT_CUTOFF,
             minValue=0.5))
         self.add_field_parameters(self.INPUT, (
-            (self.CLASS_FIELD, "Class field [empty: class, when there is one]", any_kind),))
+            (self.CLASS_FIELD, "Class field [empty: class, when there is one]", any_kind),
+            (self.DRIVE_FIELD, "Drive (capture sequence) field [empty: sequence, when there is one]", any_kind)))
         self.add_class_prior_and_noise_parameters()
         self.add_cell_parameters()
         self.addParameter(QgsProcessingParameterFeatureSink(
@@ -234,7 +240,7 @@ class TriangulateAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
                 cluster_distance=self.parameterAsDouble(parameters, self.CLUSTER_DISTANCE, context),
                 min_views=self.parameterAsInt(parameters, self.MIN_VIEWS, context),
                 kernel_cutoff=self.parameterAsDouble(parameters, self.KERNEL_CUTOFF, context), uncertainty=noise,
-                method=method)
+                method=method, drive=None if det.drive is None else det.drive[det.usable])
             n_cameras = int(camera_index(det.camera_key[det.usable]).max()) + 1
             feedback.pushInfo(f"{len(det.usable)} detection(s) from {n_cameras} camera(s)"
                               + (f", {len(results)} class(es): " + ", ".join(c for c, _, _ in results)
@@ -292,12 +298,16 @@ class TriangulateAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
         cameras_source = self.parameterAsSource(parameters, self.CAMERAS, context)
         i_depth = self.field_index(parameters, context, source, self.DEPTH_FIELD, "depth", False)
         i_class = self.field_index(parameters, context, source, self.CLASS_FIELD, "class", False)
+        i_drive = self.field_index(parameters, context, source, self.DRIVE_FIELD, "drive", False)
         feedback.pushInfo("Reading detections…")
         if cameras_source is None:
-            det = self._detections_with_bearings(parameters, context, source, i_depth, i_class, feedback)
+            det = self._detections_with_bearings(parameters, context, source, i_depth, i_class, i_drive, feedback)
         else:
             det = self._detections_in_panoramas(parameters, context, source, cameras_source, i_depth, i_class,
-                                                feedback)
+                                                i_drive, feedback)
+        if det.drive is not None:
+            feedback.pushInfo(f"{len(set(det.drive[det.usable].tolist()))} drive(s): multiview's ellipses take the "
+                              "GPS errors to correlate within a drive only.")
         if det.classes is not None:
             missing = np.array([is_null(c) for c in det.classes], bool)[det.usable]
             if missing.any():
@@ -335,11 +345,11 @@ class TriangulateAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
                         if estimated else None)
         return out
 
-    def _detections_with_bearings(self, parameters, context, source, i_depth, i_class, feedback):
+    def _detections_with_bearings(self, parameters, context, source, i_depth, i_class, i_drive, feedback):
         """Detections as points at their cameras with a bearing field."""
         i_bearing = self.field_index(parameters, context, source, self.BEARING_FIELD, "bearing", True)
         i_camera = self.field_index(parameters, context, source, self.CAMERA_FIELD, "camera id", False)
-        table = PointTable(source, context, feedback, (i_bearing, i_depth, i_camera, i_class), (0.0, 10.0))
+        table = PointTable(source, context, feedback, (i_bearing, i_depth, i_camera, i_class, i_drive), (0.0, 10.0))
         bearing = table.numbers(i_bearing)
         usable = np.isfinite(bearing)
         if (~usable).any():
@@ -360,22 +370,26 @@ class TriangulateAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
         sel = np.flatnonzero(usable)
         return Detections(table.lon, table.lat, bearing, table.numbers(i_depth), keys, i_camera >= 0,
                           self._classes(table, i_class), sel, table.fid[sel], len(table) + table.skipped_geometry,
-                          source.sourceCrs())
+                          source.sourceCrs(), self._texts(table, i_drive))
 
-    def _detections_in_panoramas(self, parameters, context, source, cameras_source, i_depth, i_class, feedback):
+    def _detections_in_panoramas(self, parameters, context, source, cameras_source, i_depth, i_class, i_drive,
+                                 feedback):
         """Detections that name a panorama and a pixel column: the ray starts at the camera of
         the CAMERAS layer and its bearing comes from that camera's (corrected) heading, so a
-        heading correction turns the rays."""
+        heading correction turns the rays. The drive: the detections' DRIVE_FIELD, else the
+        cameras' field of that name."""
         i_pano = self.field_index(parameters, context, source, self.PANO_ID_FIELD, "panorama id", True)
         i_column = self.field_index(parameters, context, source, self.COLUMN_FIELD, "pixel column", True)
         cam_fields = cameras_source.fields()
         c_pano, c_heading, c_width = (cam_fields.lookupField(n) for n in ("pano_id", "heading", "width"))
         c_image = cam_fields.lookupField("image")
+        c_drive = -1 if i_drive >= 0 else cam_fields.lookupField(
+            self.parameterAsString(parameters, self.DRIVE_FIELD, context) or self.DEFAULT_FIELDS[self.DRIVE_FIELD])
         if c_pano < 0 or c_heading < 0 or (c_width < 0 and c_image < 0):
             raise QgsProcessingException(
                 "The cameras layer needs pano_id, heading and width (or image) fields, as written by "
                 "Import panoramas and Correct camera positions and headings.")
-        cams = PointTable(cameras_source, context, feedback, (c_pano, c_heading, c_width, c_image), (0.0, 3.0))
+        cams = PointTable(cameras_source, context, feedback, (c_pano, c_heading, c_width, c_image, c_drive), (0.0, 3.0))
         widths = cams.numbers(c_width) if c_width >= 0 else np.full(len(cams), np.nan)
         images = cams.values(c_image) if c_image >= 0 else [None] * len(cams)
         for k in np.flatnonzero(~np.isfinite(widths)):
@@ -384,7 +398,7 @@ class TriangulateAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
             except (MetadataError, OSError, TypeError):
                 pass
         camera = {str(p): k for k, p in enumerate(cams.values(c_pano))}
-        table = PointTable(source, context, feedback, (i_pano, i_column, i_depth, i_class), (3.0, 10.0),
+        table = PointTable(source, context, feedback, (i_pano, i_column, i_depth, i_class, i_drive), (3.0, 10.0),
                            geometry=False)
         index = np.array([camera.get(str(v), -1) for v in table.values(i_pano)], np.int64)
         column = table.numbers(i_column)
@@ -401,12 +415,20 @@ class TriangulateAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
                                                      np.where(usable, heading[k], 0.0)), np.nan)
         keys = np.array([str(v) for v in table.values(i_pano)], dtype=object)
         sel = np.flatnonzero(usable)
+        camera_drive = self._texts(cams, c_drive)
+        drive = self._texts(table, i_drive) if i_drive >= 0 else None if camera_drive is None else camera_drive[k]
         return Detections(cams.lon[k], cams.lat[k], bearing, table.numbers(i_depth), keys, True,
-                          self._classes(table, i_class), sel, table.fid[sel], len(table), cameras_source.sourceCrs())
+                          self._classes(table, i_class), sel, table.fid[sel], len(table), cameras_source.sourceCrs(),
+                          drive)
 
     @staticmethod
     def _classes(table, i_class):
         return None if i_class < 0 else np.array(table.values(i_class), dtype=object)
+
+    @staticmethod
+    def _texts(table, index):
+        """A field's values as text (NULL is 'NULL': one more drive), None for no field (index < 0)."""
+        return None if index < 0 else np.array(["NULL" if is_null(v) else str(v) for v in table.values(index)], object)
 
     @staticmethod
     def _write(result, fid, camera_ids, asset_class, sinks, done, transform, feedback):

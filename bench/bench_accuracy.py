@@ -70,7 +70,7 @@ def run_method(det, method, gps, bearing, depth, prior=None):
     noise = UncertaintyOptions(bearing_sd_deg=bearing, camera_sd_m=max(gps, 0.1), depth_sd_fraction=depth)
     t0 = time.perf_counter()
     res = triangulate(det.lon, det.lat, det.bearing, det.depth, det.camera, method=method, uncertainty=noise,
-                      prior=prior)
+                      prior=prior, drive=det.drive)
     return res, time.perf_counter() - t0
 
 

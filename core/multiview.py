@@ -680,8 +680,7 @@ def merge_close(rays: Rays, ax, ay, ray_asset, noise: Noise, gates: _Gates, dist
 
 def shifted(rays: Rays, ex, ey):
     """The rays with their cameras moved by (ex, ey) (per camera)."""
-    return Rays(x=rays.x + ex[rays.camera], y=rays.y + ey[rays.camera], dx=rays.dx, dy=rays.dy, depth=rays.depth,
-                camera=rays.camera)
+    return rays.moved(rays.x + ex[rays.camera], rays.y + ey[rays.camera])
 
 
 def adjust_cameras(rays: Rays, asset, ray, ax, ay, noise: Noise, n_assets, start=None, max_evaluations=30,
@@ -846,8 +845,9 @@ def camera_error_correlation(rays: Rays, ux, uy, ray_asset, ex, ey, noise: Noise
     independent errors of the given σ (null_replicate, given to the assets and adjusted as the
     data's were, assign_and_adjust), in [0, 1]. What a replicate with independent errors shows at
     a distance and the data do not is shared by cameras that far apart (GPS error correlated along
-    the drive); the replicate also carries what the adjustment itself does to the offsets (the
-    prior's pull, the coupling of cameras that see one asset). Bins of 0.2–0.6 max_distance up to
+    the drive; with the rays' drives known, over pairs of one drive only); the replicate also
+    carries what the adjustment itself does to the offsets (the prior's pull, the coupling of
+    cameras that see one asset). Bins of 0.2–0.6 max_distance up to
     2.4 max_distance (the cameras of one asset lie within 2 max_distance). `progress` is told 1 before
     each replicate (a cancel point). Returns (edges, ρ)."""
     edges = options.max_distance * np.array([0.0, 0.2, 0.4, 0.8, 1.2, 1.8, 2.4])
@@ -857,6 +857,9 @@ def camera_error_correlation(rays: Rays, ux, uy, ray_asset, ex, ey, noise: Noise
     positions = np.column_stack([cx + ex, cy + ey])
     pairs = seen[cKDTree(positions[seen]).query_pairs(edges[-1], output_type="ndarray")] if len(seen) > 1 else \
         np.empty((0, 2), np.int64)
+    drive = rays.camera_drive()
+    if drive is not None:  # errors correlate along a drive only: pairs of two drives say nothing of ρ
+        pairs = pairs[drive[pairs[:, 0]] == drive[pairs[:, 1]]]
     rho = np.zeros(len(edges) - 1)
     if len(pairs) == 0 or noise.camera_sd <= 0:
         return edges, rho
@@ -872,15 +875,18 @@ def camera_error_correlation(rays: Rays, ux, uy, ray_asset, ex, ey, noise: Noise
 
 
 def common_share(rays: Rays, ray_asset, ex, ey, n_assets, edges, rho):
-    """Per asset, the mean of ρ(d) (camera_error_correlation) over the pairs of its cameras: the
-    share of the GPS variance its cameras have in common, which moves it as a whole (for cameras
-    whose errors correlate alike, ρ̄: Σ = σ² ((1 − ρ̄) I + ρ̄ 11ᵀ))."""
+    """Per asset, the mean of ρ(d) (camera_error_correlation) over the pairs of its cameras (0 for
+    a pair of two drives, when the rays know their drives): the share of the GPS variance its
+    cameras have in common, which moves it as a whole (for cameras whose errors correlate alike,
+    ρ̄: Σ = σ² ((1 − ρ̄) I + ρ̄ 11ᵀ)). An asset seen from several drives is placed by their
+    independent errors, which average out."""
     members = np.flatnonzero(ray_asset >= 0)
     asset, cam = ray_asset[members], rays.camera[members]
     order = np.argsort(asset, kind="stable")
     asset, cam = asset[order], cam[order]
     cx, cy = rays.camera_positions()
     px, py = cx + ex, cy + ey
+    drive = rays.camera_drive()
     start = np.searchsorted(asset, np.arange(n_assets))
     size = np.bincount(asset, minlength=n_assets)
     total, count = np.zeros(n_assets), np.zeros(n_assets)
@@ -890,7 +896,8 @@ def common_share(rays: Rays, ray_asset, ex, ey, n_assets, edges, rho):
         ci, cj = cam[start[which][:, None] + i[None]], cam[start[which][:, None] + j[None]]
         d = np.hypot(px[ci] - px[cj], py[ci] - py[cj])
         b = np.clip(np.searchsorted(edges, d, side="right") - 1, 0, len(edges) - 2)
-        total[which] = rho[b].sum(axis=1)
+        same = 1.0 if drive is None else drive[ci] == drive[cj]  # two drives: independent errors
+        total[which] = (rho[b] * same).sum(axis=1)
         count[which] = len(i)
     return np.where(count > 0, total / np.maximum(count, 1), 0.0)
 
@@ -932,8 +939,7 @@ def null_replicate(rays: Rays, ax, ay, ray_asset, noise: Noise, camera_sd, camer
     dx[ray], dy[ray] = np.sin(angle), np.cos(angle)
     log_error = rng.normal(0.0, noise.depth_sd, len(ray))
     depth[ray] = np.where(np.isfinite(depth[ray]), np.hypot(vx, vy) * np.exp(log_error - noise.depth_bias), np.nan)
-    return Rays(x=rays.x + (ex + gx)[rays.camera], y=rays.y + (ey + gy)[rays.camera], dx=dx, dy=dy, depth=depth,
-                camera=rays.camera)
+    return rays.moved(rays.x + (ex + gx)[rays.camera], rays.y + (ey + gy)[rays.camera], dx, dy, depth)
 
 
 def _replicate_mahalanobis2(rays: Rays, ux, uy, ray_asset, ex, ey, noise: Noise, camera_sd,

@@ -1,5 +1,6 @@
 """Detections → rays in the local metric frame (method step 3)."""
 from dataclasses import dataclass
+from typing import Optional
 
 import numpy as np
 
@@ -12,6 +13,8 @@ class Rays:
     """One ray per detection: origin and unit direction in metres, depth (NaN = unknown).
 
     ``camera`` is a dense camera index: rays of the same camera never intersect each other.
+    ``drive`` (optional) numbers the drive (capture sequence) of each ray's camera: GPS errors
+    correlate along one drive, never between two (None: all cameras one drive).
     """
 
     x: np.ndarray
@@ -20,6 +23,7 @@ class Rays:
     dy: np.ndarray
     depth: np.ndarray
     camera: np.ndarray
+    drive: Optional[np.ndarray] = None
 
     def __len__(self):
         return len(self.x)
@@ -35,12 +39,25 @@ class Rays:
         first[self.camera[idx]] = idx
         return self.x[first], self.y[first]
 
+    def camera_drive(self):
+        """The drive of each camera (that of its first ray), or None without drives."""
+        if self.drive is None:
+            return None
+        out = np.zeros(self.n_cameras, np.int64)
+        out[self.camera[::-1]] = self.drive[::-1]
+        return out
+
+    def moved(self, x, y, dx=None, dy=None, depth=None):
+        """The same rays (cameras, drives) from new origins, and new directions or depths where given."""
+        return Rays(x, y, self.dx if dx is None else dx, self.dy if dy is None else dy,
+                    self.depth if depth is None else depth, self.camera, self.drive)
+
     def take(self, index):
         """The rays at `index` (in its order) with their cameras numbered among them (in the same
         order as here), and each such camera's number here."""
         camera_id, camera = np.unique(self.camera[index], return_inverse=True)
         return Rays(self.x[index], self.y[index], self.dx[index], self.dy[index], self.depth[index],
-                    camera.astype(np.int64)), camera_id
+                    camera.astype(np.int64), None if self.drive is None else self.drive[index]), camera_id
 
     def point_at(self, ray, distance):
         return self.x[ray] + distance * self.dx[ray], self.y[ray] + distance * self.dy[ray]
@@ -63,8 +80,9 @@ def normalise_bearing(bearing_deg):
 _PROJECT_CHUNK = 20000
 
 
-def rays_from_detections(frame: LocalFrame, lon, lat, bearing_deg, depth_m, camera, progress=None):
-    """Rays from camera positions (degrees), compass bearings and depths in metres.
+def rays_from_detections(frame: LocalFrame, lon, lat, bearing_deg, depth_m, camera, progress=None, drive=None):
+    """Rays from camera positions (degrees), compass bearings and depths in metres; `drive`
+    (optional): any per-detection key of the drive (capture sequence) of its camera.
 
     Depths that are NaN, infinite or ≤ 0 mean "unknown" and drop the ray's depth term.
     `progress` (optional) is told 0 between chunks: a cancel point (progress.Cancelled).
@@ -80,4 +98,5 @@ def rays_from_detections(frame: LocalFrame, lon, lat, bearing_deg, depth_m, came
         dx[part], dy[part] = frame.bearing_to_direction(bearing[part], lon[part], lat[part])
     depth = np.asarray(depth_m, float).copy()
     depth[~np.isfinite(depth) | (depth <= 0)] = np.nan
-    return Rays(x=x, y=y, dx=dx, dy=dy, depth=depth, camera=np.asarray(camera, np.int64))
+    return Rays(x=x, y=y, dx=dx, dy=dy, depth=depth, camera=np.asarray(camera, np.int64),
+                drive=None if drive is None else camera_index(drive))

@@ -64,6 +64,7 @@ class SimulatedDetections:
     depth: np.ndarray  # in the depth network's scale
     object: np.ndarray  # index of the true object, −1 for a false detection
     true_distance_m: np.ndarray
+    drive: np.ndarray = None  # the drive of each detection's camera (camera_drive; 0 without)
 
     def __len__(self):
         return len(self.camera)
@@ -143,9 +144,9 @@ def simulate_detections(camera_lon, camera_lat, object_lon, object_lat,
     bearing = np.mod(bearing + rng.normal(0, options.bearing_sd_deg, len(cam)), 360.0)
     depth = dist * options.depth_scale * np.exp(rng.normal(0, options.depth_sd_fraction, len(cam)))
 
+    drive = np.zeros(n_cam, np.int64) if camera_drive is None else np.asarray(camera_drive)
     # GPS error of each camera, shared by its detections
     if options.gps_correlation_m > 0 and options.gps_sd_m > 0:
-        drive = np.zeros(n_cam, np.int64) if camera_drive is None else np.asarray(camera_drive)
         ex, ey = correlated_gps_error(cx, cy, options.gps_sd_m, options.gps_correlation_m, drive, rng)
         gx, gy = cx + ex, cy + ey
     else:
@@ -156,5 +157,5 @@ def simulate_detections(camera_lon, camera_lat, object_lon, object_lat,
     rep_lon, rep_lat = frame.to_lonlat(gx, gy)
     return SimulatedDetections(
         camera=cam, lon=rep_lon[cam], lat=rep_lat[cam], bearing=bearing, depth=depth,
-        object=np.where(obj >= 0, parent[np.maximum(obj, 0)], -1), true_distance_m=dist,
+        object=np.where(obj >= 0, parent[np.maximum(obj, 0)], -1), true_distance_m=dist, drive=drive[cam],
     )

@@ -70,7 +70,7 @@ def triangulate(lon, lat, bearing_deg, depth_m, camera_key, options: MRFOptions 
                 prior=None, kernel_cutoff=DEFAULT_CUTOFF,
                 uncertainty: UncertaintyOptions = None, method="paper",
                 multiview_options: MultiviewOptions = None, frame: LocalFrame = None,
-                noise_model: NoiseModel = None) -> TriangulationResult:
+                noise_model: NoiseModel = None, drive=None) -> TriangulationResult:
     """Geotag objects from detections given as camera lon/lat, bearing and depth in metres.
 
     `camera_key` identifies the camera of each detection (ids, or an (n, 2) array of
@@ -87,14 +87,16 @@ def triangulate(lon, lat, bearing_deg, depth_m, camera_key, options: MRFOptions 
 
     `frame`: the local metric frame to compute in (default: one around the detections) and
     `noise_model`: the multiview first pass's noise (default: estimated here); the cells of one
-    survey share both (core.triangulation_tiles).
+    survey share both (core.triangulation_tiles). `drive` (optional, multiview): any key of each
+    detection's drive (capture sequence); GPS errors are then taken to correlate within a drive
+    only, which the ellipses use (core.multiview.common_share).
     """
     if method not in METHODS:
         raise ValueError(f"unknown method {method!r}: one of {', '.join(METHODS)}")
     if method == "multiview":
         return _triangulate_multiview(lon, lat, bearing_deg, depth_m, camera_key, options, cluster_distance,
                                       min_views, progress, prior, kernel_cutoff, uncertainty, multiview_options,
-                                      frame, noise_model)
+                                      frame, noise_model, drive)
     options = options or MRFOptions()
     options.validate()
     if cluster_distance <= 0:
@@ -144,7 +146,7 @@ def multiview_options_for(options: MRFOptions = None, uncertainty: UncertaintyOp
 
 def _triangulate_multiview(lon, lat, bearing_deg, depth_m, camera_key, options, cluster_distance, min_views,
                            progress, prior, kernel_cutoff, uncertainty, multiview_options, frame=None,
-                           noise_model=None):
+                           noise_model=None, drive=None):
     uncertainty = uncertainty or UncertaintyOptions()
     uncertainty.validate()
     mv = multiview_options or multiview_options_for(options, uncertainty, cluster_distance, min_views)
@@ -154,7 +156,7 @@ def _triangulate_multiview(lon, lat, bearing_deg, depth_m, camera_key, options, 
     if lon.size == 0:
         raise ValueError("there are no detections")
     frame = frame or LocalFrame.around(lon, lat)
-    rays = rays_from_detections(frame, lon, lat, bearing_deg, depth_m, camera_index(camera_key), progress)
+    rays = rays_from_detections(frame, lon, lat, bearing_deg, depth_m, camera_index(camera_key), progress, drive)
     map_prior = None
     if prior is not None:
         map_prior = MapPrior(*frame.to_local(prior[0], prior[1]), prior[2])
@@ -232,9 +234,10 @@ def _asset_nodes(rays, mv_result):
 
 
 def triangulate_by_class(lon, lat, bearing_deg, depth_m, camera_key, classes, priors=None, progress=None,
-                         **kwargs):
+                         drive=None, **kwargs):
     """One MRF per class: rays of different classes never intersect. `classes` gives each
-    detection's class; `priors` maps a class to its map prior ((lon, lat, sigma) or None).
+    detection's class; `priors` maps a class to its map prior ((lon, lat, sigma) or None);
+    `drive` (optional) each detection's drive (triangulate).
     Returns [(class, detection indices, TriangulationResult)] in sorted class order."""
     classes = np.asarray([str(c) for c in classes], dtype=object)
     names = sorted(set(classes.tolist()))
@@ -247,6 +250,7 @@ def triangulate_by_class(lon, lat, bearing_deg, depth_m, camera_key, classes, pr
         prior = (priors or {}).get(name)
         out.append((name, idx, triangulate(np.asarray(lon)[idx], np.asarray(lat)[idx], np.asarray(bearing_deg)[idx],
                                             np.asarray(depth_m)[idx], np.asarray(camera_key)[idx],
-                                            progress=step, prior=prior, **kwargs)))
+                                            progress=step, prior=prior,
+                                            drive=None if drive is None else np.asarray(drive)[idx], **kwargs)))
         done += count
     return out

@@ -154,7 +154,7 @@ def _restricted_prior(prior: Optional[MapPrior], cell: SpaceCell, grow):
 def triangulate_in_cells(lon, lat, bearing_deg, depth_m, camera_key, cell_size, scheduler=None,
                          python=None, n_workers=None, progress: Callable = None, log: Callable = None,
                          frame: Optional[LocalFrame] = None, prior=None, kernel_cutoff=DEFAULT_CUTOFF,
-                         uncertainty: UncertaintyOptions = None, **kwargs) -> List[tuple]:
+                         uncertainty: UncertaintyOptions = None, drive=None, **kwargs) -> List[tuple]:
     """triangulate(method="multiview") over square cells of `cell_size` metres: [(cell, detection
     indices, the cell's restricted TriangulationResult)] in the cells' order. scheduler None runs
     the cells here one after the other; "" on a Dask LocalCluster; an address on that cluster.
@@ -175,7 +175,7 @@ def triangulate_in_cells(lon, lat, bearing_deg, depth_m, camera_key, cell_size, 
     options = kwargs.get("multiview_options") or multiview_options_for(
         kwargs.get("options"), uncertainty, kwargs.get("cluster_distance", 1.0), kwargs.get("min_views", 2))
     options.validate()
-    rays = rays_from_detections(frame, lon, lat, bearing_deg, depth_m, camera_index(camera_key))
+    rays = rays_from_detections(frame, lon, lat, bearing_deg, depth_m, camera_index(camera_key), drive=drive)
     map_prior = None if prior is None else MapPrior(*frame.to_local(prior[0], prior[1]), prior[2])
 
     def stage(lo, span):
@@ -242,7 +242,8 @@ def merged_objects(parts) -> Objects:
 
 
 def triangulate_by_class_in_cells(lon, lat, bearing_deg, depth_m, camera_key, classes, priors=None, progress=None,
-                                  cell_size=1000.0, scheduler="", python=None, n_workers=None, log=None, **kwargs):
+                                  cell_size=1000.0, scheduler="", python=None, n_workers=None, log=None, drive=None,
+                                  **kwargs):
     """triangulate_by_class in cells: [(class, detection indices, a cell's restricted result)], the
     cells of each class in order; rays of different classes never meet, as in one job."""
     classes = np.asarray([str(c) for c in classes], dtype=object)
@@ -255,7 +256,8 @@ def triangulate_by_class_in_cells(lon, lat, bearing_deg, depth_m, camera_key, cl
         parts = triangulate_in_cells(
             np.asarray(lon)[idx], np.asarray(lat)[idx], np.asarray(bearing_deg)[idx], np.asarray(depth_m)[idx],
             np.asarray(camera_key)[idx], cell_size, scheduler=scheduler, python=python, n_workers=n_workers,
-            progress=step, log=log, prior=(priors or {}).get(name), **kwargs)
+            progress=step, log=log, prior=(priors or {}).get(name),
+            drive=None if drive is None else np.asarray(drive)[idx], **kwargs)
         out += [(name, idx[members], result) for _, members, result in parts]
         done += len(idx)
     return out

@@ -254,6 +254,13 @@ def test_the_gps_error_the_cameras_share_enters_the_covariance():
     edges, rho = np.array([0.0, 5.0, 1000.0]), np.array([0.8, 0.1])
     share = M.common_share(rays, np.array([0, 0, 0, 1, 1]), np.zeros(5), np.zeros(5), 2, edges, rho)
     assert share == pytest.approx([0.8, 0.1])
+    # two drives' GPS errors are independent: a pair of cameras of two drives shares nothing, wherever they are
+    rays.drive = np.array([7, 7, 3, 3, 3])
+    share = M.common_share(rays, np.array([0, 0, 0, 1, 1]), np.zeros(5), np.zeros(5), 2, edges, rho)
+    assert share == pytest.approx([0.8 / 3, 0.1])
+    sub, _ = rays.take(np.array([4, 2, 0]))
+    assert sub.drive.tolist() == [3, 3, 7] and sub.camera_drive().tolist() == [7, 3, 3]
+    assert M.shifted(rays, np.ones(5), np.zeros(5)).drive is rays.drive
     # a drive's cameras off alike (60 m correlation): their adjusted offsets differ less than independent ones would,
     # and the rest of the given σ moves assets whole
     drive = np.zeros(len(CAMERAS), np.int64)

@@ -621,10 +621,14 @@ def test_qgis_process_imports_and_triangulates(server, tmp_path):
     assert out["IMAGES"] == 8 and out["DETECTION_COUNT"] > 0 and TOKEN.encode() not in gpkg.read_bytes()
     cameras = QgsVectorLayer(f"{gpkg}|layername=cameras", "c", "ogr")
     assert cameras.featureCount() == 8
-    tri = qp.run("geotagger:triangulate", INPUT=f"{gpkg}|layername=detections",
-                 CAMERAS=f"{gpkg}|layername=cameras", NODES=gpkg_layer(gpkg, "nodes"),
-                 ASSETS=gpkg_layer(gpkg, "assets"))["results"]
+    answer = qp.run("geotagger:triangulate", INPUT=f"{gpkg}|layername=detections",
+                    CAMERAS=f"{gpkg}|layername=cameras", NODES=gpkg_layer(gpkg, "nodes"),
+                    ASSETS=gpkg_layer(gpkg, "assets"))
+    tri = answer["results"]
     assert tri["DETECTIONS"] == out["DETECTION_COUNT"] and tri["SKIPPED"] == 0
+    # the cameras' Mapillary sequence is each detection's drive (triangulate's DRIVE_FIELD, left empty)
+    sequences = {f["sequence"] for f in cameras.getFeatures()}
+    assert f"{len(sequences)} drive(s): multiview's ellipses" in json.dumps(answer["log"]), answer["log"]
     # the README's evaluate of Mapillary's own features of one class (here against themselves)
     ev = qp.run("geotagger:evaluate", PREDICTED=f"{gpkg}|layername=features|subset=\"class\" = 'traffic_sign'",
                 GROUND_TRUTH=f"{gpkg}|layername=features", THRESHOLD=6,

@@ -38,9 +38,11 @@ def _simulate(dublin, gps, bearing, depth, seed, **knobs):
         gps_sd_m=gps, bearing_sd_deg=bearing, depth_sd_fraction=depth, seed=seed, **knobs), camera_drive=drive)
 
 
-def _run(det, method, gps, bearing, depth):
+def _run(det, method, gps, bearing, depth, drives=True):
+    """With drives: each detection's drive (the survey's capture month) given, as a user gives a sequence field."""
     noise = UncertaintyOptions(bearing_sd_deg=bearing, camera_sd_m=gps, depth_sd_fraction=depth)
-    return triangulate(det.lon, det.lat, det.bearing, det.depth, det.camera, method=method, uncertainty=noise)
+    return triangulate(det.lon, det.lat, det.bearing, det.depth, det.camera, method=method, uncertainty=noise,
+                       drive=det.drive if drives else None)
 
 
 def _score(dublin, res):
@@ -132,6 +134,21 @@ def test_ellipses_are_calibrated_at_every_corner_of_the_noise_grid(dublin):
             assert common[gps, bearing, depth, True] > common[gps, bearing, depth, False]
 
 
+def test_knowing_the_drives_keeps_the_ellipses_of_lights_seen_from_several_drives_calibrated(dublin):
+    # the survey's drives (capture months) pass the same lights: their GPS errors are independent, so a light seen
+    # from two drives is off by less than its cameras' errors correlated by distance alone say. Measured on
+    # 1 m, 1°, 10 %, GPS correlated along each drive (the grid cell where this matters most): 99.0 % coverage
+    # without the drives, 95.8 % with them (seeds 0–2)
+    inside = {True: [], False: []}
+    for seed in (0, 1, 2):
+        det = _simulate(dublin, 1.0, 1.0, 0.1, seed, false_rate=0.05, twin_rate=0.1, gps_correlation_m=30.0)
+        for drives in (True, False):
+            inside[drives].append(_score(dublin, _run(det, "multiview", 1.0, 1.0, 0.1, drives))[1])
+    with_drives, without = (np.mean(np.concatenate(inside[k])) for k in (True, False))
+    print(f"coverage {with_drives:.3f} with the drives, {without:.3f} without")
+    assert 0.90 <= with_drives <= 0.98 < without
+
+
 @pytest.mark.parametrize("gps,bearing,seed,expected", [
     # computed with commit cc7ff3d (before METHOD existed): nodes, positive, assets, TP, mean error, Σ sd_major
     (1.0, 1.0, 0, (23340, 790, 505, 192, 0.9321919499138914, 623.8510082995392)),
@@ -168,6 +185,27 @@ def test_the_algorithm_runs_multiview_by_default_and_paper_on_request(context):
                                                      "METRICS": "memory:"}, context=context) for r in (mv, paper)]
     assert scores[0]["F_MEASURE"] >= 0.90 > scores[1]["F_MEASURE"]
     assert scores[0]["MEAN_ERROR_M"] <= 1.0
+
+
+def test_a_sequence_field_of_the_cameras_carries_the_drives_from_simulation_to_the_ellipses(context):
+    cameras = processing.run("native:fieldcalculator", {
+        "INPUT": str(CAMERAS), "FIELD_NAME": "sequence", "FIELD_TYPE": 2, "FIELD_LENGTH": 10,
+        "FORMULA": 'to_string("year" * 100 + "month")', "OUTPUT": "memory:"}, context=context)["OUTPUT"]
+    det = processing.run("geotagger:simulatedetections", {
+        "OBJECTS": str(LIGHTS), "CAMERAS": cameras, "GPS_SD": 1.0, "BEARING_SD": 1.0, "DEPTH_SD": 0.1,
+        "GPS_CORRELATION": 30.0, "SEED": 0, "OUTPUT": "memory:"}, context=context)["OUTPUT"]
+    assert len({f["sequence"] for f in det.getFeatures()}) == 8  # the survey's capture months
+    bare = processing.run("native:deletecolumn", {"INPUT": det, "COLUMN": ["sequence"], "OUTPUT": "memory:"},
+                          context=context)["OUTPUT"]
+    sd = []
+    for layer in (det, bare):  # triangulate reads the field named sequence when DRIVE_FIELD is left empty
+        assets = processing.run("geotagger:triangulate", {
+            "INPUT": layer, "NODES": "memory:", "ASSETS": "memory:", "BEARING_SD": 1.0, "CAMERA_SD": 1.0,
+            "DEPTH_SD": 0.1}, context=context)["ASSETS"]
+        sd.append(np.mean([a["sd_major_m"] for a in assets.getFeatures()]))
+    print(f"mean sd_major {sd[0]:.3f} m with the drives, {sd[1]:.3f} m without")
+    # a light seen from two drives is placed by their independent errors: smaller ellipses than by distance alone
+    assert sd[0] < 0.97 * sd[1]
 
 
 @pytest.mark.parametrize("correlated", [False, True])

@@ -227,6 +227,23 @@ def test_cells_survive_a_worker_killed_between_rounds_and_give_the_same_assets(d
     assert len(here) > 2000 and there == here
 
 
+def test_cells_with_drives_equal_the_one_job(small_city):
+    """The drives reach the cells' ellipses as the one job's: the same assets, the same covariances."""
+    from street_asset_geotagger.core.triangulation import triangulate
+
+    drive = (small_city.camera // 40) % 3  # stretches of 40 cameras, three drives taking turns
+    one = triangulate(small_city.lon, small_city.lat, small_city.bearing, small_city.depth, small_city.camera,
+                      method="multiview", drive=drive)
+    plain = triangulate(small_city.lon, small_city.lat, small_city.bearing, small_city.depth, small_city.camera,
+                        method="multiview")
+    parts = _cells(small_city, scheduler=None, drive=drive)
+    cov = {(x, y): c.tolist() for _, _, r in parts for x, y, c in zip(r.multiview.x.tolist(), r.multiview.y.tolist(),
+                                                                     r.uncertainty.cov)}
+    assert cov == {(x, y): c.tolist() for x, y, c in zip(one.multiview.x.tolist(), one.multiview.y.tolist(),
+                                                         one.uncertainty.cov)}
+    assert not np.array_equal(one.uncertainty.cov, plain.uncertainty.cov)  # the drives did change the ellipses
+
+
 def test_cells_cancel_between_and_within_rounds(small_city):
     calls = []
 
