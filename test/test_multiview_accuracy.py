@@ -38,8 +38,9 @@ def _simulate(dublin, gps, bearing, depth, seed, **knobs):
         gps_sd_m=gps, bearing_sd_deg=bearing, depth_sd_fraction=depth, seed=seed, **knobs), camera_drive=drive)
 
 
-def _run(det, method, gps, bearing, depth, drives=True):
-    """With drives: each detection's drive (the survey's capture month) given, as a user gives a sequence field."""
+def _run(det, method, gps, bearing, depth, drives=False):
+    """With drives: each detection's drive (the survey's capture month) given, as a user gives a sequence field;
+    without: all cameras one drive, as for a user without one."""
     noise = UncertaintyOptions(bearing_sd_deg=bearing, camera_sd_m=gps, depth_sd_fraction=depth)
     return triangulate(det.lon, det.lat, det.bearing, det.depth, det.camera, method=method, uncertainty=noise,
                        drive=det.drive if drives else None)
