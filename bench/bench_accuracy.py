@@ -6,7 +6,8 @@ DublinTL: the real 1,307 panorama positions and 192 real lights (testing/sample/
 simulated detections (core.synthetic: 10 % missed, 0.05 false per camera, plus the grid's
 false rate, correlated GPS along each drive — a drive = the panoramas of one capture month —
 and two heads 0.3 m apart on a share of the poles, counted as one light). Each method runs
-with the noise it is told (BEARING_SD, CAMERA_SD, DEPTH_SD = the simulation's), through
+with the noise it is told (BEARING_SD, CAMERA_SD, DEPTH_SD = the simulation's) and each
+camera's drive (DRIVE_FIELD; not with --no-drives), through
 core.triangulation.triangulate: the code the algorithm runs. P/R/F at 6 m (one-to-one),
 mean and median error of the matches, and the 95 % ellipse coverage of the matched assets.
 
@@ -14,8 +15,9 @@ The city: bench_triangulate.py's synthetic city at ~100k detections (1 m GPS, 1�
 through the real qgis_process (`--city`): wall time and peak RSS of geotagger:triangulate,
 then P/R/F against the city's objects.
 
-Usage: /usr/bin/python3 bench/bench_accuracy.py [--seeds 3] [--quick] [--city] [--prior] [--adjust]
+Usage: /usr/bin/python3 bench/bench_accuracy.py [--seeds 3] [--quick] [--city] [--prior] [--adjust] [--no-drives]
        [--cell GPS,BEARING,DEPTH[,correlated]]
+  --no-drives: the runs are not told each camera's drive (capture month): all cameras one drive
   --cell: one cell of the grid, multiview only, per seed: the noise estimated, the camera σ split,
   the replicates' calibration and the 95 % coverage by number of cameras and by neighbour rays
   --quick: the grid's corners only (GPS 0.5/2 m × bearing 1/4° × depth 10/30 %, no correlation) and 1 seed
@@ -63,6 +65,10 @@ def simulate(scene, gps, bearing, depth, seed, correlated=False, false_rate=0.05
         twin_rate=twin_rate), camera_drive=drive)
 
 
+#: whether the runs are given each detection's drive (the capture month), as a user gives a sequence field
+GIVE_DRIVES = True
+
+
 def run_method(det, method, gps, bearing, depth, prior=None):
     from street_asset_geotagger.core.triangulation import triangulate
     from street_asset_geotagger.core.uncertainty import UncertaintyOptions
@@ -70,7 +76,7 @@ def run_method(det, method, gps, bearing, depth, prior=None):
     noise = UncertaintyOptions(bearing_sd_deg=bearing, camera_sd_m=max(gps, 0.1), depth_sd_fraction=depth)
     t0 = time.perf_counter()
     res = triangulate(det.lon, det.lat, det.bearing, det.depth, det.camera, method=method, uncertainty=noise,
-                      prior=prior, drive=det.drive)
+                      prior=prior, drive=det.drive if GIVE_DRIVES else None)
     return res, time.perf_counter() - t0
 
 
@@ -403,7 +409,10 @@ def main():
     parser.add_argument("--cell", help="one cell, GPS,BEARING,DEPTH[,correlated]: multiview's ellipse diagnostics "
                                        "per seed")
     parser.add_argument("--verbose", action="store_true")
+    parser.add_argument("--no-drives", action="store_true", help="do not give the runs the cameras' drives")
     args = parser.parse_args()
+    global GIVE_DRIVES
+    GIVE_DRIVES = not args.no_drives
     import_package()
     print(machine_line(), flush=True)
     if args.cell:
