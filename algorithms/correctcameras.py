@@ -131,7 +131,8 @@ class CorrectCamerasAlgorithm(CameraFields, GeotaggerAlgorithm):
             self.SCHEDULER, self.tr("Dask scheduler of the tiles [empty: this machine's cores]"), "", optional=True))
         self.describe_parameters({
             self.TILE_LENGTH: "Large surveys: split the cameras along their trajectories into tiles of about this "
-                              "many metres, each an SfM job of its own, run on Dask. 0: one job.",
+                              "many metres, each an SfM job of its own, run on Dask (faster than one job from about 100 "
+                              "panoramas here; 60 m measured). 0: one job.",
             self.TILE_OVERLAP: "Metres of trajectory neighbouring tiles share: their cameras are reconstructed in "
                                "both, and tile_disagreement_m says how far apart the two poses lie.",
             self.SCHEDULER: "Where the tiles run: empty for a Dask cluster of this machine's cores, or the address "
