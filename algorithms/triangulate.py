@@ -298,13 +298,13 @@ class TriangulateAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
         cameras_source = self.parameterAsSource(parameters, self.CAMERAS, context)
         i_depth = self.field_index(parameters, context, source, self.DEPTH_FIELD, "depth", False)
         i_class = self.field_index(parameters, context, source, self.CLASS_FIELD, "class", False)
-        i_drive = self.field_index(parameters, context, source, self.DRIVE_FIELD, "drive", False)
+        i_drive, c_drive = self._drive_fields(parameters, context, source, cameras_source)
         feedback.pushInfo("Reading detections…")
         if cameras_source is None:
             det = self._detections_with_bearings(parameters, context, source, i_depth, i_class, i_drive, feedback)
         else:
             det = self._detections_in_panoramas(parameters, context, source, cameras_source, i_depth, i_class,
-                                                i_drive, feedback)
+                                                i_drive, c_drive, feedback)
         if det.drive is not None:
             feedback.pushInfo(f"{len(set(det.drive[det.usable].tolist()))} drive(s): multiview's ellipses take the "
                               "GPS errors to correlate within a drive only.")
@@ -372,8 +372,20 @@ class TriangulateAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
                           self._classes(table, i_class), sel, table.fid[sel], len(table) + table.skipped_geometry,
                           source.sourceCrs(), self._texts(table, i_drive))
 
+    def _drive_fields(self, parameters, context, source, cameras_source):
+        """(index in the detections, index in the cameras) of DRIVE_FIELD: the detections' field,
+        else with CAMERAS the cameras'; -1 where not read. A name given and in neither is an error."""
+        if cameras_source is None:
+            return self.field_index(parameters, context, source, self.DRIVE_FIELD, "drive", False), -1
+        default = self.DEFAULT_FIELDS[self.DRIVE_FIELD]
+        name = self.parameterAsString(parameters, self.DRIVE_FIELD, context) or default
+        i_drive, c_drive = source.fields().lookupField(name), cameras_source.fields().lookupField(name)
+        if i_drive < 0 and c_drive < 0 and name != default:
+            raise QgsProcessingException(f"Neither the detections nor the cameras have the drive field '{name}'.")
+        return i_drive, -1 if i_drive >= 0 else c_drive
+
     def _detections_in_panoramas(self, parameters, context, source, cameras_source, i_depth, i_class, i_drive,
-                                 feedback):
+                                 c_drive, feedback):
         """Detections that name a panorama and a pixel column: the ray starts at the camera of
         the CAMERAS layer and its bearing comes from that camera's (corrected) heading, so a
         heading correction turns the rays. The drive: the detections' DRIVE_FIELD, else the
@@ -383,8 +395,6 @@ class TriangulateAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
         cam_fields = cameras_source.fields()
         c_pano, c_heading, c_width = (cam_fields.lookupField(n) for n in ("pano_id", "heading", "width"))
         c_image = cam_fields.lookupField("image")
-        c_drive = -1 if i_drive >= 0 else cam_fields.lookupField(
-            self.parameterAsString(parameters, self.DRIVE_FIELD, context) or self.DEFAULT_FIELDS[self.DRIVE_FIELD])
         if c_pano < 0 or c_heading < 0 or (c_width < 0 and c_image < 0):
             raise QgsProcessingException(
                 "The cameras layer needs pano_id, heading and width (or image) fields, as written by "

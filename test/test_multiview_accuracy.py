@@ -6,6 +6,7 @@ import json
 import numpy as np
 import pytest
 import processing
+from qgis.core import QgsProcessingException
 from scipy.stats import norm
 
 from conftest import SAMPLE
@@ -207,6 +208,9 @@ def test_a_sequence_field_of_the_cameras_carries_the_drives_from_simulation_to_t
     print(f"mean sd_major {sd[0]:.3f} m with the drives, {sd[1]:.3f} m without")
     # a light seen from two drives is placed by their independent errors: smaller ellipses than by distance alone
     assert sd[0] < 0.97 * sd[1]
+    with pytest.raises(QgsProcessingException, match="no drive field 'run'"):
+        processing.run("geotagger:triangulate", {"INPUT": det, "DRIVE_FIELD": "run", "NODES": "memory:",
+                                                 "ASSETS": "memory:"}, context=context)
 
 
 @pytest.mark.parametrize("correlated", [False, True])

@@ -12,7 +12,7 @@ from qgis.core import (
     QgsWkbTypes,
 )
 
-from helpers import SCENE_FIELDS, layer_points_wgs84, objects_lonlat, point_layer, scene_rows
+from helpers import SCENE_FIELDS, Messages, layer_points_wgs84, objects_lonlat, point_layer, scene_rows
 from street_asset_geotagger.core.geodesy import ellipsoidal_distance
 
 
@@ -241,6 +241,31 @@ def test_detections_by_panorama_column_use_the_cameras_heading(context):
     assert 2 <= moved["ASSET_COUNT"] <= 4
     errors = nearest_errors(moved["ASSETS"], tlon, tlat)
     assert errors.min() > 0.2 and errors.max() < 1.0
+
+
+def test_a_drive_field_named_is_read_from_the_cameras_or_refused_when_in_neither(context):
+    cameras, table = _cameras_and_column_detections()
+    from qgis.core import QgsField
+    from street_asset_geotagger.compat import FieldType
+
+    plain = processing.run("geotagger:triangulate", {"INPUT": table, "CAMERAS": cameras, "NODES": "memory:",
+                                                     "ASSETS": "memory:"}, context=context)
+    layer = cameras.clone()
+    layer.dataProvider().addAttributes([QgsField("run", FieldType.String)])
+    layer.updateFields()
+    ids = [f.id() for f in layer.getFeatures()]  # two drives, every other camera
+    layer.dataProvider().changeAttributeValues({i: {layer.fields().indexOf("run"): f"r{k % 2}"}
+                                                for k, i in enumerate(ids)})
+    feedback = Messages()
+    res = processing.run("geotagger:triangulate", {"INPUT": table, "CAMERAS": layer, "DRIVE_FIELD": "run",
+                                                   "NODES": "memory:", "ASSETS": "memory:"},
+                         context=context, feedback=feedback)
+    assert any(m.startswith("2 drive(s)") for m in feedback.text), feedback.text
+    # the drives change the ellipses only: the same assets at the same places
+    assert ([f.geometry().asPoint() for f in res["ASSETS"].getFeatures()]
+            == [f.geometry().asPoint() for f in plain["ASSETS"].getFeatures()])
+    with pytest.raises(QgsProcessingException, match="Neither the detections nor the cameras have the drive field"):
+        run({"INPUT": table, "CAMERAS": cameras, "DRIVE_FIELD": "run"}, context)
 
 
 def test_cameras_layer_without_heading_is_refused(context):
