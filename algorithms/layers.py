@@ -131,6 +131,12 @@ class PointTable:
     def values(self, index):
         return self.attributes[index]
 
+    def texts(self, index, null=None):
+        """A field as an object array of text, `null` for NULL; all `null` when the field is not used."""
+        if index < 0:
+            return np.full(len(self), null, dtype=object)
+        return np.array([null if is_null(v) else str(v) for v in self.attributes[index]], dtype=object)
+
 
 def read_prior(source, context, feedback):
     """(lon, lat, sigma_m, kind) of the nodes of a map-prior layer (from geotagger:mapprior);
@@ -147,8 +153,7 @@ def read_prior(source, context, feedback):
         raise QgsProcessingException("The prior layer has no node with a positive sigma_m.")
     if not ok.all():
         feedback.reportError(f"Skipped {int((~ok).sum())} prior node(s) without a positive sigma_m.")
-    kind = np.array([None if is_null(v) else str(v) for v in table.values(i_kind)] if i_kind >= 0
-                    else [None] * len(table), dtype=object)
+    kind = table.texts(i_kind)
     return table.lon[ok], table.lat[ok], sigma[ok], kind[ok]
 
 

@@ -19,7 +19,7 @@ from ..core.refinement import Sites, refine_by_class
 from ..core.refinement_tiles import refine_by_class_in_cells
 from ..core.uncertainty import object_uncertainty
 from .base import ClassesAndNoise, GeotaggerAlgorithm, progress_bridge, style_on_load
-from .layers import PointTable, from_wgs84, is_null, make_fields, read_prior, write_ellipses, write_points
+from .layers import PointTable, from_wgs84, make_fields, read_prior, write_ellipses, write_points
 from .schemas import ASSET_FIELDS, ELLIPSE_FIELDS, asset_rows
 
 HELP = """Moves geotagged objects away from improbable places (a road's centre line, a building's wall) with a map prior, as in the paper's context-aware refinement.
@@ -175,8 +175,7 @@ class RefineAssetsAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
         keep = np.isfinite(cluster)
         if not keep.any():
             feedback.reportError("No site belongs to an asset (every cluster_id is NULL): no assets.")
-        site_class = (np.array([None if is_null(v) else str(v) for v in table.values(idx["class"])], dtype=object)
-                      if idx["class"] >= 0 else np.full(len(table), None, dtype=object))
+        site_class = table.texts(idx["class"])
         return SiteLayer(
             lon=table.lon[keep], lat=table.lat[keep], cluster=cluster[keep],
             camera=np.array([str(v) for v in table.values(idx["camera"])], dtype=object)[keep],

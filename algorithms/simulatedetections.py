@@ -15,7 +15,7 @@ from qgis.core import (
 from ..compat import FieldType
 from ..core.synthetic import SimulationOptions, simulate_detections
 from .base import GeotaggerAlgorithm
-from .layers import PointTable, from_wgs84, is_null, make_fields, write_points
+from .layers import PointTable, from_wgs84, make_fields, write_points
 
 HELP = """Simulates what a detector and a depth network would report for known objects seen from known cameras, with a seed: survey planning, and the method tried on known geometry.
 
@@ -100,8 +100,7 @@ class SimulateDetectionsAlgorithm(GeotaggerAlgorithm):
                                  "point.")
         if len(cameras) == 0:
             raise QgsProcessingException("The camera layer has no point features.")
-        drive = None if i_drive < 0 else np.array(["NULL" if is_null(v) else str(v) for v in cameras.values(i_drive)],
-                                                  object)
+        drive = None if i_drive < 0 else cameras.texts(i_drive, "NULL")
         options = SimulationOptions(
             seed=self.parameterAsInt(parameters, "SEED", context),
             **{attr: self.parameterAsDouble(parameters, name, context)

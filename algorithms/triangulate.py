@@ -438,7 +438,7 @@ class TriangulateAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
     @staticmethod
     def _texts(table, index):
         """A field's values as text (NULL is 'NULL': one more drive), None for no field (index < 0)."""
-        return None if index < 0 else np.array(["NULL" if is_null(v) else str(v) for v in table.values(index)], object)
+        return None if index < 0 else table.texts(index, "NULL")
 
     @staticmethod
     def _write(result, fid, camera_ids, asset_class, sinks, done, transform, feedback):

@@ -53,6 +53,7 @@ from .map_prior import DEFAULT_CUTOFF, MapPrior, kernel_sum_and_gradient
 from .mrf import MRFOptions, Nodes, admissible_intersections
 from .progress import report
 from .rays import Rays
+from .uncertainty import mahalanobis2
 
 #: Smallest range used in a residual's variance (m): a point on a camera has no bearing.
 _MIN_RANGE = 0.5
@@ -64,6 +65,8 @@ _ESTIMATE_MIN_VIEWS = 4
 _CHI2_1_MEDIAN = 0.45493642311957283
 #: Bytes of the joint adjustment's discarded Jacobians that trigger a garbage collection (adjust_cameras).
 _GARBAGE_BYTES = 128 << 20
+#: What is left of a camera's GPS σ once the joint adjustment has placed it, as a share of it.
+_ADJUSTED_SD_SHARE = 0.05
 #: Rays the first pass (the noise estimate) runs on at most, about: a random set of tiles.
 _ESTIMATE_RAYS = 20000
 
@@ -683,6 +686,12 @@ def shifted(rays: Rays, ex, ey):
     return rays.moved(rays.x + ex[rays.camera], rays.y + ey[rays.camera])
 
 
+def adjusted_fit(rays: Rays, noise: Noise, ex, ey):
+    """The rays from the adjusted cameras and the noise to fit the assets with there: each
+    camera's GPS σ cut to what the adjustment leaves of it."""
+    return shifted(rays, ex, ey), replace(noise, camera_sd=_ADJUSTED_SD_SHARE * noise.camera_sd)
+
+
 def adjust_cameras(rays: Rays, asset, ray, ax, ay, noise: Noise, n_assets, start=None, max_evaluations=30,
                    progress: Callable = None):
     """Joint least squares of camera position offsets and asset positions
@@ -716,7 +725,7 @@ def adjust_cameras(rays: Rays, asset, ray, ax, ay, noise: Noise, n_assets, start
     nx, ny = uy, -ux
     has = np.isfinite(rays.depth[ray])
     logd = np.log(np.where(has, rays.depth[ray], 1.0)) + noise.depth_bias
-    inner = replace(noise, camera_sd=0.05 * noise.camera_sd, camera_var=None)
+    inner = replace(noise, camera_sd=_ADJUSTED_SD_SHARE * noise.camera_sd, camera_var=None)
     sc = noise.camera_sd
     n_xy = 2 * n_assets
 
@@ -839,7 +848,7 @@ def _offset_semivariance(positions, ex, ey, pairs, edges):
 
 
 def camera_error_correlation(rays: Rays, ux, uy, ray_asset, ex, ey, noise: Noise, options: MultiviewOptions,
-                             gates: _Gates, replicates=2, progress: Callable = None):
+                             replicates=2, progress: Callable = None):
     """The correlation ρ(d) of the GPS errors of two cameras d apart, from the joint adjustment's
     camera offsets: 1 − their semivariance at d over the same on `replicates` replicates with
     independent errors of the given σ (null_replicate, given to the assets and adjusted as the
@@ -909,16 +918,14 @@ def _replicate_sample(rays: Rays, ux, uy, ray_asset, ex, ey):
     sample = _estimation_rays(rays)
     if sample is None:
         return rays, ux, uy, ray_asset, ex, ey
-    sub, new_index, original_camera = sample
+    sub, new_index, camera_id = sample
     keep = new_index >= 0
     sub_asset = np.full(len(sub), -1, np.int64)
     sub_asset[new_index[keep]] = ray_asset[keep]
     held, sub_asset = np.unique(sub_asset, return_inverse=True)
     sub_asset = sub_asset.astype(np.int64) - int(held[0] < 0)
     held = held[held >= 0]
-    camera = np.zeros(sub.n_cameras, np.int64)
-    camera[sub.camera] = original_camera
-    return sub, ux[held], uy[held], sub_asset, ex[camera], ey[camera]
+    return sub, ux[held], uy[held], sub_asset, ex[camera_id], ey[camera_id]
 
 
 def null_replicate(rays: Rays, ax, ay, ray_asset, noise: Noise, camera_sd, camera_shift=None, seed=0):
@@ -943,7 +950,7 @@ def null_replicate(rays: Rays, ax, ay, ray_asset, noise: Noise, camera_sd, camer
 
 
 def _replicate_mahalanobis2(rays: Rays, ux, uy, ray_asset, ex, ey, noise: Noise, camera_sd,
-                            options: MultiviewOptions, gates: _Gates, seed):
+                            options: MultiviewOptions, seed):
     """Squared Mahalanobis distances, to their truth, of the assets of a replicate drawn with
     independent GPS errors of camera_sd (null_replicate from the assets and adjusted cameras), its
     rays given to the assets and the cameras adjusted as the data's were (assign_and_adjust),
@@ -957,22 +964,21 @@ def _replicate_mahalanobis2(rays: Rays, ux, uy, ray_asset, ex, ey, noise: Noise,
         return np.empty(0)
     fit_rays, fit_noise = null_rays, noise
     if options.adjust_cameras:
-        fit_rays, fit_noise = shifted(null_rays, nex, ney), replace(noise, camera_sd=0.05 * noise.camera_sd)
+        fit_rays, fit_noise = adjusted_fit(null_rays, noise, nex, ney)
     _, _, px, py, _ = place(fit_rays, a, members, nx, ny, fit_noise, n)
     cov = asset_covariance(null_rays, a, members, px, py, replace(noise, camera_sd=camera_sd), n)
     cov = cov * jackknife_inflation(null_rays, a, members, px, py, noise, n)[:, None, None]
     _, near = cKDTree(np.column_stack([px, py])).query(np.column_stack([ux, uy]))
     _, back = cKDTree(np.column_stack([ux, uy])).query(np.column_stack([px, py]))
     truth = np.flatnonzero(back[near] == np.arange(len(ux)))
-    c, dx, dy = cov[near[truth]], ux[truth] - px[near[truth]], uy[truth] - py[near[truth]]
-    det = c[:, 0, 0] * c[:, 1, 1] - c[:, 0, 1] ** 2
+    c = cov[near[truth]]
     with np.errstate(invalid="ignore", divide="ignore"):
-        d2 = (c[:, 1, 1] * dx * dx - 2 * c[:, 0, 1] * dx * dy + c[:, 0, 0] * dy * dy) / det
-    return d2[np.isfinite(d2) & (det > 0)]
+        d2 = mahalanobis2(c, ux[truth] - px[near[truth]], uy[truth] - py[near[truth]])
+    return d2[np.isfinite(d2) & (c[:, 0, 0] * c[:, 1, 1] - c[:, 0, 1] ** 2 > 0)]
 
 
 def replicate_calibration(rays: Rays, ux, uy, ray_asset, ex, ey, noise: Noise, independent_sd,
-                          options: MultiviewOptions, gates: _Gates, replicates=2, progress: Callable = None):
+                          options: MultiviewOptions, replicates=2, progress: Callable = None):
     """The factor on each asset's J⁻¹ × jackknife that replicates of the data with known truth
     ask for (a parametric bootstrap): `replicates` replicates drawn from the assets and adjusted
     cameras with independent GPS errors of independent_sd, their rays given to the assets and
@@ -987,8 +993,7 @@ def replicate_calibration(rays: Rays, ux, uy, ray_asset, ex, ey, noise: Noise, i
     m2 = []
     for seed in range(replicates):
         report(progress, 1.0)  # a cancel point
-        m2.append(_replicate_mahalanobis2(rays, ux, uy, ray_asset, ex, ey, noise, independent_sd, options, gates,
-                                          seed))
+        m2.append(_replicate_mahalanobis2(rays, ux, uy, ray_asset, ex, ey, noise, independent_sd, options, seed))
     m2 = np.concatenate(m2)
     return float(np.quantile(m2, 0.95) / chi2.ppf(0.95, 2)) if len(m2) >= 20 else 1.0
 
@@ -1074,7 +1079,7 @@ def point_of_feet(foot_x, foot_y, dir_x, dir_y, asset, n_assets):
 def _estimation_rays(rays: Rays, target=_ESTIMATE_RAYS, tile=200.0):
     """For large inputs, the rays of a random set of square tiles holding about `target` rays:
     enough for the noise estimate at a fraction of the work; (sub rays, each ray's index among
-    them or −1, each sub ray's camera in `rays`). None when the input is small enough to use
+    them or −1, each sub camera's index in `rays`). None when the input is small enough to use
     whole."""
     n = len(rays)
     if n <= 1.5 * target:
@@ -1090,8 +1095,8 @@ def _estimation_rays(rays: Rays, target=_ESTIMATE_RAYS, tile=200.0):
     keep = chosen[inverse]
     new_index = np.full(n, -1, np.int64)
     new_index[keep] = np.arange(int(keep.sum()))
-    sub, _ = rays.take(np.flatnonzero(keep))
-    return sub, new_index, rays.camera[keep]
+    sub, camera_id = rays.take(np.flatnonzero(keep))
+    return sub, new_index, camera_id
 
 
 @dataclass(frozen=True)
@@ -1258,7 +1263,7 @@ def finish(rays: Rays, assets: Assets, noise_model: NoiseModel, formed: Formed, 
     ex, ey = camera_offsets(adjusted, rays.n_cameras)
     fit_rays, fit_noise = rays, noise
     if adjusted is not None:
-        fit_rays, fit_noise = shifted(rays, ex, ey), replace(noise, camera_sd=0.05 * noise.camera_sd)
+        fit_rays, fit_noise = adjusted_fit(rays, noise, ex, ey)
         seen = np.bincount(rays.camera[members], minlength=rays.n_cameras) > 0
         log.append("cameras adjusted jointly with the assets: RMS offset {:.2f} m over {} camera(s)".format(
             float(np.sqrt(np.mean(ex[seen] ** 2 + ey[seen] ** 2))) if seen.any() else 0.0, int(seen.sum())))
@@ -1331,15 +1336,15 @@ class EllipseModel:
 def ellipse_model(rays: Rays, assets: Assets, adjusted: Optional[Adjusted], noise_model: NoiseModel,
                   options: MultiviewOptions, progress: Callable = None) -> EllipseModel:
     """The EllipseModel of the assets (as the last adjustment placed them) and the adjusted cameras."""
-    given, noise, gates = noise_model.given, noise_model.noise, _Gates(options.gate_probability)
+    given, noise = noise_model.given, noise_model.noise
     n_assets = len(assets)
     ex, ey = camera_offsets(adjusted, rays.n_cameras)
     sample = _replicate_sample(rays, assets.x, assets.y, assets.ray_asset, ex, ey)
-    edges, rho = camera_error_correlation(*sample, noise, options, gates, progress=progress)
+    edges, rho = camera_error_correlation(*sample, noise, options, progress=progress)
     share = common_share(rays, assets.ray_asset, ex, ey, n_assets, edges, rho)
     common_sd = float(np.sqrt(np.mean(given.camera_sd ** 2 * share))) if n_assets else 0.0
     independent_sd = given.camera_sd * float(np.sqrt(1.0 - np.mean(share))) if n_assets else given.camera_sd
-    calibration = replicate_calibration(*sample, noise, independent_sd, options, gates, progress=progress)
+    calibration = replicate_calibration(*sample, noise, independent_sd, options, progress=progress)
     return EllipseModel(edges, rho, independent_sd, common_sd, calibration)
 
 
