@@ -265,8 +265,7 @@ def city(args):
     from street_asset_geotagger.core.metrics import evaluate
     from street_asset_geotagger.testing.headless import QgisProcess
 
-    pilot = C.simulate(4, 4, 0)[0]
-    det, n_cam, n_obj, nx, ny = C.city_for(args.city_size, 0, len(pilot) / C._n_segments(4, 4))
+    det, n_cam, n_obj, nx, ny = C.city_of_size(args.city_size)
     cams, objs = C.city(nx, ny, 0)
     frame = LocalFrame(lon0=C.LON0, lat0=C.LAT0)
     centre = [nx * C.BLOCK_M / 2, ny * C.BLOCK_M / 2]

@@ -7,7 +7,6 @@ Usage: /usr/bin/python3 bench/bench_scale.py [--sfm-sizes 20,40] [--sfm-modes on
 The issue's sizes are --sfm-sizes 100,300,1000 (hours on 2 cores: panoramas are rendered first).
 """
 import argparse
-import os
 import resource
 import shutil
 import sys
@@ -15,16 +14,12 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from benchlib import import_package, machine_line, maxrss_mb  # noqa: E402
+from benchlib import import_package, load_average, machine_line, maxrss_mb  # noqa: E402
 
 import_package()
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "test"))
 
-
-
-def _load():
-    return "{:.2f} {:.2f} {:.2f}".format(*os.getloadavg())
 
 
 def _worker_peak_mb():
@@ -45,7 +40,7 @@ def sfm_rows(sizes, width, tile_length, overlap, workers, cache, modes=("one", "
         t0 = time.perf_counter()
         s = render_survey(Path(cache) / f"pano_{n}_{width}", n=n, width=width)
         print(f"{n} panoramas rendered (or found) in {time.perf_counter() - t0:.0f} s, not counted", flush=True)
-        before = _load()
+        before = load_average()
         cams = [SfmCamera(pano_id=f"p{i:04d}", image=str(img), x=float(s.gps_xy[i, 0]), y=float(s.gps_xy[i, 1]),
                           z=2.5, heading=None, width=width, height=width // 2) for i, img in enumerate(s.images)]
         cells = []
@@ -67,7 +62,7 @@ def sfm_rows(sizes, width, tile_length, overlap, workers, cache, modes=("one", "
             cells += [f"{wall:.0f}", f"{wall / n:.2f}", str(sum(r.registered for r in results.values()))]
             if mode == "tiles":
                 cells.insert(len(cells) - 3, str(tiles))
-        rows.append(f"| {n} | " + " | ".join(cells) + f" | {before} → {_load()} |")
+        rows.append(f"| {n} | " + " | ".join(cells) + f" | {before} → {load_average()} |")
         print(rows[-1], flush=True)
     return rows
 
@@ -79,9 +74,9 @@ def triangulate_rows(target, cell_size, workers):
     from street_asset_geotagger.core.triangulation_tiles import merged_objects, triangulate_in_cells
     from street_asset_geotagger.dependencies import python_executable
 
-    pilot = city.simulate(4, 4, 0)[0]
+    per_segment = city.detections_per_segment(0)
     t0 = time.perf_counter()
-    det = city.city_for(target, 0, len(pilot) / city._n_segments(4, 4))[0]
+    det = city.city_for(target, 0, per_segment)[0]
     simulate_s = time.perf_counter() - t0
     import multiprocessing
 

@@ -20,7 +20,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from benchlib import import_package, machine_line  # noqa: E402
+from benchlib import import_package, load_average, machine_line  # noqa: E402
 
 import_package()
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "test"))
@@ -37,7 +37,7 @@ LABELS = ("splitting", "extraction", "matching", "geometric verification", "mapp
 
 
 def load():
-    return "load {:.2f} {:.2f} {:.2f}".format(*os.getloadavg())
+    return f"load {load_average()}"
 
 
 def survey(n, width, cache):

@@ -123,6 +123,17 @@ def city_for(target, seed, per_segment):
     return best
 
 
+def detections_per_segment(seed):
+    """Detections per street segment (one block side), from a 4 × 4 pilot city."""
+    pilot, _, _ = simulate(4, 4, seed)
+    return len(pilot) / _n_segments(4, 4)
+
+
+def city_of_size(target, seed=0):
+    """city_for with the detections per segment of a pilot city (detections_per_segment)."""
+    return city_for(target, seed, detections_per_segment(seed))
+
+
 # --------------------------------------------------------------------------- the child
 
 def child(path, profile):
@@ -202,9 +213,7 @@ def main():
         parser.error("sizes must be positive")
     print(machine_line(), flush=True)
 
-    # detections per street segment (one block side), from a pilot city
-    pilot, _, _ = simulate(4, 4, args.seed)
-    per_segment = len(pilot) / _n_segments(4, 4)
+    per_segment = detections_per_segment(args.seed)
 
     rows = []
     with tempfile.TemporaryDirectory(prefix="bench_triangulate_") as tmp:

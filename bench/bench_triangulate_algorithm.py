@@ -50,8 +50,7 @@ def main():
     import processing
     from qgis.core import QgsProcessingContext, QgsProcessingFeedback
 
-    pilot = city_bench.simulate(4, 4, args.seed)[0]
-    det, n_cam, _, _, _ = city_bench.city_for(args.size, args.seed, len(pilot) / city_bench._n_segments(4, 4))
+    det, n_cam, _, _, _ = city_bench.city_of_size(args.size, args.seed)
     tmp = Path(tempfile.mkdtemp())
     src = tmp / "detections.gpkg"
     write_detections(det, src)

@@ -1,5 +1,5 @@
 """What the benchmark scripts share: importing the plugin package from the repository, the
-peak-memory reading, and the machine line printed under each table."""
+peak-memory and load readings, and the machine line printed under each table."""
 import os
 import platform
 import resource
@@ -9,6 +9,11 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "tools"))
 from bootstrap import import_package  # noqa: E402,F401 (the benchmarks' way in)
+
+
+def load_average():
+    """The 1, 5 and 15 minute load averages, as printed beside a timing taken on a shared machine."""
+    return "{:.2f} {:.2f} {:.2f}".format(*os.getloadavg())
 
 
 def maxrss_mb():

@@ -44,8 +44,7 @@ def city_detections(tmp_path_factory, qgis_plugin):
     import bench_triangulate as city
     from bench_triangulate_algorithm import write_detections
 
-    pilot = city.simulate(4, 4, 0)[0]
-    det = city.city_for(100_000, 0, len(pilot) / city._n_segments(4, 4))[0]
+    det = city.city_of_size(100_000)[0]
     path = tmp_path_factory.mktemp("city") / "detections.gpkg"
     write_detections(det, path)
     return path

@@ -188,8 +188,7 @@ def small_city():
     sys.path.insert(0, str(REPO / "bench"))
     import bench_triangulate as city
 
-    pilot = city.simulate(4, 4, 0)[0]
-    return city.city_for(20_000, 0, len(pilot) / city._n_segments(4, 4))[0]
+    return city.city_of_size(20_000)[0]
 
 
 def _cells(det, **kwargs):
