@@ -6,8 +6,8 @@ DublinTL: the real 1,307 panorama positions and 192 real lights (testing/sample/
 simulated detections (core.synthetic: 10 % missed, 0.05 false per camera, plus the grid's
 false rate, correlated GPS along each drive — a drive = the panoramas of one capture month —
 and two heads 0.3 m apart on a share of the poles, counted as one light). Each method runs
-with the noise it is told (BEARING_SD, CAMERA_SD, DEPTH_SD = the simulation's) (and with
---drives each camera's drive, DRIVE_FIELD), through
+with the noise it is told (BEARING_SD, CAMERA_SD, DEPTH_SD = the simulation's) and each
+camera's drive (DRIVE_FIELD, as a user gives Mapillary's sequence; --no-drives: none), through
 core.triangulation.triangulate: the code the algorithm runs. P/R/F at 6 m (one-to-one),
 mean and median error of the matches, and the 95 % ellipse coverage of the matched assets.
 
@@ -15,10 +15,10 @@ The city: bench_triangulate.py's synthetic city at ~100k detections (1 m GPS, 1�
 through the real qgis_process (`--city`): wall time and peak RSS of geotagger:triangulate,
 then P/R/F against the city's objects.
 
-Usage: /usr/bin/python3 bench/bench_accuracy.py [--seeds 3] [--quick] [--city] [--prior] [--adjust] [--drives]
+Usage: /usr/bin/python3 bench/bench_accuracy.py [--seeds 3] [--quick] [--city] [--prior] [--adjust] [--no-drives]
        [--cell GPS,BEARING,DEPTH[,correlated]]
-  --drives: the runs are told each camera's drive (capture month, triangulate's DRIVE_FIELD); without,
-  all cameras are one drive to them
+  --no-drives: the runs are not told each camera's drive (capture month, triangulate's DRIVE_FIELD): all
+  cameras are one drive to them, as for a user without a sequence field
   --cell: one cell of the grid, multiview only, per seed: the noise estimated, the camera σ split,
   the replicates' calibration and the 95 % coverage by number of cameras and by neighbour rays
   --quick: the grid's corners only (GPS 0.5/2 m × bearing 1/4° × depth 10/30 %, no correlation) and 1 seed
@@ -67,7 +67,7 @@ def simulate(scene, gps, bearing, depth, seed, correlated=False, false_rate=0.05
 
 
 #: whether the runs are given each detection's drive (the capture month), as a user gives a sequence field
-GIVE_DRIVES = False
+GIVE_DRIVES = True
 
 
 def run_method(det, method, gps, bearing, depth, prior=None):
@@ -409,10 +409,10 @@ def main():
     parser.add_argument("--cell", help="one cell, GPS,BEARING,DEPTH[,correlated]: multiview's ellipse diagnostics "
                                        "per seed")
     parser.add_argument("--verbose", action="store_true")
-    parser.add_argument("--drives", action="store_true", help="give the runs the cameras' drives")
+    parser.add_argument("--no-drives", action="store_true", help="do not give the runs the cameras' drives")
     args = parser.parse_args()
     global GIVE_DRIVES
-    GIVE_DRIVES = args.drives
+    GIVE_DRIVES = not args.no_drives
     import_package()
     print(machine_line(), flush=True)
     if args.cell:

@@ -32,7 +32,8 @@ are formed directly over the rays:
    wall nodes; prior_shift_m says how far it moved each asset.
 6. The covariance (MultiviewResult.covariance): J⁻¹ of the asset's rays with the part of the
    GPS σ that differs between cameras, times the factor that replicates with known truth ask
-   for (replicate_calibration: the joint adjustment's gain, neighbours' rays), inflated where
+   for (replicate_calibration: their assets formed again as the data's were, so with the joint
+   adjustment's gain and the neighbours' rays that tracks take), inflated where
    the jackknife over its rays says more, plus the part its cameras share: the given σ² times
    the mean over its camera pairs of ρ(d), the correlation of the adjusted camera offsets at
    distance d read against replicates with independent errors (camera_error_correlation).
@@ -953,11 +954,11 @@ def _replicate_mahalanobis2(rays: Rays, ux, uy, ray_asset, ex, ey, noise: Noise,
                             options: MultiviewOptions, seed):
     """Squared Mahalanobis distances, to their truth, of the assets of a replicate drawn with
     independent GPS errors of camera_sd (null_replicate from the assets and adjusted cameras), its
-    rays given to the assets and the cameras adjusted as the data's were (assign_and_adjust),
+    assets formed from its rays and the cameras adjusted as the data's were (formed_and_adjusted),
     placed, and given covariances J⁻¹ × jackknife as the data's are; each true asset with its
     nearest replicate asset, where each is the other's nearest."""
     null_rays = null_replicate(rays, ux, uy, ray_asset, noise, camera_sd, (ex, ey), seed)
-    nx, ny, null_asset, nex, ney = assign_and_adjust(null_rays, ux, uy, ray_asset, noise, options)
+    nx, ny, null_asset, nex, ney = formed_and_adjusted(null_rays, noise, options)
     members = np.flatnonzero(null_asset >= 0)
     a, n = null_asset[members], len(nx)
     if n == 0:
@@ -981,12 +982,15 @@ def replicate_calibration(rays: Rays, ux, uy, ray_asset, ex, ey, noise: Noise, i
                           options: MultiviewOptions, replicates=2, progress: Callable = None):
     """The factor on each asset's J⁻¹ × jackknife that replicates of the data with known truth
     ask for (a parametric bootstrap): `replicates` replicates drawn from the assets and adjusted
-    cameras with independent GPS errors of independent_sd, their rays given to the assets and
-    the cameras adjusted as the data's were (_replicate_mahalanobis2); the 95th percentile of their
-    assets' squared Mahalanobis distances to the truth over χ²₂(95 %). The joint adjustment
-    lowers the errors by more than one asset's rays show (a camera that sees several assets is
-    placed by all of them), a neighbour's ray raises them: the replicates have both. 1 below 20
-    assets. (For a large input the caller passes _replicate_sample's.) `progress` is told 1 before each
+    cameras with independent GPS errors of independent_sd, their assets formed and the cameras
+    adjusted as the data's were (_replicate_mahalanobis2); the 95th percentile of their assets'
+    squared Mahalanobis distances to the truth over χ²₂(95 %). The joint adjustment lowers the
+    errors by more than one asset's rays show (a camera that sees several assets is placed by all
+    of them), a neighbour's ray that a track took raises them: the replicates have both. (With
+    the rays handed to the true assets instead, as many assets held a neighbour's ray but were
+    less off for it: on the DublinTL grid at 1 m, 4°, 30 %, such assets of the replicates
+    covered 90–95 %, those of the data 77–90 %, and the data's ellipses 86–92 % in all.) 1 below
+    20 assets. (For a large input the caller passes _replicate_sample's.) `progress` is told 1 before each
     replicate (a cancel point)."""
     if len(ux) < 20:
         return 1.0
@@ -1006,6 +1010,18 @@ def assign_and_adjust(rays: Rays, ux, uy, ray_asset, noise: Noise, options: Mult
     progress callback (None: none). Returns ux, uy, ray_asset and the cameras' offsets ex, ey."""
     assets, adjusted = adjust_and_regroup(rays, reassigned(rays, ux, uy, ray_asset, noise, options), noise, options,
                                           stage)
+    return (assets.x, assets.y, assets.ray_asset) + camera_offsets(adjusted, rays.n_cameras)
+
+
+def formed_and_adjusted(rays: Rays, noise: Noise, options: MultiviewOptions):
+    """The assets formed from the rays as the data's were, from the candidates on (form_assets,
+    the greedy pass included), then adjusted and regrouped (adjust_and_regroup), under the noise
+    given (not estimated again): for a replicate whose assets must be found, not handed over, so
+    that a track that took a neighbour's ray, or two lights made one, happens in it as in the
+    data. Returns x, y, ray_asset and the cameras' offsets ex, ey."""
+    candidates = admissible_intersections(rays, options.mrf_options())
+    formed = form_assets(rays, options, noise, candidates)
+    assets, adjusted = adjust_and_regroup(rays, formed.assets, noise, options)
     return (assets.x, assets.y, assets.ray_asset) + camera_offsets(adjusted, rays.n_cameras)
 
 

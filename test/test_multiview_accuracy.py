@@ -105,15 +105,17 @@ GRID_CORNERS = [(gps, bearing, depth, correlated) for gps in (0.5, 2.0) for bear
                 for depth in (0.1, 0.3) for correlated in (False, True)]
 
 
-def test_ellipses_are_calibrated_at_every_corner_of_the_noise_grid(dublin):
+@pytest.mark.parametrize("drives", [True, False], ids=["drives", "one-drive"])
+def test_ellipses_are_calibrated_at_every_corner_of_the_noise_grid(dublin, drives):
     # the covariance must hold what the rays cannot see — the GPS error the cameras of a drive share moves an
     # asset as a whole (before the common part was added: 66–88 % with correlated GPS, 83–87 % at GPS 2 m) — and
-    # no more (the common part as σc² less the first pass's camera σ², which is 5–18 % low: 99–100 %)
+    # no more (the common part as σc² less the first pass's camera σ², which is 5–18 % low: 99–100 %); and the
+    # neighbours' rays that tracks take (before the replicates formed their assets again: 86–92 % at 1 m, 4°, 30 %)
     coverage, common = {}, {}
     for gps, bearing, depth, correlated in GRID_CORNERS:
         det = _simulate(dublin, gps, bearing, depth, 0, false_rate=0.05, twin_rate=0.1,
                         gps_correlation_m=30.0 if correlated else 0.0)
-        res = _run(det, "multiview", gps, bearing, depth)
+        res = _run(det, "multiview", gps, bearing, depth, drives)
         _, inside = _score(dublin, res)
         coverage[gps, bearing, depth, correlated] = inside
         common[gps, bearing, depth, correlated] = res.multiview.common_camera_sd / gps
@@ -124,7 +126,7 @@ def test_ellipses_are_calibrated_at_every_corner_of_the_noise_grid(dublin):
     assert 0.90 <= pooled <= 0.98  # the issue's band, over ~3,000 matched lights
     # a calibrated 95 % ellipse covers each of its n matched lights with probability 0.95: the share inside is
     # binomial, sd √(0.95 × 0.05 / n); for all 16 corners to lie within 0.95 ± z sd but for a 1 % chance,
-    # z = Φ⁻¹(1 − 0.01 / 32) ≈ 3.4 (n ≈ 190: 0.896–1.0; the 2 m, 4°, 30 % corner measures 0.901 here)
+    # z = Φ⁻¹(1 − 0.01 / 32) ≈ 3.4 (n ≈ 190: 0.896–1.0; measured 0.909–0.968 with the drives, 0.914–0.984 without)
     z = norm.ppf(1 - 0.01 / (2 * len(coverage)))
     for key, inside in coverage.items():
         sd = np.sqrt(0.95 * 0.05 / len(inside))
@@ -139,7 +141,7 @@ def test_ellipses_are_calibrated_at_every_corner_of_the_noise_grid(dublin):
 def test_knowing_the_drives_keeps_the_ellipses_of_lights_seen_from_several_drives_calibrated(dublin):
     # the survey's drives (capture months) pass the same lights: their GPS errors are independent, so a light seen
     # from two drives is off by less than its cameras' errors correlated by distance alone say. Measured on
-    # 1 m, 1°, 10 %, GPS correlated along each drive (the grid cell where this matters most): 99.0 % coverage
+    # 1 m, 1°, 10 %, GPS correlated along each drive (the grid cell where this matters most): 99.3 % coverage
     # without the drives, 95.8 % with them (seeds 0–2)
     inside = {True: [], False: []}
     for seed in (0, 1, 2):
