@@ -138,6 +138,22 @@ def test_ellipses_are_calibrated_at_every_corner_of_the_noise_grid(dublin, drive
             assert common[gps, bearing, depth, True] > common[gps, bearing, depth, False]
 
 
+@pytest.mark.parametrize("drives", [True, False], ids=["drives", "one-drive"])
+def test_ellipses_hold_where_tracks_take_neighbours_rays(dublin, drives):
+    # 1 m, 4°, 30 % (independent GPS): over half the matched assets hold a ray of another light, and those are off
+    # by more than their rays say. Replicates whose rays were handed to the true assets missed it (89 % here); the
+    # replicates form their assets again from their rays as the data's were, and take such rays too
+    inside = []
+    for seed in (0, 1, 2):
+        det = _simulate(dublin, 1.0, 4.0, 0.3, seed, false_rate=0.05, twin_rate=0.1)
+        res = _run(det, "multiview", 1.0, 4.0, 0.3, drives)
+        inside.append(_score(dublin, res)[1])
+        assert res.multiview.ellipse_calibration > 1.0  # the neighbours' rays raise the errors (measured 1.4–1.5)
+    pooled = np.mean(np.concatenate(inside))
+    print(f"coverage {pooled:.3f} ({'with' if drives else 'without'} the drives)")
+    assert 0.90 <= pooled <= 0.98  # measured 0.942 with the drives, 0.928 without
+
+
 def test_knowing_the_drives_keeps_the_ellipses_of_lights_seen_from_several_drives_calibrated(dublin):
     # the survey's drives (capture months) pass the same lights: their GPS errors are independent, so a light seen
     # from two drives is off by less than its cameras' errors correlated by distance alone say. Measured on
