@@ -137,6 +137,11 @@ class PointTable:
             return np.full(len(self), null, dtype=object)
         return np.array([null if is_null(v) else str(v) for v in self.attributes[index]], dtype=object)
 
+    def drives(self, index):
+        """A drive (capture sequence) field as text, NULL read as 'NULL' (one more drive); None
+        when the field is not used (index < 0): all cameras one drive."""
+        return None if index < 0 else self.texts(index, "NULL")
+
 
 def read_prior(source, context, feedback):
     """(lon, lat, sigma_m, kind) of the nodes of a map-prior layer (from geotagger:mapprior);

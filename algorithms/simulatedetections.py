@@ -100,7 +100,7 @@ class SimulateDetectionsAlgorithm(GeotaggerAlgorithm):
                                  "point.")
         if len(cameras) == 0:
             raise QgsProcessingException("The camera layer has no point features.")
-        drive = None if i_drive < 0 else cameras.texts(i_drive, "NULL")
+        drive = cameras.drives(i_drive)
         options = SimulationOptions(
             seed=self.parameterAsInt(parameters, "SEED", context),
             **{attr: self.parameterAsDouble(parameters, name, context)

@@ -370,7 +370,7 @@ class TriangulateAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
         sel = np.flatnonzero(usable)
         return Detections(table.lon, table.lat, bearing, table.numbers(i_depth), keys, i_camera >= 0,
                           self._classes(table, i_class), sel, table.fid[sel], len(table) + table.skipped_geometry,
-                          source.sourceCrs(), self._texts(table, i_drive))
+                          source.sourceCrs(), table.drives(i_drive))
 
     def _drive_fields(self, parameters, context, source, cameras_source):
         """(index in the detections, index in the cameras) of DRIVE_FIELD: the detections' field,
@@ -425,8 +425,8 @@ class TriangulateAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
                                                      np.where(usable, heading[k], 0.0)), np.nan)
         keys = np.array([str(v) for v in table.values(i_pano)], dtype=object)
         sel = np.flatnonzero(usable)
-        camera_drive = self._texts(cams, c_drive)
-        drive = self._texts(table, i_drive) if i_drive >= 0 else None if camera_drive is None else camera_drive[k]
+        camera_drive = cams.drives(c_drive)
+        drive = table.drives(i_drive) if i_drive >= 0 else None if camera_drive is None else camera_drive[k]
         return Detections(cams.lon[k], cams.lat[k], bearing, table.numbers(i_depth), keys, True,
                           self._classes(table, i_class), sel, table.fid[sel], len(table), cameras_source.sourceCrs(),
                           drive)
@@ -434,11 +434,6 @@ class TriangulateAlgorithm(ClassesAndNoise, GeotaggerAlgorithm):
     @staticmethod
     def _classes(table, i_class):
         return None if i_class < 0 else np.array(table.values(i_class), dtype=object)
-
-    @staticmethod
-    def _texts(table, index):
-        """A field's values as text (NULL is 'NULL': one more drive), None for no field (index < 0)."""
-        return None if index < 0 else table.texts(index, "NULL")
 
     @staticmethod
     def _write(result, fid, camera_ids, asset_class, sinks, done, transform, feedback):
